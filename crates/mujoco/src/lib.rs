@@ -1,0 +1,1 @@
+//! Safe wrapper over mujoco-sys (placeholder).

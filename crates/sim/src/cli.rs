@@ -1,0 +1,54 @@
+//! Command-line arguments (clap). The default command is a closed-loop walk; subcommands
+//! run offline tools.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Biped walking with auxiliary ZMP control (Kajita et al., IROS 2006) on a simulated
+/// HRP-2-class humanoid.
+///
+/// Exit status: 0 success (the robot walked), 1 the robot fell, 2 bad input
+/// (arguments, files, model).
+#[derive(Debug, Parser)]
+#[command(name = "sim", version, args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub walk: WalkArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one axis of the pattern generator offline (no physics) from a scenario file.
+    Pattern(PatternArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PatternArgs {
+    /// Scenario TOML file (see scenarios/paper/).
+    pub scenario: PathBuf,
+    /// Output directory for series.csv, summary.json and plot.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TerrainKind {
+    Flat,
+    Random,
+}
+
+#[derive(Debug, Args)]
+pub struct WalkArgs {
+    /// Ground: flat, or random plates of height uniform in [-amplitude, +amplitude].
+    #[arg(long, value_enum, default_value_t = TerrainKind::Flat)]
+    pub terrain: TerrainKind,
+    /// Seed of the plate heights (random terrain).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Plate height amplitude in metres (random terrain).
+    #[arg(long, default_value_t = 0.03)]
+    pub amplitude: f64,
+}
