@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod error;
+pub mod gait;
 pub mod pattern_cmd;
 pub mod walk_cmd;
 
