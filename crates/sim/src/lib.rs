@@ -1,12 +1,16 @@
 //! The `sim` crate: command-line tools around `zmp-core`.
 //!
+//! - [`kinematics`]: leg forward kinematics and closed-form inverse kinematics.
+//! - [`swing`]: the swing-foot horizontal and height profile over a step.
 //! - [`cli`] holds the argument definitions; [`error`] the error type and exit status.
 //! - [`pattern_cmd`] runs one axis of the pattern generator offline (`sim pattern`).
 //! - [`walk_cmd`] is the default command: the simulated robot on flat or random terrain.
 
 pub mod cli;
 pub mod error;
+pub mod kinematics;
 pub mod pattern_cmd;
+pub mod swing;
 pub mod walk_cmd;
 
 pub use error::SimError;
