@@ -16,32 +16,8 @@
 //! stance foot in single support; moving linearly to the next stance foot in double support;
 //! after the last step, to the midpoint of the final feet.
 
+use crate::kinematics::Side;
 use crate::SimError;
-
-/// Which foot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Foot {
-    Right,
-    Left,
-}
-
-impl Foot {
-    /// The other foot.
-    pub fn other(self) -> Foot {
-        match self {
-            Foot::Right => Foot::Left,
-            Foot::Left => Foot::Right,
-        }
-    }
-
-    /// Sign of the foot's lateral position: right is `-y`.
-    pub fn side_sign(self) -> f64 {
-        match self {
-            Foot::Right => -1.0,
-            Foot::Left => 1.0,
-        }
-    }
-}
 
 /// Parameters of the walk (the defaults are the paper's timing, SPEC section 5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,7 +55,7 @@ pub enum Phase {
     /// Both feet on the ground. `step` is the number of swings completed so far.
     Double { step: usize },
     /// One foot swinging: swing `step` (1-based) of `swing`, with phase `s` in `[0, 1)`.
-    Single { step: usize, swing: Foot, s: f64 },
+    Single { step: usize, swing: Side, s: f64 },
 }
 
 impl Phase {
@@ -88,10 +64,10 @@ impl Phase {
         match self {
             Phase::Double { .. } => 0,
             Phase::Single {
-                swing: Foot::Right, ..
+                swing: Side::Right, ..
             } => 1,
             Phase::Single {
-                swing: Foot::Left, ..
+                swing: Side::Left, ..
             } => 2,
         }
     }
@@ -154,16 +130,16 @@ impl GaitPlan {
     }
 
     /// The foot that swings in swing `i` (1-based): right first, then alternating.
-    pub fn swing_foot(&self, i: usize) -> Foot {
+    pub fn swing_foot(&self, i: usize) -> Side {
         if i % 2 == 1 {
-            Foot::Right
+            Side::Right
         } else {
-            Foot::Left
+            Side::Left
         }
     }
 
     /// Where `foot` stands after `done` swings.
-    pub fn foothold(&self, foot: Foot, done: usize) -> Foothold {
+    pub fn foothold(&self, foot: Side, done: usize) -> Foothold {
         let p = &self.params;
         // Swings of this foot so far; footprint of swing i lands at min(i, steps - 1) * L.
         let last_swing = (1..=done.min(p.steps))
@@ -175,7 +151,7 @@ impl GaitPlan {
         };
         Foothold {
             x,
-            y: foot.side_sign() * p.foot_y,
+            y: foot.lateral_sign() * p.foot_y,
         }
     }
 
@@ -215,7 +191,7 @@ impl GaitPlan {
             let h = self.foothold(foot, step - 1);
             (h.x, h.y)
         };
-        let initial = mid(self.foothold(Foot::Right, 0), self.foothold(Foot::Left, 0));
+        let initial = mid(self.foothold(Side::Right, 0), self.foothold(Side::Left, 0));
         if tau < p.start - p.double_support {
             return initial;
         }
@@ -226,16 +202,16 @@ impl GaitPlan {
         match self.phase(tau) {
             Phase::Single { step, .. } => stance_of(step),
             Phase::Double { step } if step >= p.steps && tau >= self.end_time() => mid(
-                self.foothold(Foot::Right, p.steps),
-                self.foothold(Foot::Left, p.steps),
+                self.foothold(Side::Right, p.steps),
+                self.foothold(Side::Left, p.steps),
             ),
             Phase::Double { step } => {
                 let ds_start = p.start + (step - 1) as f64 * self.period() + p.single_support;
                 let s = ((tau - ds_start) / p.double_support).clamp(0.0, 1.0);
                 let to = if step >= p.steps {
                     mid(
-                        self.foothold(Foot::Right, p.steps),
-                        self.foothold(Foot::Left, p.steps),
+                        self.foothold(Side::Right, p.steps),
+                        self.foothold(Side::Left, p.steps),
                     )
                 } else {
                     stance_of(step + 1)
@@ -258,12 +234,12 @@ mod tests {
     fn footholds_advance_one_plate_per_step_and_close() {
         let g = plan();
         // After swing 1 the right foot is at L, after swing 2 the left foot at 2L, ...
-        assert_eq!(g.foothold(Foot::Right, 1).x, 0.3);
-        assert_eq!(g.foothold(Foot::Left, 1).x, 0.0);
-        assert!((g.foothold(Foot::Left, 2).x - 0.6).abs() < 1e-12);
+        assert_eq!(g.foothold(Side::Right, 1).x, 0.3);
+        assert_eq!(g.foothold(Side::Left, 1).x, 0.0);
+        assert!((g.foothold(Side::Left, 2).x - 0.6).abs() < 1e-12);
         // The closing (10th) swing brings the left foot beside the right at 9L.
-        let r = g.foothold(Foot::Right, 10);
-        let l = g.foothold(Foot::Left, 10);
+        let r = g.foothold(Side::Right, 10);
+        let l = g.foothold(Side::Left, 10);
         assert!((r.x - 2.7).abs() < 1e-12 && (l.x - 2.7).abs() < 1e-12);
         assert_eq!(r.y, -0.08);
         assert_eq!(l.y, 0.08);
@@ -275,7 +251,7 @@ mod tests {
         assert_eq!(g.phase(0.5), Phase::Double { step: 0 });
         match g.phase(1.35) {
             Phase::Single { step, swing, s } => {
-                assert_eq!((step, swing), (1, Foot::Right));
+                assert_eq!((step, swing), (1, Side::Right));
                 assert!((s - 0.5).abs() < 1e-12);
             }
             other => panic!("expected single support, got {other:?}"),

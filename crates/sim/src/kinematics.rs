@@ -62,6 +62,22 @@ impl Side {
             Side::Left => 1.0,
         }
     }
+
+    /// The other leg.
+    pub fn other(self) -> Side {
+        match self {
+            Side::Right => Side::Left,
+            Side::Left => Side::Right,
+        }
+    }
+
+    /// Index into `[right, left]` arrays.
+    pub fn index(self) -> usize {
+        match self {
+            Side::Right => 0,
+            Side::Left => 1,
+        }
+    }
 }
 
 /// Joint angles found by [`leg_ik`], in joint order (hip yaw, hip roll, hip pitch, knee,
