@@ -1,8 +1,44 @@
-//! zmp-core (placeholder until the pattern generator lands).
+//! `zmp-core`: the biped walking pattern generator of Kajita et al., "Biped Walking Pattern
+//! Generator allowing Auxiliary ZMP Control" (IROS 2006), for one horizontal axis at a time.
+//!
+//! How the modules fit together:
+//! - [`params`] and [`cart`]: the cart-table model (eq. 2-4) and its exact discretisation
+//!   (eq. 5); [`riccati`] solves the Riccati equation; [`preview`] turns them into the preview
+//!   gains `K`, `f_i` and the closed loop `A` (eq. 6-12); [`transfer`] gives `G(z)` (eq. 16).
+//! - [`generator`]: the closed-loop pattern generator driven by the internal signal `u`
+//!   (eq. 10-11), one step per control cycle.
+//! - [`inverse`]: the inverse system that maps the auxiliary ZMP `paux` to `uaux`, plain
+//!   (eq. 20-22), stabilised by pole assignment (eq. 23) and with reset (eq. 24).
+//! - [`reference`]: the reference ZMP of a step plan and its sampled track; [`virtual_time`]:
+//!   the preview input as a function of virtual time (eq. 25) and the search for the shifted
+//!   virtual time at a reset (eq. 28).
+//! - [`offline`]: one-axis offline runs reproducing the paper's figures.
+//!
+//! The per-cycle calls ([`AxisGenerator::step`], [`InverseSystem::step`], [`preview_input`],
+//! [`ReferenceTrack::value`], [`TauSearch::find`]) never allocate.
+//!
+//! The defaults are the paper's table (`R = 1e-10`); the printed eq. (16) corresponds to
+//! `Q/R = 1e3` for its third pole (see [`PreviewParams`]).
 
-/// Errors of the pattern generator.
-#[derive(Debug, thiserror::Error)]
-pub enum ZmpError {
-    #[error("invalid parameter {name}: {reason}")]
-    InvalidParameter { name: &'static str, reason: String },
-}
+pub mod cart;
+pub mod error;
+pub mod generator;
+pub mod inverse;
+pub mod offline;
+pub mod params;
+pub mod preview;
+pub mod reference;
+pub mod riccati;
+pub mod transfer;
+pub mod virtual_time;
+
+pub use cart::CartState;
+pub use error::ZmpError;
+pub use generator::AxisGenerator;
+pub use inverse::InverseSystem;
+pub use offline::{run, AuxSignal, InverseMode, OfflineConfig, OfflineRun, Sample};
+pub use params::PreviewParams;
+pub use preview::PreviewGains;
+pub use reference::{ReferenceTrack, StepPlan};
+pub use transfer::TransferFunction;
+pub use virtual_time::{preview_input, TauOutcome, TauSearch};

@@ -1,0 +1,64 @@
+//! Parameters of the preview controller (Section III.A, the table after eq. 9).
+
+use crate::error::{invalid, non_negative, positive, ZmpError};
+
+/// Physical and controller parameters of one axis of the preview pattern generator.
+///
+/// The defaults are the paper's table: `g = 9.8`, `zc = 0.8`, `dt = 0.005`, `Q = 1`,
+/// `R = 1e-10`, `N = 320` (1.6 s of preview).
+///
+/// Note on eq. (16): the third pole 0.8539 printed in the paper is obtained with `Q/R = 1e3`
+/// (e.g. `R = 1e-3`); with the table's `R = 1e-10` it is about 4e-6. The zeros and the double
+/// pole do not depend on `R`. `R = 1e-10` stays the default because it tracks the reference ZMP
+/// to millimetres, whereas `R = 1e-3` leaves centimetres of error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreviewParams {
+    /// Gravity acceleration `g` [m/s^2] (eq. 2).
+    pub g: f64,
+    /// CoM height `z_h` [m] (eq. 2).
+    pub zc: f64,
+    /// Sampling time `dt` [s] (eq. 5).
+    pub dt: f64,
+    /// Weight `Q` of the ZMP tracking error in the cost of eq. (6).
+    pub q: f64,
+    /// Weight `R` of the input (cart speed) in the cost of eq. (6).
+    pub r: f64,
+    /// Number `N` of previewed samples (eq. 7, 12).
+    pub horizon: usize,
+}
+
+impl Default for PreviewParams {
+    fn default() -> Self {
+        Self {
+            g: 9.8,
+            zc: 0.8,
+            dt: 0.005,
+            q: 1.0,
+            r: 1e-10,
+            horizon: 320,
+        }
+    }
+}
+
+impl PreviewParams {
+    /// Checks every field; the error names the first offending one.
+    ///
+    /// `g`, `zc`, `dt` and `r` must be finite and `> 0`, `q` finite and `>= 0`,
+    /// `horizon >= 1`.
+    pub fn validate(&self) -> Result<(), ZmpError> {
+        positive("g", self.g)?;
+        positive("zc", self.zc)?;
+        positive("dt", self.dt)?;
+        non_negative("q", self.q)?;
+        positive("r", self.r)?;
+        if self.horizon == 0 {
+            return Err(invalid("horizon", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Natural frequency `w = sqrt(g / z_h)` of the linear inverted pendulum (eq. 2).
+    pub fn omega(&self) -> f64 {
+        (self.g / self.zc).sqrt()
+    }
+}

@@ -1,0 +1,231 @@
+//! Virtual time (Section V.B): the preview input as a function of `tau` (eq. 25) and the search
+//! for the shifted virtual time that keeps `u` continuous at a reset (eq. 28).
+//!
+//! When the track is sampled at the controller's `dt`, `pref(tau + j dt)` interpolates between
+//! samples `m + j` and `m + j + 1` with the *same* fraction for every `j` (`m = floor(tau/dt)`),
+//! so `gp(tau) = W(m) + alpha (W(m+1) - W(m))` with the window sums
+//! `W(m) = sum_j f_j pref[m + j]`: `gp` is exactly linear between grid points `m dt`. This gives
+//! a fast evaluation and exact roots by linear interpolation between grid points.
+
+use crate::preview::PreviewGains;
+use crate::reference::ReferenceTrack;
+
+/// `gp(tau) = sum_{j=1..N} f_j pref(tau + j dt)` (eq. 25); for `tau = k dt` this is `u^ref[k]`
+/// of eq. (12). Allocation-free.
+pub fn preview_input(gains: &PreviewGains, track: &ReferenceTrack, tau: f64) -> f64 {
+    let dt = gains.params().dt;
+    if track.dt() == dt {
+        let pos = tau / dt;
+        let m = pos.floor();
+        let alpha = pos - m;
+        let m = clamp_index(m, gains, track);
+        let w0 = window_sum(gains, track, m);
+        if alpha == 0.0 {
+            w0
+        } else {
+            w0 + alpha * (window_sum(gains, track, m + 1) - w0)
+        }
+    } else {
+        gains
+            .f()
+            .iter()
+            .enumerate()
+            .map(|(j, fj)| fj * track.value(tau + (j + 1) as f64 * dt))
+            .sum()
+    }
+}
+
+/// Grid index `m` as an integer, clamped to where the window sum can still change.
+fn clamp_index(m: f64, gains: &PreviewGains, track: &ReferenceTrack) -> i64 {
+    let lo = -(gains.f().len() as f64) - 2.0;
+    let hi = track.samples().len() as f64 + 1.0;
+    if m.is_nan() {
+        0
+    } else {
+        m.clamp(lo, hi) as i64
+    }
+}
+
+/// `W(m) = sum_{j=1..N} f_j S(m + j)` with `S(i) = pref[clamp(i, 0, n - 1)]`.
+fn window_sum(gains: &PreviewGains, track: &ReferenceTrack, m: i64) -> f64 {
+    let f = gains.f();
+    let prefix = gains.f_prefix();
+    let s = track.samples();
+    let n_f = f.len() as i64;
+    let last = s.len() as i64 - 1;
+    // j in 1..=jl: index <= 0 (first sample); j in jh..=N: index >= last (last sample).
+    let jl = (-m).clamp(0, n_f);
+    let jh = (last - m).clamp(jl + 1, n_f + 1);
+    let mut sum = 0.0;
+    if jl > 0 {
+        sum += s[0] * prefix[jl as usize];
+    }
+    if jh <= n_f {
+        sum += s[last as usize] * (prefix[n_f as usize] - prefix[jh as usize - 1]);
+    }
+    // Middle: j in jl+1 ..= jh-1, sample index m + j in 1..last-1 (or 0/last at the edges).
+    let j0 = (jl + 1) as usize;
+    let j1 = (jh - 1) as usize;
+    if j1 >= j0 {
+        let fs = &f[j0 - 1..j1];
+        let start = (m + j0 as i64) as usize;
+        let ss = &s[start..start + fs.len()];
+        sum += dot(fs, ss);
+    }
+    sum
+}
+
+/// Dot product with four independent accumulators (deterministic order).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Search for the virtual time of eq. (28) over `[tau, tau + window]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TauSearch {
+    /// Length of the searched interval after `tau` [s]; virtual time never runs backwards.
+    pub window: f64,
+}
+
+/// Result of [`TauSearch::find`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TauOutcome {
+    /// `gp(tau*) = target` at this `tau*`, the root nearest `tau + dt`.
+    Found(f64),
+    /// No root in the window; the caller keeps `tau + dt` and counts the failure.
+    NoRoot,
+}
+
+/// Maximum bisection steps when the track's `dt` differs from the controller's.
+const MAX_BISECTIONS: usize = 200;
+
+impl TauSearch {
+    /// Finds `tau*` in `[tau, tau + window]` with `gp(tau*) = target` (eq. 28), the root nearest
+    /// `tau + dt`. Allocation-free.
+    ///
+    /// `gp` is evaluated at the grid points `m dt_track` inside the window and at its ends. With
+    /// the track at the controller's `dt`, `gp` is linear between them and the root of each
+    /// bracketing segment is exact; otherwise the segment root is refined by bisection. The scan
+    /// stops as soon as no unvisited segment can hold a nearer root.
+    pub fn find(
+        &self,
+        gains: &PreviewGains,
+        track: &ReferenceTrack,
+        tau: f64,
+        target: f64,
+    ) -> TauOutcome {
+        let dt = gains.params().dt;
+        let h = track.dt();
+        let end = tau + self.window;
+        if !(tau.is_finite() && self.window.is_finite() && self.window >= 0.0 && target.is_finite())
+        {
+            return TauOutcome::NoRoot;
+        }
+        let exact = h == dt;
+        let aim = tau + dt;
+        let eval_grid = |m: i64| -> f64 {
+            if exact {
+                window_sum(gains, track, clamp_index(m as f64, gains, track)) - target
+            } else {
+                preview_input(gains, track, m as f64 * h) - target
+            }
+        };
+        let eval = |t: f64| preview_input(gains, track, t) - target;
+
+        let mut best: Option<(f64, f64)> = None; // (root, distance to aim)
+        let mut a = tau;
+        let mut ha = eval(tau);
+        let mut m = (tau / h).floor() as i64 + 1;
+        loop {
+            let grid = m as f64 * h;
+            let (b, hb) = if grid < end {
+                (grid, eval_grid(m))
+            } else {
+                (end, eval(end))
+            };
+            if b > a || (b == a && ha == 0.0) {
+                if let Some(root) = segment_root(a, ha, b, hb, aim, exact, &eval) {
+                    let d = (root - aim).abs();
+                    if best.is_none_or(|(_, bd)| d < bd) {
+                        best = Some((root, d));
+                    }
+                }
+            }
+            if b >= end {
+                break;
+            }
+            if let Some((_, bd)) = best {
+                if b - aim > bd {
+                    break;
+                }
+            }
+            a = b;
+            ha = hb;
+            m += 1;
+        }
+        match best {
+            Some((root, _)) => TauOutcome::Found(root),
+            None => TauOutcome::NoRoot,
+        }
+    }
+}
+
+/// The root of `h` on `[a, b]` nearest `aim`, given `h(a)`, `h(b)`; `None` without a sign change.
+fn segment_root(
+    a: f64,
+    ha: f64,
+    b: f64,
+    hb: f64,
+    aim: f64,
+    exact: bool,
+    eval: &impl Fn(f64) -> f64,
+) -> Option<f64> {
+    if ha == 0.0 && hb == 0.0 {
+        return Some(aim.clamp(a, b));
+    }
+    if ha == 0.0 {
+        return Some(a);
+    }
+    if hb == 0.0 {
+        return Some(b);
+    }
+    if (ha < 0.0) == (hb < 0.0) {
+        return None;
+    }
+    if exact {
+        let root = a + (b - a) * (ha / (ha - hb));
+        return Some(root.clamp(a, b));
+    }
+    let (mut lo, mut hlo, mut hi) = (a, ha, b);
+    for _ in 0..MAX_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        let hm = eval(mid);
+        if hm == 0.0 {
+            return Some(mid);
+        }
+        if (hm < 0.0) == (hlo < 0.0) {
+            lo = mid;
+            hlo = hm;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
