@@ -1,1 +1,34 @@
-//! Safe wrapper over mujoco-sys (placeholder).
+//! Small safe wrapper over `mujoco-sys`, the raw bindings to Debian's MuJoCo 2.2.2.
+//!
+//! - [`Model`] loads and owns a compiled `mjModel` (from an MJCF file, a string, or a string
+//!   plus extra in-memory files through MuJoCo's virtual file system). It is a cheap, clonable,
+//!   `Send + Sync` handle; the `mjModel` is freed when the last handle goes.
+//! - [`Data`] owns an `mjData` together with a handle to its [`Model`], so a long-running
+//!   simulation can simply own a `Data` (`data.model()` gives the model back). Stepping,
+//!   forward dynamics, kinematics, state access and contact queries live here; none of them
+//!   allocates.
+//! - Every load checks that the shared library's `mj_version()` equals the header version the
+//!   bindings were generated for ([`mujoco_sys::MJ_VERSION_HEADER`]).
+//! - On first load the crate installs MuJoCo error/warning handlers: warnings go to stderr
+//!   (instead of `MUJOCO_LOG.TXT` plus stdout); a fatal MuJoCo error prints its message to
+//!   stderr and aborts the process (MuJoCo's own handler would wait for Enter, then `exit(1)`;
+//!   MuJoCo cannot continue after such an error either way). Loads are serialised by a lock
+//!   because MuJoCo's compiler swaps these global handlers while it runs.
+//!
+//! All `unsafe` code of the workspace lives in `mujoco-sys` and this crate; each block states
+//! why it is sound.
+
+mod contact;
+mod data;
+mod error;
+mod handlers;
+mod model;
+mod raw;
+mod types;
+mod vfs;
+
+pub use contact::Contact;
+pub use data::Data;
+pub use error::{check_version, library_version, MjError};
+pub use model::Model;
+pub use types::{GeomType, JointType, ObjType, Warning};
