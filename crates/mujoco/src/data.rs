@@ -111,6 +111,11 @@ impl Data {
     }
 
     /// Advances the simulation by one time step (`mj_step`).
+    ///
+    /// As in MuJoCo, quantities computed from positions (`xpos`, `site_xpos`, `subtree_com`,
+    /// contacts, sensors, ...) afterwards belong to the state at the *start* of the step;
+    /// `qpos`/`qvel`/`time` are the integrated ones. Call [`Data::forward`] (or
+    /// [`Data::kinematics`]) to bring the derived quantities up to date when that matters.
     pub fn step(&mut self) {
         self.run(mujoco_sys::mj_step);
     }

@@ -181,3 +181,25 @@ fn step_moves_time_and_ctrl_is_writable() {
     d.reset();
     assert_eq!((d.qpos()[0], d.time()), (0.0, 0.0));
 }
+
+#[test]
+fn concurrent_loads_keep_their_own_results() {
+    let bad_ref = r#"<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body>
+        </worldbody><actuator><motor joint="nope"/></actuator></mujoco>"#;
+    let threads: Vec<_> = (0..4)
+        .map(|_| {
+            std::thread::spawn(move || {
+                for _ in 0..20 {
+                    assert_eq!(Model::from_xml_str(PENDULUM).unwrap().nq(), 1);
+                    assert!(matches!(
+                        Model::from_xml_str(bad_ref),
+                        Err(MjError::Load { .. })
+                    ));
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().unwrap();
+    }
+}
