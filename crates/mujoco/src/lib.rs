@@ -12,8 +12,26 @@
 //! - On first load the crate installs MuJoCo error/warning handlers: warnings go to stderr
 //!   (instead of `MUJOCO_LOG.TXT` plus stdout); a fatal MuJoCo error prints its message to
 //!   stderr and aborts the process (MuJoCo's own handler would wait for Enter, then `exit(1)`;
-//!   MuJoCo cannot continue after such an error either way). Loads are serialised by a lock
-//!   because MuJoCo's compiler swaps these global handlers while it runs.
+//!   MuJoCo cannot continue after such an error either way). Loads are serialised by a lock,
+//!   so the handlers are installed before any load and the MJCF parser/compiler, which uses
+//!   process-global state, never runs twice at once. Stepping needs no lock.
+//!
+//! ```
+//! use mujoco::{Data, Model, ObjType};
+//!
+//! let model = Model::from_xml_str(
+//!     r#"<mujoco><worldbody><body name="ball" pos="0 0 1"><freejoint/>
+//!        <geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#,
+//! )?;
+//! let ball = model.name2id(ObjType::Body, "ball")?;
+//! let mut data = Data::new(&model);
+//! while data.time() < 0.1 {
+//!     data.step();
+//! }
+//! data.forward();
+//! assert!(data.xpos()[ball][2] < 1.0);
+//! # Ok::<(), mujoco::MjError>(())
+//! ```
 //!
 //! All `unsafe` code of the workspace lives in `mujoco-sys` and this crate; each block states
 //! why it is sound.
