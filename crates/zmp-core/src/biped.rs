@@ -101,6 +101,7 @@ impl BipedPattern {
             if !x.is_finite() {
                 return Err(ZmpError::NonFinite {
                     what: if axis == 0 { "initial x" } else { "initial y" },
+                    t: None,
                 });
             }
         }

@@ -20,6 +20,7 @@
 //! The defaults are the paper's table (`R = 1e-10`); the printed eq. (16) corresponds to
 //! `Q/R = 1e3` for its third pole (see [`PreviewParams`]).
 
+pub mod biped;
 pub mod cart;
 pub mod error;
 pub mod generator;
@@ -32,6 +33,7 @@ pub mod riccati;
 pub mod transfer;
 pub mod virtual_time;
 
+pub use biped::{AuxConfig, BipedCycle, BipedPattern, Reset};
 pub use cart::CartState;
 pub use error::ZmpError;
 pub use generator::AxisGenerator;
