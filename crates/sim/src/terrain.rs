@@ -1,0 +1,148 @@
+//! The ground the robot walks on: flat, or a row of flat plates of random height (SPEC section 5).
+//!
+//! Plate `i` covers `x` in `[(i - 0.5) L, (i + 0.5) L]` for a plate length `L` equal to the step
+//! length, so footstep `i` (at `x = i L`) lands in the middle of plate `i` and the only
+//! disturbance the controller meets is the touchdown height error. Plate 0 carries the initial
+//! stance and is at height 0. Before plate 0 and after the last plate the ground is flat at
+//! height 0 (run-outs of [`RUN_OUT_LENGTH`]), so the robot never walks off an edge. Every plate
+//! spans `y` in `[-PLATE_HALF_WIDTH, PLATE_HALF_WIDTH]`, wide enough for both feet.
+//!
+//! The heights come from `rand_chacha::ChaCha8Rng::seed_from_u64(seed)`: ChaCha8 is a portable
+//! generator, so the same seed gives the same plates on every machine (for the `rand` /
+//! `rand_chacha` versions pinned in `Cargo.lock`).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::SimError;
+
+/// Half of the plate width across the walking direction (m).
+pub const PLATE_HALF_WIDTH: f64 = 0.5;
+
+/// Length of the flat run-outs before the first and after the last plate (m).
+pub const RUN_OUT_LENGTH: f64 = 5.0;
+
+/// One flat plate: top surface at `height` for `x` in `[x_min, x_max)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plate {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub height: f64,
+}
+
+/// The terrain of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Terrain {
+    /// The plates in walking order; empty for flat ground.
+    pub plates: Vec<Plate>,
+    /// The amplitude `a` the heights were drawn with (0 for flat ground).
+    pub amplitude: f64,
+    /// The seed of the heights (`None` for flat ground).
+    pub seed: Option<u64>,
+}
+
+impl Terrain {
+    /// Flat ground at height 0 everywhere.
+    pub fn flat() -> Terrain {
+        Terrain {
+            plates: Vec::new(),
+            amplitude: 0.0,
+            seed: None,
+        }
+    }
+
+    /// `plate_count` plates of length `plate_length`; plate 0 at height 0, every other plate's
+    /// height drawn independently and uniformly in `[-amplitude, +amplitude]` (one draw per plate,
+    /// in order, from `ChaCha8Rng::seed_from_u64(seed)`).
+    ///
+    /// Errors: `amplitude` negative or not finite, `plate_length` not positive and finite,
+    /// `plate_count` zero.
+    pub fn random(
+        seed: u64,
+        amplitude: f64,
+        plate_length: f64,
+        plate_count: usize,
+    ) -> Result<Terrain, SimError> {
+        if !amplitude.is_finite() || amplitude < 0.0 {
+            return Err(SimError::BadInput(format!(
+                "terrain amplitude must be finite and >= 0, got {amplitude}"
+            )));
+        }
+        if !plate_length.is_finite() || plate_length <= 0.0 {
+            return Err(SimError::BadInput(format!(
+                "plate length must be finite and > 0, got {plate_length}"
+            )));
+        }
+        if plate_count == 0 {
+            return Err(SimError::BadInput("plate count must be at least 1".into()));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let plates = (0..plate_count)
+            .map(|i| {
+                let height = if i == 0 {
+                    0.0
+                } else {
+                    rng.random_range(-amplitude..=amplitude)
+                };
+                // (i - 0.5) and (i + 0.5) are exact, so neighbouring plates share their edge.
+                Plate {
+                    x_min: (i as f64 - 0.5) * plate_length,
+                    x_max: (i as f64 + 0.5) * plate_length,
+                    height,
+                }
+            })
+            .collect();
+        Ok(Terrain {
+            plates,
+            amplitude,
+            seed: Some(seed),
+        })
+    }
+
+    /// Height of the ground at `x`: the height of the plate containing `x`, 0 on the run-outs and
+    /// on flat ground (also for a non-finite `x`, which lies on no plate).
+    pub fn height_at(&self, x: f64) -> f64 {
+        self.plates
+            .iter()
+            .find(|p| p.x_min <= x && x < p.x_max)
+            .map_or(0.0, |p| p.height)
+    }
+
+    /// Lowest surface height of the terrain (0 for flat ground).
+    pub fn min_height(&self) -> f64 {
+        self.plates.iter().map(|p| p.height).fold(0.0, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_amplitude_gives_flat_plates() {
+        let t = Terrain::random(7, 0.0, 0.3, 5).unwrap();
+        assert!(t.plates.iter().all(|p| p.height == 0.0));
+    }
+
+    #[test]
+    fn plates_tile_the_walking_direction() {
+        let t = Terrain::random(1, 0.03, 0.3, 4).unwrap();
+        for (i, w) in t.plates.windows(2).enumerate() {
+            assert_eq!(w[0].x_max, w[1].x_min, "gap after plate {i}");
+        }
+        assert!((t.plates[0].x_min + 0.15).abs() < 1e-15);
+        assert!((t.plates[3].x_max - 1.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn height_at_finds_the_plate_and_the_run_outs() {
+        let t = Terrain::random(3, 0.03, 0.3, 4).unwrap();
+        for (i, p) in t.plates.iter().enumerate() {
+            assert_eq!(t.height_at(i as f64 * 0.3), p.height);
+        }
+        assert_eq!(t.height_at(-1.0), 0.0);
+        assert_eq!(t.height_at(2.0), 0.0);
+        assert_eq!(t.height_at(f64::NAN), 0.0);
+        assert_eq!(Terrain::flat().height_at(0.42), 0.0);
+    }
+}
