@@ -18,16 +18,21 @@ pub enum SimError {
     /// The pattern generator rejected its parameters or failed.
     #[error(transparent)]
     Zmp(#[from] zmp_core::ZmpError),
+    /// MuJoCo rejected the model, or the model lacks an object the simulation needs.
+    #[error(transparent)]
+    Model(#[from] mujoco::MjError),
     /// Anything else that stops a run.
     #[error("{0}")]
     Failed(String),
 }
 
 impl SimError {
-    /// Exit status of the command line: 2 for bad input, 3 for a run that could not complete.
+    /// Exit status of the command line: 2 for bad input (including a bad model), 3 for a run that could not complete.
     pub fn exit_status(&self) -> u8 {
         match self {
-            SimError::BadInput(_) | SimError::Io { .. } | SimError::Zmp(_) => 2,
+            SimError::BadInput(_) | SimError::Io { .. } | SimError::Zmp(_) | SimError::Model(_) => {
+                2
+            }
             SimError::Failed(_) => 3,
         }
     }

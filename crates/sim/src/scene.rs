@@ -1,0 +1,180 @@
+//! The simulated scene: the robot model with the ground of a [`Terrain`] put in.
+//!
+//! The robot file (`models/hrp2c/hrp2c.xml`) has no ground; a comment `<!-- TERRAIN -->` inside
+//! its `<worldbody>` marks the place. [`scene_xml`] replaces that marker by the ground geoms and
+//! [`load_scene`] compiles the result with MuJoCo.
+//!
+//! The ground is made of world geoms with `contype=0 conaffinity=1` (the robot's geoms have
+//! `contype=1 conaffinity=0`), so everything of the robot can touch the ground but nothing of
+//! the robot touches itself. Flat ground is one plane named [`GROUND_PLANE`]. Random terrain is
+//! one box per plate (`plate_<i>`, top at the plate height), a flat run-out box before and after
+//! the plates (`runout_start`, `runout_end`, top at 0), all standing on a plane
+//! [`GROUND_DEPTH`] below the lowest plate: stepping off the side of the plates is a fall onto
+//! that plane, not a fall into the void.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
+use crate::SimError;
+
+/// The marker in the robot file that the ground replaces.
+pub const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
+
+/// Name of the ground plane (flat ground, or the plane under the plates).
+pub const GROUND_PLANE: &str = "ground";
+
+/// Names of the two sole geoms of the robot (right, left): the only geoms that may touch the
+/// ground while the robot walks.
+pub const SOLE_GEOMS: [&str; 2] = ["RLEG_SOLE_BOX", "LLEG_SOLE_BOX"];
+
+/// How far the plane under the plates lies below the lowest plate top (m).
+pub const GROUND_DEPTH: f64 = 0.2;
+
+/// Half-size of the ground plane in x and y (m); it only matters for drawing.
+const PLANE_HALF_SIZE: f64 = 50.0;
+
+/// Contact attributes every ground geom carries.
+const GROUND_CONTACT: &str = r#"contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001""#;
+
+/// `<workspace>/models/hrp2c/hrp2c.xml`, located from this crate's source directory.
+pub fn default_model_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/hrp2c/hrp2c.xml")
+}
+
+/// The ground geoms of `terrain` as MJCF `<geom>` elements (one per line).
+pub fn ground_xml(terrain: &Terrain) -> String {
+    let mut xml = String::new();
+    if terrain.plates.is_empty() {
+        push_plane(&mut xml, 0.0);
+        return xml;
+    }
+    let bottom = terrain.min_height() - GROUND_DEPTH;
+    push_plane(&mut xml, bottom);
+    let first = terrain.plates[0].x_min;
+    let last = terrain.plates[terrain.plates.len() - 1].x_max;
+    push_box(
+        &mut xml,
+        "runout_start",
+        first - RUN_OUT_LENGTH,
+        first,
+        0.0,
+        bottom,
+        0,
+    );
+    for (i, p) in terrain.plates.iter().enumerate() {
+        push_box(
+            &mut xml,
+            &format!("plate_{i}"),
+            p.x_min,
+            p.x_max,
+            p.height,
+            bottom,
+            i + 1,
+        );
+    }
+    push_box(
+        &mut xml,
+        "runout_end",
+        last,
+        last + RUN_OUT_LENGTH,
+        0.0,
+        bottom,
+        0,
+    );
+    xml
+}
+
+fn push_plane(xml: &mut String, z: f64) {
+    // Writing to a String cannot fail.
+    let _ = writeln!(
+        xml,
+        r#"<geom name="{GROUND_PLANE}" type="plane" pos="0 0 {z}" size="{s} {s} 0.1" rgba="0.35 0.45 0.55 1" {GROUND_CONTACT}/>"#,
+        s = PLANE_HALF_SIZE
+    );
+}
+
+/// A box covering `x` in `[x_min, x_max]`, `|y| <= PLATE_HALF_WIDTH`, `z` in `[bottom, top]`;
+/// `shade` alternates the colour so that neighbouring plates can be told apart.
+fn push_box(
+    xml: &mut String,
+    name: &str,
+    x_min: f64,
+    x_max: f64,
+    top: f64,
+    bottom: f64,
+    shade: usize,
+) {
+    let grey = [0.55, 0.7][shade % 2];
+    let _ = writeln!(
+        xml,
+        r#"<geom name="{name}" type="box" pos="{x} 0 {z}" size="{hx} {PLATE_HALF_WIDTH} {hz}" rgba="{grey} {grey} {grey} 1" {GROUND_CONTACT}/>"#,
+        x = 0.5 * (x_min + x_max),
+        z = 0.5 * (top + bottom),
+        hx = 0.5 * (x_max - x_min),
+        hz = 0.5 * (top - bottom),
+    );
+}
+
+/// The scene text: `robot_xml` with its terrain marker replaced by the ground of `terrain`.
+/// Errors if the marker is missing or appears more than once.
+pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError> {
+    match robot_xml.matches(TERRAIN_MARKER).count() {
+        1 => Ok(robot_xml.replacen(TERRAIN_MARKER, &ground_xml(terrain), 1)),
+        n => Err(SimError::BadInput(format!(
+            "the robot model must contain the marker {TERRAIN_MARKER} exactly once (found {n})"
+        ))),
+    }
+}
+
+/// Reads the robot file at `model_path`, puts in the ground of `terrain` and compiles the scene.
+/// Errors: the file cannot be read ([`SimError::Io`]), has no terrain marker
+/// ([`SimError::BadInput`]), or MuJoCo rejects it ([`SimError::Model`]).
+pub fn load_scene(model_path: &Path, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
+    let robot_xml = std::fs::read_to_string(model_path).map_err(|source| SimError::Io {
+        path: model_path.to_owned(),
+        source,
+    })?;
+    let xml = scene_xml(&robot_xml, terrain)?;
+    Ok(mujoco::Model::from_xml_str(&xml)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_ground_is_one_plane_at_zero() {
+        let xml = ground_xml(&Terrain::flat());
+        assert_eq!(xml.lines().count(), 1);
+        assert!(xml.contains(r#"type="plane" pos="0 0 0""#));
+    }
+
+    #[test]
+    fn plates_become_boxes_between_two_run_outs() {
+        let terrain = Terrain::random(0, 0.03, 0.3, 3).unwrap();
+        let xml = ground_xml(&terrain);
+        let names: Vec<&str> = xml.lines().map(|l| l.split('"').nth(1).unwrap()).collect();
+        assert_eq!(
+            names,
+            [
+                GROUND_PLANE,
+                "runout_start",
+                "plate_0",
+                "plate_1",
+                "plate_2",
+                "runout_end"
+            ]
+        );
+    }
+
+    #[test]
+    fn the_marker_must_appear_exactly_once() {
+        let flat = Terrain::flat();
+        assert!(scene_xml("<mujoco/>", &flat).is_err());
+        let twice = format!("{TERRAIN_MARKER}{TERRAIN_MARKER}");
+        assert!(scene_xml(&twice, &flat).is_err());
+        let once = scene_xml(&format!("<a>{TERRAIN_MARKER}</a>"), &flat).unwrap();
+        assert!(once.starts_with("<a><geom name=\"ground\""));
+    }
+}
