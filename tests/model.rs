@@ -339,9 +339,9 @@ fn stands_5_s_in_half_sitting_on_flat_ground() {
     let (data, drift) = stand(&model, 5.0);
     assert!(drift < 0.01, "WAIST drifted {drift} m");
     // The leg servos are stiff: the joints hold their targets to within 0.01 rad under load.
-    for j in 0..12 {
+    for (j, name) in JOINTS.iter().enumerate().take(12) {
         let error = data.qpos()[7 + j] - data.ctrl()[j];
-        assert!(error.abs() < 0.01, "{} off by {error} rad", JOINTS[j]);
+        assert!(error.abs() < 0.01, "{name} off by {error} rad");
     }
     // Both soles carry the robot.
     let feet = SOLE_GEOMS.map(|n| id(&model, ObjType::Geom, n));
