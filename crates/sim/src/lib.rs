@@ -1,20 +1,31 @@
-//! The `sim` crate: command-line tools around `zmp-core`.
+//! The `sim` crate: the closed-loop humanoid simulator around `zmp-core`, and the offline tools.
 //!
-//! - [`kinematics`]: leg forward kinematics and closed-form inverse kinematics.
-//! - [`gait`]: the footstep plan, support phase and reference ZMP on virtual time.
-//! - [`swing`]: the swing-foot horizontal and height profile over a step.
-//! - [`cli`] holds the argument definitions; [`error`] the error type and exit status.
-//! - [`pattern_cmd`] runs one axis of the pattern generator offline (`sim pattern`).
-//! - [`walk_cmd`] is the default command: the simulated robot on flat or random terrain.
-//! - [`terrain`] describes the ground (flat or random plates).
+//! The world: [`terrain`] describes the ground (flat or random plates); [`scene`] puts it under
+//! the robot model and loads the scene with MuJoCo; [`robot`] resolves the robot's joints,
+//! feet and sensors once.
+//!
+//! The controller: [`gait`] is the footstep plan, support phase and reference ZMP on virtual
+//! time; [`swing`] the swing-foot profile; [`kinematics`] the leg forward and closed-form
+//! inverse kinematics; [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
+//! combines them with eq. (29) and the pattern generator every 5 ms; [`walk`] runs the
+//! closed loop with fall detection and sums it up.
+//!
+//! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
+//! status; [`pattern_cmd`] runs one axis offline (`sim pattern`); [`walk_cmd`] is the default
+//! command, a walk on flat or random terrain.
 
 pub mod cli;
+pub mod controller;
 pub mod error;
 pub mod gait;
 pub mod kinematics;
 pub mod pattern_cmd;
+pub mod robot;
+pub mod scene;
+pub mod sensing;
 pub mod swing;
 pub mod terrain;
+pub mod walk;
 pub mod walk_cmd;
 
 pub use error::SimError;
