@@ -1,0 +1,152 @@
+//! Preview input gp(tau) (eq. 25) and the virtual-time search (eq. 28).
+
+use zmp_core::{
+    preview_input, PreviewGains, PreviewParams, ReferenceTrack, StepPlan, TauOutcome, TauSearch,
+};
+
+fn setup() -> (PreviewGains, ReferenceTrack) {
+    let gains = PreviewGains::new(&PreviewParams::default()).unwrap();
+    let plan = StepPlan::fig5();
+    let track = ReferenceTrack::from_fn(0.005, 6.0, |t| plan.sagittal(t)).unwrap();
+    (gains, track)
+}
+
+/// eq. (25) evaluated term by term with the track's interpolation.
+fn naive_gp(gains: &PreviewGains, track: &ReferenceTrack, tau: f64) -> f64 {
+    let dt = gains.params().dt;
+    gains
+        .f()
+        .iter()
+        .enumerate()
+        .map(|(j, f)| f * track.value(tau + (j + 1) as f64 * dt))
+        .sum()
+}
+
+#[test]
+fn preview_input_matches_the_term_by_term_sum() {
+    let (gains, track) = setup();
+    for i in 0..1500 {
+        let tau = -0.3 + i as f64 * 0.00437;
+        let fast = preview_input(&gains, &track, tau);
+        let slow = naive_gp(&gains, &track, tau);
+        assert!(
+            (fast - slow).abs() <= 1e-11 * slow.abs().max(1.0),
+            "tau {tau}: {fast} vs {slow}"
+        );
+    }
+}
+
+#[test]
+fn reference_track_interpolates_and_holds() {
+    let track = ReferenceTrack::from_samples(0.5, vec![1.0, 3.0, 2.0]).unwrap();
+    assert_eq!(track.value(-1.0), 1.0);
+    assert_eq!(track.value(0.25), 2.0);
+    assert_eq!(track.value(0.75), 2.5);
+    assert_eq!(track.value(1.0), 2.0);
+    assert_eq!(track.value(10.0), 2.0);
+    assert_eq!(track.final_value(), 2.0);
+    assert!(ReferenceTrack::from_samples(0.5, vec![]).is_err());
+    assert!(ReferenceTrack::from_samples(0.0, vec![1.0]).is_err());
+    assert!(ReferenceTrack::from_samples(0.5, vec![1.0, f64::NAN]).is_err());
+}
+
+#[test]
+fn tau_search_hits_the_target() {
+    let (gains, track) = setup();
+    let search = TauSearch { window: 1.0 };
+    let mut found = 0;
+    for i in 0..200 {
+        let tau = 0.5 + i as f64 * 0.0071;
+        let target = preview_input(&gains, &track, tau + 0.0123 + (i % 7) as f64 * 0.05);
+        match search.find(&gains, &track, tau, target) {
+            TauOutcome::Found(ts) => {
+                found += 1;
+                assert!(ts >= tau && ts <= tau + 1.0);
+                let got = preview_input(&gains, &track, ts);
+                assert!(
+                    (got - target).abs() <= 1e-9 * target.abs(),
+                    "{got} vs {target}"
+                );
+            }
+            TauOutcome::NoRoot => panic!("a root exists by construction at tau {tau}"),
+        }
+    }
+    assert_eq!(found, 200);
+}
+
+#[test]
+fn tau_search_takes_the_root_nearest_tau_plus_dt() {
+    let (gains, track) = setup();
+    let search = TauSearch { window: 3.0 };
+    let dt = 0.005;
+    // Scan gp on a fine grid and collect all crossings of a target, then compare.
+    let tau = 1.0;
+    let target = preview_input(&gains, &track, 1.8);
+    let mut crossings = Vec::new();
+    let n = 30000;
+    let mut prev = preview_input(&gains, &track, tau) - target;
+    for i in 1..=n {
+        let t = tau + 3.0 * i as f64 / n as f64;
+        let h = preview_input(&gains, &track, t) - target;
+        if (h < 0.0) != (prev < 0.0) {
+            crossings.push(t);
+        }
+        prev = h;
+    }
+    println!("crossings of gp = gp(1.8) in [1, 4]: {crossings:?}");
+    assert!(crossings.len() >= 2, "need several roots for this test");
+    let nearest = crossings
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - tau - dt).abs().total_cmp(&(b - tau - dt).abs()))
+        .unwrap();
+    match search.find(&gains, &track, tau, target) {
+        TauOutcome::Found(ts) => assert!(
+            (ts - nearest).abs() < 3.0 / n as f64 + 1e-12,
+            "{ts} vs {nearest}"
+        ),
+        TauOutcome::NoRoot => panic!("expected a root"),
+    }
+}
+
+#[test]
+fn tau_search_reports_no_root_out_of_range() {
+    let (gains, track) = setup();
+    let search = TauSearch { window: 1.0 };
+    let (lo, hi) = (0..=1000).fold((f64::MAX, f64::MIN), |(lo, hi), i| {
+        let g = preview_input(&gains, &track, i as f64 * 0.006);
+        (lo.min(g), hi.max(g))
+    });
+    let span = hi - lo;
+    assert_eq!(
+        search.find(&gains, &track, 0.5, hi + span),
+        TauOutcome::NoRoot
+    );
+    assert_eq!(
+        search.find(&gains, &track, 0.5, lo - span),
+        TauOutcome::NoRoot
+    );
+    assert_eq!(
+        search.find(&gains, &track, 0.5, f64::NAN),
+        TauOutcome::NoRoot
+    );
+}
+
+#[test]
+fn tau_search_is_fast_enough() {
+    let (gains, track) = setup();
+    let search = TauSearch { window: 1.0 };
+    let target = preview_input(&gains, &track, 0.0) - 1.0; // no root: full scan
+    let start = std::time::Instant::now();
+    let reps = 200;
+    for i in 0..reps {
+        let out = search.find(&gains, &track, 0.5 + i as f64 * 1e-4, target);
+        assert_eq!(out, TauOutcome::NoRoot);
+    }
+    let per = start.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "TauSearch::find over a 1 s window, full scan: {:.1} us",
+        per * 1e6
+    );
+    assert!(per < 1e-3);
+}
