@@ -192,6 +192,11 @@ pub struct OfflineRun {
 /// the reset sample, `tau[k+1]` solves `gp(tau[k+1]) = uref[k] + uaux[k]` (eq. 27-28);
 /// otherwise `tau[k+1] = tau[k] + dt` (eq. 26).
 ///
+/// With tau adjust the ZMP cannot jump back from `pref + paux` at the reset (`u` is continuous
+/// and `p[k+1] - c A s[k] = c b u[k]`), so the error after the reset is a transient of a few
+/// centimetres that decays with the closed loop's `exp(-w dt)` poles (Fig. 12 run: 4.5 cm at the
+/// reset, back to the nominal ~5 mm about a second later).
+///
 /// The plain inverse legitimately diverges (Fig. 7): large numbers are recorded, and an error
 /// is returned only if a value becomes non-finite.
 pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
