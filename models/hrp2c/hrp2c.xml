@@ -43,7 +43,7 @@
     <general ctrllimited="true" forcelimited="true" gaintype="fixed" biastype="affine"/>
     <default class="leg">
       <joint armature="0.5"/>
-      <general gainprm="5000" biasprm="0 -5000 -100"/>
+      <general gainprm="20000" biasprm="0 -20000 -300"/>
     </default>
     <default class="chest">
       <joint armature="0.5"/>

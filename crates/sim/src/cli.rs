@@ -51,4 +51,16 @@ pub struct WalkArgs {
     /// Plate height amplitude in metres (random terrain).
     #[arg(long, default_value_t = 0.03)]
     pub amplitude: f64,
+    /// Number of steps (swing phases, the closing step included).
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Keep everything but eq. (28): stabilised inverse system only, no reset.
+    #[arg(long)]
+    pub no_tau_adjust: bool,
+    /// Switch the eq. (29) feedback off (open-loop pattern).
+    #[arg(long)]
+    pub no_feedback: bool,
+    /// Write the run's summary as JSON to this file.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
 }

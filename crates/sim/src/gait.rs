@@ -183,9 +183,8 @@ impl GaitPlan {
     pub fn reference_zmp(&self, tau: f64) -> (f64, f64) {
         let p = &self.params;
         let mid = |a: Foothold, b: Foothold| ((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
-        let lerp = |a: (f64, f64), b: (f64, f64), s: f64| {
-            (a.0 + (b.0 - a.0) * s, a.1 + (b.1 - a.1) * s)
-        };
+        let lerp =
+            |a: (f64, f64), b: (f64, f64), s: f64| (a.0 + (b.0 - a.0) * s, a.1 + (b.1 - a.1) * s);
         let stance_of = |step: usize| {
             let foot = self.swing_foot(step).other();
             let h = self.foothold(foot, step - 1);

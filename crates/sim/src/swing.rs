@@ -18,7 +18,7 @@ pub fn min_jerk(x: f64) -> f64 {
 
 /// Fraction of the horizontal distance covered at phase `s`.
 pub fn swing_horizontal(s: f64) -> f64 {
-    min_jerk((s - 0.1) / 0.7)
+    min_jerk(s)
 }
 
 /// Sole height at phase `s`, lifting off at `z_start`, peaking at `z_peak`, landing at `z_end`.

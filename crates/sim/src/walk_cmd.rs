@@ -1,11 +1,161 @@
-//! The default command: placeholder until the simulation lands.
+//! The default command: one closed-loop walk on flat or random terrain, a short human summary
+//! on stdout, optionally the summary as JSON. Exit status 0 walked, 1 fell, 2 bad input.
 
+use std::path::Path;
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
 
-use crate::{cli::WalkArgs, SimError};
+use serde::Serialize;
 
-pub fn run(_args: &WalkArgs) -> Result<ExitCode, SimError> {
-    Err(SimError::Failed(
-        "the simulation is not implemented yet".into(),
-    ))
+use crate::cli::{TerrainKind, WalkArgs};
+use crate::controller::ControllerConfig;
+use crate::scene::{default_model_path, load_scene};
+use crate::terrain::Terrain;
+use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkResult};
+use crate::SimError;
+
+/// Plate length of the random terrain: one footstep per plate (SPEC section 5).
+pub const PLATE_LENGTH: f64 = 0.30;
+
+/// The JSON summary of a walk (`--summary`).
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub outcome: &'static str,
+    pub fall_time: Option<f64>,
+    pub fall_reason: Option<crate::walk::FallReason>,
+    pub steps_completed: usize,
+    pub sim_time: f64,
+    pub time_shift: f64,
+    pub resets: usize,
+    pub tau_adjust_failures: usize,
+    pub max_zmp_error: f64,
+    pub ik_clamps: usize,
+    pub terrain: &'static str,
+    pub seed: u64,
+    pub amplitude: f64,
+    pub variant: &'static str,
+    pub wall_time_s: f64,
+    pub physics_steps_per_s: f64,
+}
+
+impl Summary {
+    fn new(args: &WalkArgs, variant: Variant, r: &WalkResult) -> Summary {
+        let (outcome, fall_time, fall_reason) = match r.outcome {
+            Outcome::Walked => ("walked", None, None),
+            Outcome::Fell { time, reason } => ("fell", Some(time), Some(reason)),
+            Outcome::Interrupted => ("interrupted", None, None),
+        };
+        Summary {
+            outcome,
+            fall_time,
+            fall_reason,
+            steps_completed: r.steps_completed,
+            sim_time: r.sim_time,
+            time_shift: r.time_shift,
+            resets: r.resets,
+            tau_adjust_failures: r.tau_adjust_failures,
+            max_zmp_error: r.max_zmp_error,
+            ik_clamps: r.ik_clamps,
+            terrain: match args.terrain {
+                TerrainKind::Flat => "flat",
+                TerrainKind::Random => "random",
+            },
+            seed: args.seed,
+            amplitude: args.amplitude,
+            variant: variant.name(),
+            wall_time_s: r.wall_time_s,
+            physics_steps_per_s: r.physics_steps as f64 / r.wall_time_s.max(1e-9),
+        }
+    }
+}
+
+/// The variant the flags select.
+pub fn variant(args: &WalkArgs) -> Variant {
+    if args.no_feedback {
+        Variant::OpenLoop
+    } else if args.no_tau_adjust {
+        Variant::NoTau
+    } else {
+        Variant::Tau
+    }
+}
+
+/// The terrain the flags select.
+pub fn terrain(args: &WalkArgs) -> Result<Terrain, SimError> {
+    match args.terrain {
+        TerrainKind::Flat => Ok(Terrain::flat()),
+        TerrainKind::Random => Terrain::random(
+            args.seed,
+            args.amplitude,
+            PLATE_LENGTH,
+            args.steps.max(1) + 2,
+        ),
+    }
+}
+
+pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
+    if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
+        return Err(SimError::BadInput(format!(
+            "--amplitude must be a finite non-negative number of metres, got {}",
+            args.amplitude
+        )));
+    }
+    if let Some(path) = &args.summary {
+        check_writable(path)?;
+    }
+    let variant = variant(args);
+    let terrain = terrain(args)?;
+    let model = load_scene(&default_model_path(), &terrain)?;
+    let mut config = ControllerConfig::default();
+    config.gait.steps = args.steps;
+    let config = variant.apply(config);
+    let stop = AtomicBool::new(false);
+    let result = run_walk(&model, config, &mut NoObserver, &stop)?;
+    let summary = Summary::new(args, variant, &result);
+    println!(
+        "{} ({} variant, {} terrain, seed {}, amplitude {} m): {} of {} steps, sim time {:.2} s, \
+         time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, {:.0} physics steps/s",
+        summary.outcome,
+        summary.variant,
+        summary.terrain,
+        summary.seed,
+        summary.amplitude,
+        summary.steps_completed,
+        args.steps,
+        summary.sim_time,
+        summary.time_shift,
+        summary.resets,
+        summary.max_zmp_error,
+        summary.ik_clamps,
+        summary.physics_steps_per_s,
+    );
+    if let Some(t) = summary.fall_time {
+        println!("fell at t = {t:.3} s ({:?})", summary.fall_reason);
+    }
+    if let Some(path) = &args.summary {
+        let json = serde_json::to_string_pretty(&summary)
+            .map_err(|e| SimError::Failed(format!("summary: {e}")))?;
+        std::fs::write(path, json + "\n").map_err(|source| SimError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    Ok(match result.outcome {
+        Outcome::Walked => ExitCode::SUCCESS,
+        Outcome::Fell { .. } | Outcome::Interrupted => ExitCode::from(1),
+    })
+}
+
+/// Fails with a clear error, before any simulation, if `path` cannot be written.
+fn check_writable(path: &Path) -> Result<(), SimError> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .map(drop)
+        .map_err(|source| SimError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
 }

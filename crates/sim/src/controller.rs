@@ -1,0 +1,404 @@
+//! The walking controller of SPEC section 5, run every 5 ms.
+//!
+//! Each cycle:
+//! 1. eq. (29) turns the measured body lean, its rate and the ZMP error into the auxiliary
+//!    ZMP of both axes: `paux = k1 theta + k2 theta' + k3 (pref - p)`, with the forward lean
+//!    for `x` and the sideways lean for `y`;
+//! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
+//!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
+//!    adjusts virtual time (eq. 24, 28);
+//! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
+//!    and swing foot targets; the pattern CoM gives the waist position that puts the
+//!    whole-body CoM on it (solved on a scratch copy of the model's kinematics);
+//! 4. closed-form leg inverse kinematics turns waist and sole poses into joint targets for the
+//!    position servos; chest, head and arms hold the half-sitting posture.
+//!
+//! Touchdown handling (switchable, applied to every variant alike): the swing foot stops
+//! descending where it meets the ground, and a foot that has not met the ground at the
+//! planned touchdown keeps descending slowly until it does; the foot then stands at the height
+//! where it landed. The controller knows nothing of the terrain beyond those touchdowns.
+
+use mujoco::{Data, Model};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
+
+use crate::gait::{GaitParams, GaitPlan, Phase};
+use crate::kinematics::{leg_ik_limited, LegGeometry, Side};
+use crate::robot::RobotIndex;
+use crate::sensing::Measurement;
+use crate::swing::{swing_height, swing_horizontal};
+use crate::SimError;
+
+/// Feedback gains of eq. (29), the same for both axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedbackGains {
+    /// On the body lean [m/rad].
+    pub k1: f64,
+    /// On the body lean rate [m s/rad].
+    pub k2: f64,
+    /// On the ZMP error `pref - p` [-].
+    pub k3: f64,
+}
+
+/// Everything that configures the controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Preview control parameters (the paper's table by default).
+    pub preview: PreviewParams,
+    /// Footstep plan and timing.
+    pub gait: GaitParams,
+    /// eq. (29) gains; `None` switches the feedback off (open-loop pattern).
+    pub feedback: Option<FeedbackGains>,
+    /// Stabilised inverse system and tau adjust (eq. 23, 28).
+    pub aux: AuxConfig,
+    /// Swing-foot clearance above the higher of lift-off and nominal ground [m].
+    pub swing_clearance: f64,
+    /// Touchdown handling (see the module doc).
+    pub touchdown: bool,
+    /// Vertical force [N] above which a descending swing foot counts as landed.
+    pub touchdown_force: f64,
+    /// Speed [m/s] at which a foot that has not landed keeps descending.
+    pub search_speed: f64,
+    /// Lowest sole height [m] the touchdown search goes to.
+    pub search_depth: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            preview: PreviewParams::default(),
+            gait: GaitParams::default(),
+            feedback: Some(FeedbackGains {
+                k1: -0.05,
+                k2: -0.01,
+                k3: 0.0,
+            }),
+            aux: AuxConfig {
+                poles: [0.95, 0.951, 0.0],
+                tau_adjust: Some(0.05),
+                tau_window: 1.0,
+            },
+            swing_clearance: 0.07,
+            touchdown: true,
+            touchdown_force: 60.0,
+            search_speed: 0.3,
+            search_depth: 0.06,
+        }
+    }
+}
+
+/// What one cycle decided, for logs and summaries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleReport {
+    /// Virtual time of this cycle.
+    pub tau: f64,
+    /// Virtual time of the targets just commanded (the next cycle's).
+    pub tau_next: f64,
+    /// Support phase at `tau_next`.
+    pub phase: Phase,
+    /// Reference ZMP `pref(tau)` `[x, y]`.
+    pub pref: [f64; 2],
+    /// Auxiliary ZMP of eq. (29) `[x, y]`.
+    pub paux: [f64; 2],
+    /// Inverse-system output `[x, y]`.
+    pub uaux: [f64; 2],
+    /// Pattern CoM `[x, y]` commanded for the next cycle.
+    pub com_ref: [f64; 2],
+    /// Sole-centre targets `[right, left]`.
+    pub footholds: [[f64; 3]; 2],
+    /// A reset happened this cycle (with its tau jump).
+    pub reset: Option<zmp_core::Reset>,
+}
+
+/// Per-foot touchdown state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FootState {
+    /// Height of the ground where this foot last landed (0 until it lands elsewhere).
+    ground_z: f64,
+    /// The current swing of this foot has met the ground.
+    landed: bool,
+    /// Target height of a foot searching for the ground after the planned touchdown.
+    search_z: f64,
+}
+
+/// The closed-loop walking controller.
+pub struct WalkController {
+    config: ControllerConfig,
+    robot: RobotIndex,
+    legs: LegGeometry,
+    plan: GaitPlan,
+    pattern: BipedPattern,
+    /// Kinematics-only copy of the robot to find the waist that puts the CoM on the pattern.
+    scratch: Data,
+    /// Waist minus whole-body CoM, horizontal, from the last solve.
+    waist_offset: [f64; 2],
+    /// Waist height above the support in half-sitting.
+    waist_height: f64,
+    feet: [FootState; 2],
+    /// Swing count of the last cycle's phase, to detect lift-off.
+    last_swing: Option<(usize, Side)>,
+    /// Joint targets in [`crate::robot::JOINT_NAMES`] order.
+    targets: [f64; 30],
+    ik_clamps: usize,
+}
+
+impl WalkController {
+    /// A controller for the robot standing in `data` (half-sitting, settled): the pattern
+    /// starts at its measured CoM.
+    pub fn new(
+        config: ControllerConfig,
+        model: &Model,
+        data: &Data,
+        robot: RobotIndex,
+    ) -> Result<WalkController, SimError> {
+        let plan = GaitPlan::new(config.gait)?;
+        let gains = PreviewGains::new(&config.preview)?;
+        let dt = config.preview.dt;
+        let span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
+        let track_x = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).0)?;
+        let track_y = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).1)?;
+        let com = data.subtree_com()[robot.waist_body];
+        let pattern = BipedPattern::new(gains, [track_x, track_y], [com[0], com[1]], config.aux)?;
+        let waist = data.xpos()[robot.waist_body];
+        let soles = robot.sole_site.map(|s| data.site_xpos()[s]);
+        let waist_height = waist[2] - 0.5 * (soles[0][2] + soles[1][2]);
+        let mut targets = robot.half_sitting;
+        for side in [Side::Right, Side::Left] {
+            for (t, adr) in targets[RobotIndex::leg_joints(side)]
+                .iter_mut()
+                .zip(&robot.joint_qpos[RobotIndex::leg_joints(side)])
+            {
+                *t = data.qpos()[*adr];
+            }
+        }
+        let mut scratch = Data::new(model);
+        scratch.qpos_mut().copy_from_slice(data.qpos());
+        Ok(WalkController {
+            waist_offset: [waist[0] - com[0], waist[1] - com[1]],
+            waist_height,
+            feet: [FootState {
+                ground_z: 0.0,
+                landed: true,
+                search_z: 0.0,
+            }; 2],
+            last_swing: None,
+            targets,
+            ik_clamps: 0,
+            config,
+            robot,
+            legs: LegGeometry::default(),
+            plan,
+            pattern,
+            scratch,
+        })
+    }
+
+    /// The footstep plan.
+    pub fn plan(&self) -> &GaitPlan {
+        &self.plan
+    }
+
+    /// The pattern generator (virtual time, resets, tracks).
+    pub fn pattern(&self) -> &BipedPattern {
+        &self.pattern
+    }
+
+    /// Joint targets for the servos, in [`crate::robot::JOINT_NAMES`] order.
+    pub fn targets(&self) -> &[f64; 30] {
+        &self.targets
+    }
+
+    /// Number of IK targets clamped to reach or to joint limits so far.
+    pub fn ik_clamps(&self) -> usize {
+        self.ik_clamps
+    }
+
+    /// One control cycle from the measurement `m`. Allocation-free.
+    pub fn cycle(&mut self, m: &Measurement) -> Result<CycleReport, SimError> {
+        let tau = self.pattern.tau();
+        let pref = self.plan.reference_zmp(tau);
+        let pref = [pref.0, pref.1];
+        let paux = match (self.config.feedback, m.zmp) {
+            (Some(g), Some(p)) => {
+                [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * (pref[a] - p[a]))
+            }
+            (Some(g), None) => [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a]),
+            (None, _) => [0.0; 2],
+        };
+        if paux.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::Failed(format!(
+                "non-finite auxiliary ZMP at tau = {tau:.3} s (lean {:?}, zmp {:?})",
+                m.lean, m.zmp
+            )));
+        }
+        let out = self.pattern.step(paux);
+        let tau_next = self.pattern.tau();
+        let phase = self.plan.phase(tau_next);
+        let footholds = self.foot_targets(phase, m);
+        let com_ref = [out.next[0].x, out.next[1].x];
+        let weight_left = self.left_support_weight(tau_next, &footholds);
+        let support_z = footholds[0][2] + weight_left * (footholds[1][2] - footholds[0][2]);
+        let support_z = if matches!(phase, Phase::Single { .. }) {
+            // Only the stance foot's ground counts while the other foot swings.
+            let stance = if weight_left > 0.5 { 1 } else { 0 };
+            self.feet[stance].ground_z
+        } else {
+            support_z
+        };
+        self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds)?;
+        Ok(CycleReport {
+            tau: out.tau,
+            tau_next,
+            phase,
+            pref,
+            paux,
+            uaux: out.uaux,
+            com_ref,
+            footholds,
+            reset: out.reset,
+        })
+    }
+
+    /// Fraction of the support on the left foot implied by the reference ZMP at `tau`.
+    fn left_support_weight(&self, tau: f64, footholds: &[[f64; 3]; 2]) -> f64 {
+        let y = self.plan.reference_zmp(tau).1;
+        let span = footholds[1][1] - footholds[0][1];
+        if span.abs() < 1e-6 {
+            0.5
+        } else {
+            ((y - footholds[0][1]) / span).clamp(0.0, 1.0)
+        }
+    }
+
+    /// Sole-centre targets `[right, left]` at the phase of virtual time, with touchdown
+    /// handling.
+    fn foot_targets(&mut self, phase: Phase, m: &Measurement) -> [[f64; 3]; 2] {
+        let dt = self.config.preview.dt;
+        let swing = match phase {
+            Phase::Single { step, swing, s } => Some((step, swing, s)),
+            Phase::Double { .. } => None,
+        };
+        // Lift-off of a new swing.
+        if let Some((step, side, _)) = swing {
+            if self.last_swing != Some((step, side)) {
+                let foot = &mut self.feet[side.index()];
+                foot.landed = false;
+                foot.search_z = 0.0;
+            }
+        }
+        self.last_swing = swing.map(|(step, side, _)| (step, side));
+        let done = match phase {
+            Phase::Single { step, .. } => step - 1,
+            Phase::Double { step } => step,
+        };
+        let mut out = [[0.0; 3]; 2];
+        for side in [Side::Right, Side::Left] {
+            let i = side.index();
+            let cfg = &self.config;
+            let foot = &mut self.feet[i];
+            let touching = m.foot_fz[i] > cfg.touchdown_force;
+            let contact_z = m.foot_ground_z[i].unwrap_or(foot.ground_z);
+            match swing {
+                Some((step, s_side, s)) if s_side == side => {
+                    let from = self.plan.foothold(side, step - 1);
+                    let to = self.plan.foothold(side, step);
+                    let h = swing_horizontal(s);
+                    let peak = foot.ground_z.max(0.0) + cfg.swing_clearance;
+                    let mut z = swing_height(s, foot.ground_z, peak, 0.0);
+                    if cfg.touchdown && s > 0.6 && (foot.landed || touching) {
+                        if !foot.landed {
+                            foot.landed = true;
+                            foot.ground_z = contact_z;
+                        }
+                        z = z.max(foot.ground_z);
+                    }
+                    out[i] = [
+                        from.x + (to.x - from.x) * h,
+                        from.y + (to.y - from.y) * h,
+                        z,
+                    ];
+                }
+                _ => {
+                    let hold = self.plan.foothold(side, done);
+                    if cfg.touchdown && !foot.landed {
+                        if touching {
+                            foot.landed = true;
+                            foot.ground_z = contact_z;
+                        } else {
+                            foot.search_z =
+                                (foot.search_z - cfg.search_speed * dt).max(-cfg.search_depth);
+                            foot.ground_z = foot.search_z;
+                        }
+                    } else if !cfg.touchdown {
+                        foot.ground_z = 0.0;
+                        foot.landed = true;
+                    }
+                    out[i] = [hold.x, hold.y, foot.ground_z];
+                }
+            }
+        }
+        out
+    }
+
+    /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
+    /// waist height `waist_z`, and the leg joint targets for the sole targets.
+    fn solve_whole_body(
+        &mut self,
+        com_ref: [f64; 2],
+        waist_z: f64,
+        footholds: &[[f64; 3]; 2],
+    ) -> Result<(), SimError> {
+        const ITERATIONS: usize = 2;
+        let mut waist = [
+            com_ref[0] + self.waist_offset[0],
+            com_ref[1] + self.waist_offset[1],
+        ];
+        for iteration in 0..=ITERATIONS {
+            let pose = Isometry3::from_parts(
+                Translation3::new(waist[0], waist[1], waist_z),
+                UnitQuaternion::identity(),
+            );
+            let mut clamped = false;
+            for side in [Side::Right, Side::Left] {
+                let f = footholds[side.index()];
+                let sole = Isometry3::from_parts(
+                    Translation3::new(f[0], f[1], f[2]),
+                    UnitQuaternion::identity(),
+                );
+                let limits = self.robot.leg_limits(side);
+                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)
+                    .map_err(|e| SimError::Failed(format!("inverse kinematics: {e}")))?;
+                clamped |= ik.clamped;
+                self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
+            }
+            if iteration == ITERATIONS {
+                self.ik_clamps += usize::from(clamped);
+                break;
+            }
+            let com = self.scratch_com(&pose);
+            waist[0] += com_ref[0] - com[0];
+            waist[1] += com_ref[1] - com[1];
+        }
+        self.waist_offset = [waist[0] - com_ref[0], waist[1] - com_ref[1]];
+        Ok(())
+    }
+
+    /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets.
+    fn scratch_com(&mut self, pose: &Isometry3<f64>) -> [f64; 3] {
+        let root = self.robot.root_qpos;
+        let q = self.scratch.qpos_mut();
+        q[root] = pose.translation.x;
+        q[root + 1] = pose.translation.y;
+        q[root + 2] = pose.translation.z;
+        let r = pose.rotation;
+        q[root + 3] = r.w;
+        q[root + 4] = r.i;
+        q[root + 5] = r.j;
+        q[root + 6] = r.k;
+        for (adr, target) in self.robot.joint_qpos.iter().zip(self.targets) {
+            q[*adr] = target;
+        }
+        self.scratch.kinematics_and_com();
+        self.scratch.subtree_com()[self.robot.waist_body]
+    }
+}

@@ -1,0 +1,136 @@
+//! The robot as the controller sees it: ids and addresses resolved once from the loaded model
+//! (joints, actuators, feet, sensors) and the half-sitting posture.
+
+use mujoco::{Model, ObjType};
+
+use crate::kinematics::Side;
+use crate::SimError;
+
+/// The 30 actuated joints in model order (HRP-2 names; the actuators share them).
+pub const JOINT_NAMES: [&str; 30] = [
+    "RLEG_JOINT0",
+    "RLEG_JOINT1",
+    "RLEG_JOINT2",
+    "RLEG_JOINT3",
+    "RLEG_JOINT4",
+    "RLEG_JOINT5",
+    "LLEG_JOINT0",
+    "LLEG_JOINT1",
+    "LLEG_JOINT2",
+    "LLEG_JOINT3",
+    "LLEG_JOINT4",
+    "LLEG_JOINT5",
+    "CHEST_JOINT0",
+    "CHEST_JOINT1",
+    "HEAD_JOINT0",
+    "HEAD_JOINT1",
+    "RARM_JOINT0",
+    "RARM_JOINT1",
+    "RARM_JOINT2",
+    "RARM_JOINT3",
+    "RARM_JOINT4",
+    "RARM_JOINT5",
+    "RARM_JOINT6",
+    "LARM_JOINT0",
+    "LARM_JOINT1",
+    "LARM_JOINT2",
+    "LARM_JOINT3",
+    "LARM_JOINT4",
+    "LARM_JOINT5",
+    "LARM_JOINT6",
+];
+
+/// Index in [`JOINT_NAMES`] of the first joint of each leg, `[right, left]`.
+const LEG_FIRST_JOINT: [usize; 2] = [0, 6];
+
+/// Ids and addresses of everything the controller reads or drives.
+#[derive(Debug, Clone)]
+pub struct RobotIndex {
+    /// The free-floating base body.
+    pub waist_body: usize,
+    /// `qpos` address of the free joint (position then quaternion).
+    pub root_qpos: usize,
+    /// `qpos` address of each of the 30 joints, in [`JOINT_NAMES`] order.
+    pub joint_qpos: [usize; 30],
+    /// Actuator id driving each of the 30 joints.
+    pub actuator: [usize; 30],
+    /// Ankle-roll body of each foot, `[right, left]`.
+    pub foot_body: [usize; 2],
+    /// Sole geom of each foot, `[right, left]`.
+    pub sole_geom: [usize; 2],
+    /// Sole-centre site of each foot, `[right, left]`.
+    pub sole_site: [usize; 2],
+    /// Waist orientation sensor (framequat, w x y z).
+    pub imu_quat: usize,
+    /// Waist gyro (body-frame angular velocity).
+    pub imu_gyro: usize,
+    /// Keyframe of the half-sitting posture.
+    pub half_sitting_key: usize,
+    /// Joint angles of the half-sitting posture, in [`JOINT_NAMES`] order.
+    pub half_sitting: [f64; 30],
+    /// Joint limits `[lo, hi]` in [`JOINT_NAMES`] order.
+    pub joint_range: [[f64; 2]; 30],
+}
+
+impl RobotIndex {
+    /// Resolves every name; an unknown name is an error naming it.
+    pub fn new(model: &Model) -> Result<RobotIndex, SimError> {
+        let id = |kind, name| model.name2id(kind, name).map_err(SimError::from);
+        let mut joint_qpos = [0; 30];
+        let mut actuator = [0; 30];
+        let mut joint_range = [[0.0; 2]; 30];
+        for (i, name) in JOINT_NAMES.iter().enumerate() {
+            let j = id(ObjType::Joint, name)?;
+            joint_qpos[i] = to_index(model.jnt_qposadr()[j])?;
+            joint_range[i] = model.jnt_range()[j];
+            actuator[i] = id(ObjType::Actuator, name)?;
+        }
+        let root = id(ObjType::Joint, "root")?;
+        let key = id(ObjType::Key, "half_sitting")?;
+        let key_qpos = model.key_qpos(key)?;
+        let mut half_sitting = [0.0; 30];
+        for (q, adr) in half_sitting.iter_mut().zip(joint_qpos) {
+            *q = key_qpos[adr];
+        }
+        Ok(RobotIndex {
+            waist_body: id(ObjType::Body, "WAIST")?,
+            root_qpos: to_index(model.jnt_qposadr()[root])?,
+            joint_qpos,
+            actuator,
+            foot_body: [
+                id(ObjType::Body, "RLEG_LINK5")?,
+                id(ObjType::Body, "LLEG_LINK5")?,
+            ],
+            sole_geom: [
+                id(ObjType::Geom, "RLEG_SOLE_BOX")?,
+                id(ObjType::Geom, "LLEG_SOLE_BOX")?,
+            ],
+            sole_site: [
+                id(ObjType::Site, "RLEG_SOLE")?,
+                id(ObjType::Site, "LLEG_SOLE")?,
+            ],
+            imu_quat: id(ObjType::Sensor, "waist_quat")?,
+            imu_gyro: id(ObjType::Sensor, "waist_gyro")?,
+            half_sitting_key: key,
+            half_sitting,
+            joint_range,
+        })
+    }
+
+    /// Index range in [`JOINT_NAMES`] of the six joints of a leg.
+    pub fn leg_joints(side: Side) -> std::ops::Range<usize> {
+        let first = LEG_FIRST_JOINT[side.index()];
+        first..first + 6
+    }
+
+    /// Joint limits of a leg, in leg joint order.
+    pub fn leg_limits(&self, side: Side) -> [[f64; 2]; 6] {
+        let mut out = [[0.0; 2]; 6];
+        out.copy_from_slice(&self.joint_range[Self::leg_joints(side)]);
+        out
+    }
+}
+
+fn to_index(adr: i32) -> Result<usize, SimError> {
+    usize::try_from(adr).map_err(|_| SimError::Failed(format!("bad model address {adr}")))
+}

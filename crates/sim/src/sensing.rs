@@ -1,0 +1,137 @@
+//! What the controller measures each cycle: the ZMP as the centre of pressure of the sole
+//! contacts, the vertical force on each foot, the body lean from the waist IMU, and whether a
+//! body other than a foot touches the ground.
+
+use mujoco::Data;
+
+use crate::robot::RobotIndex;
+
+/// Below this total vertical force [N] the centre of pressure is not defined (robot airborne).
+const MIN_SUPPORT_FORCE: f64 = 20.0;
+
+/// One cycle's measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// Centre of pressure of all sole contacts `(x, y)`, `None` without support.
+    pub zmp: Option<[f64; 2]>,
+    /// Height of the centre of pressure (the ground under the support).
+    pub zmp_z: f64,
+    /// Vertical ground force on each foot `[right, left]` [N].
+    pub foot_fz: [f64; 2],
+    /// Force-weighted height of each foot's contact points (the ground under it), `None`
+    /// when the foot carries no load.
+    pub foot_ground_z: [Option<f64>; 2],
+    /// Body lean `[pitch, lean_y]` [rad]: forward lean about `y` (the sagittal `theta` of
+    /// eq. 29), and sideways lean towards `+y` (minus the roll about `x`, the lateral `theta`).
+    pub lean: [f64; 2],
+    /// Time derivatives of `lean` [rad/s] from the gyro.
+    pub lean_rate: [f64; 2],
+    /// A robot geom other than a sole touches the ground.
+    pub body_on_ground: bool,
+}
+
+/// Reads the measurement from the current state (positions, contacts and sensors must be
+/// up to date, as after `Data::forward`). Allocation-free.
+pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
+    let model = data.model();
+    let geom_body = model.geom_bodyid();
+    let is_ground = |g: usize| geom_body[g] == 0;
+    let mut fz_sum = 0.0;
+    let mut moment = [0.0; 3];
+    let mut foot_fz = [0.0; 2];
+    let mut foot_z_moment = [0.0; 2];
+    let mut body_on_ground = false;
+    for c in data.contacts() {
+        let (robot_geom, sign) = match (is_ground(c.geom1), is_ground(c.geom2)) {
+            // Force is what geom1 exerts on geom2: on the robot when the ground is geom1.
+            (true, false) => (c.geom2, 1.0),
+            (false, true) => (c.geom1, -1.0),
+            _ => continue,
+        };
+        let foot = robot.sole_geom.iter().position(|&g| g == robot_geom);
+        match foot {
+            Some(f) => {
+                let fz = sign * c.world_force()[2];
+                foot_fz[f] += fz;
+                foot_z_moment[f] += fz * c.pos[2];
+                fz_sum += fz;
+                for (m, p) in moment.iter_mut().zip(c.pos) {
+                    *m += fz * p;
+                }
+            }
+            None => body_on_ground = true,
+        }
+    }
+    let zmp = (fz_sum > MIN_SUPPORT_FORCE).then(|| [moment[0] / fz_sum, moment[1] / fz_sum]);
+    let zmp_z = if fz_sum > MIN_SUPPORT_FORCE {
+        moment[2] / fz_sum
+    } else {
+        0.0
+    };
+    let (lean, lean_rate) = lean_from_imu(
+        data.sensor(robot.imu_quat).unwrap_or(&[1.0, 0.0, 0.0, 0.0]),
+        data.sensor(robot.imu_gyro).unwrap_or(&[0.0; 3]),
+    );
+    let foot_ground_z = [0, 1].map(|f| (foot_fz[f] > 1.0).then(|| foot_z_moment[f] / foot_fz[f]));
+    Measurement {
+        zmp,
+        zmp_z,
+        foot_fz,
+        foot_ground_z,
+        lean,
+        lean_rate,
+        body_on_ground,
+    }
+}
+
+/// Lean angles and rates from an orientation quaternion `(w, x, y, z)` and a body-frame gyro.
+///
+/// The lean angles are those of the body's `z` axis in the world: `atan2(z_x, z_z)` forward
+/// and `atan2(z_y, z_z)` sideways. Their rates are the world-frame angular velocity about `y`
+/// and minus that about `x`.
+pub fn lean_from_imu(quat: &[f64], gyro: &[f64]) -> ([f64; 2], [f64; 2]) {
+    let (w, x, y, z) = (quat[0], quat[1], quat[2], quat[3]);
+    // Rotation matrix rows of the unit quaternion.
+    let r = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    let lean = [r[0][2].atan2(r[2][2]), r[1][2].atan2(r[2][2])];
+    let omega = |row: usize| r[row][0] * gyro[0] + r[row][1] * gyro[1] + r[row][2] * gyro[2];
+    (lean, [omega(1), -omega(0)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lean_of_a_pitched_and_a_rolled_body() {
+        // 0.1 rad about +y: the top moves to +x (forward lean).
+        let h = 0.05_f64;
+        let (lean, _) = lean_from_imu(&[h.cos(), 0.0, h.sin(), 0.0], &[0.0; 3]);
+        assert!((lean[0] - 0.1).abs() < 1e-12 && lean[1].abs() < 1e-12);
+        // 0.1 rad about +x: the top moves to -y, a lean towards -y.
+        let (lean, rate) = lean_from_imu(&[h.cos(), h.sin(), 0.0, 0.0], &[0.0, 0.0, 0.0]);
+        assert!((lean[1] + 0.1).abs() < 1e-12 && lean[0].abs() < 1e-12);
+        assert_eq!(rate, [0.0, 0.0]);
+        // Upright body turning about +y at 1 rad/s: forward lean rate 1.
+        let (_, rate) = lean_from_imu(&[1.0, 0.0, 0.0, 0.0], &[0.0, 1.0, 0.0]);
+        assert_eq!(rate, [1.0, 0.0]);
+        let (_, rate) = lean_from_imu(&[1.0, 0.0, 0.0, 0.0], &[1.0, 0.0, 0.0]);
+        assert_eq!(rate, [0.0, -1.0]);
+    }
+}
