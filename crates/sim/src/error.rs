@@ -8,6 +8,20 @@ pub enum SimError {
     /// Bad input from the user: arguments, scenario files, output paths.
     #[error("{0}")]
     BadInput(String),
+    /// A scenario file is invalid: `location` is `[section].key` (with the line when known).
+    #[error("{path}: {location}: {reason}")]
+    Scenario {
+        path: PathBuf,
+        location: String,
+        reason: String,
+    },
+    /// The pattern generator rejected the run a scenario file describes.
+    #[error("{path}: {source}")]
+    ScenarioRun {
+        path: PathBuf,
+        #[source]
+        source: zmp_core::ZmpError,
+    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {
@@ -27,7 +41,11 @@ impl SimError {
     /// Exit status of the command line: 2 for bad input, 3 for a run that could not complete.
     pub fn exit_status(&self) -> u8 {
         match self {
-            SimError::BadInput(_) | SimError::Io { .. } | SimError::Zmp(_) => 2,
+            SimError::BadInput(_)
+            | SimError::Scenario { .. }
+            | SimError::ScenarioRun { .. }
+            | SimError::Io { .. }
+            | SimError::Zmp(_) => 2,
             SimError::Failed(_) => 3,
         }
     }

@@ -1,0 +1,264 @@
+//! Time-series figures as PNG: several panels stacked vertically over a shared x axis.
+//!
+//! Used by `sim pattern` for the offline runs of the paper's figures and meant for any other
+//! time-series output (closed-loop walks). A [`Figure`] is a title, an x-axis label and a list of
+//! [`Panel`]s; each panel has a y-axis label and [`Series`] of `(x, y)` points drawn as lines with
+//! a legend. [`render_png`] draws it with plotters' bitmap backend in memory and returns the
+//! encoded PNG, so a caller can validate everything before it writes a file.
+//!
+//! The y range of a panel covers the series that have `sets_range` set (all of them if none
+//! has). Other series are clipped to that range: a diverging signal (the CoM of the paper's
+//! Fig. 7) then leaves the panel instead of flattening the signals that matter. Non-finite points
+//! are skipped.
+
+use image::{codecs::png::PngEncoder, ColorType, ImageEncoder};
+use plotters::prelude::*;
+
+/// Colours for series, in the order callers usually want them.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(0, 0, 0),
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+/// One line of a panel.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// Line width in pixels.
+    pub width: u32,
+    /// `(x, y)` points in drawing order.
+    pub points: Vec<(f64, f64)>,
+    /// Whether the panel's y range is chosen to show this series fully.
+    pub sets_range: bool,
+}
+
+impl Series {
+    /// A series of width 2 that sets the panel's range.
+    pub fn new(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            color,
+            width: 2,
+            points,
+            sets_range: true,
+        }
+    }
+
+    /// The same series with another line width.
+    pub fn width(mut self, width: u32) -> Self {
+        self.width = width;
+        self
+    }
+
+    /// The same series, clipped to the range of the others instead of setting it.
+    pub fn clipped(mut self) -> Self {
+        self.sets_range = false;
+        self
+    }
+}
+
+/// One chart of a figure.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Label of the y axis (with units).
+    pub y_label: String,
+    /// The lines drawn in this panel.
+    pub series: Vec<Series>,
+}
+
+/// Panels stacked vertically, sharing the x axis.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// Title above the first panel.
+    pub title: String,
+    /// Label of the x axis of every panel.
+    pub x_label: String,
+    /// The panels from top to bottom.
+    pub panels: Vec<Panel>,
+    /// Image size in pixels (width, height).
+    pub size: (u32, u32),
+}
+
+/// Failure to draw or encode a figure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The figure has no panels or no finite points at all.
+    #[error("nothing to plot: {0}")]
+    Empty(String),
+    /// plotters failed (fonts, drawing).
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    /// The PNG encoder failed.
+    #[error("PNG encoding failed: {0}")]
+    Encode(String),
+}
+
+fn draw_err(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
+/// The smallest interval containing the finite values, widened by `margin` of its span on both
+/// sides (or by a fixed amount when the span is zero).
+fn padded_range(values: impl Iterator<Item = f64>, margin: f64) -> Option<(f64, f64)> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if lo > hi {
+        return None;
+    }
+    let span = hi - lo;
+    let pad = if span > 0.0 {
+        margin * span
+    } else {
+        0.5 * lo.abs().max(1e-3)
+    };
+    Some((lo - pad, hi + pad))
+}
+
+/// Draws the figure and returns it encoded as PNG.
+pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
+    if figure.panels.is_empty() {
+        return Err(PlotError::Empty("the figure has no panels".into()));
+    }
+    let all_points = || {
+        figure
+            .panels
+            .iter()
+            .flat_map(|p| p.series.iter())
+            .flat_map(|s| s.points.iter())
+    };
+    let (x0, x1) = padded_range(all_points().map(|p| p.0), 0.0)
+        .ok_or_else(|| PlotError::Empty("no finite x values".into()))?;
+
+    let (w, h) = figure.size;
+    let mut pixels = vec![255u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let root = root
+            .titled(&figure.title, ("sans-serif", 24))
+            .map_err(draw_err)?;
+        let areas = root.split_evenly((figure.panels.len(), 1));
+        for (area, panel) in areas.iter().zip(&figure.panels) {
+            draw_panel(area, panel, &figure.x_label, (x0, x1))?;
+        }
+        root.present().map_err(draw_err)?;
+    }
+    let mut png = Vec::new();
+    PngEncoder::new(&mut png)
+        .write_image(&pixels, w, h, ColorType::Rgb8)
+        .map_err(|e| PlotError::Encode(e.to_string()))?;
+    Ok(png)
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &Panel,
+    x_label: &str,
+    (x0, x1): (f64, f64),
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let any_sets = panel.series.iter().any(|s| s.sets_range);
+    let ranged = panel
+        .series
+        .iter()
+        .filter(|s| s.sets_range || !any_sets)
+        .flat_map(|s| s.points.iter().map(|p| p.1));
+    let (y0, y1) = padded_range(ranged, 0.08).unwrap_or((-1.0, 1.0));
+    // Clipped series are clamped just outside the range so their lines leave the plot area
+    // without producing huge pixel coordinates.
+    let (clamp_lo, clamp_hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
+
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(panel.y_label.as_str())
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(draw_err)?;
+    for series in &panel.series {
+        let style = series.color.stroke_width(series.width);
+        let points = series
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|&(x, y)| (x, y.clamp(clamp_lo, clamp_hi)));
+        let legend_color = series.color;
+        chart
+            .draw_series(LineSeries::new(points, style))
+            .map_err(draw_err)?
+            .label(series.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], legend_color.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renders_a_png_and_rejects_empty_figures() {
+        let points: Vec<(f64, f64)> = (0..100)
+            .map(|i| (i as f64 * 0.01, (i as f64).sin()))
+            .collect();
+        let diverging: Vec<(f64, f64)> = (0..100)
+            .map(|i| (i as f64 * 0.01, 1e9 * i as f64))
+            .collect();
+        let figure = Figure {
+            title: "test".into(),
+            x_label: "t [s]".into(),
+            panels: vec![Panel {
+                y_label: "y".into(),
+                series: vec![
+                    Series::new("sin", PALETTE[0], points),
+                    Series::new("diverging", PALETTE[1], diverging).clipped(),
+                ],
+            }],
+            size: (400, 300),
+        };
+        let png = render_png(&figure).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let empty = Figure {
+            panels: vec![],
+            ..figure
+        };
+        assert!(matches!(render_png(&empty), Err(PlotError::Empty(_))));
+    }
+
+    #[test]
+    fn padded_range_skips_non_finite_values() {
+        let r = padded_range([1.0, f64::NAN, 3.0, f64::INFINITY].into_iter(), 0.5);
+        assert_eq!(r, Some((0.0, 4.0)));
+        assert_eq!(padded_range([f64::NAN].into_iter(), 0.5), None);
+    }
+}

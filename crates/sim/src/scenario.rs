@@ -1,0 +1,585 @@
+//! Scenario files of `sim pattern`: one axis of the pattern generator, run offline.
+//!
+//! A scenario is a TOML file with four sections (see `scenarios/paper/` for the paper's figures):
+//!
+//! ```toml
+//! [preview]            # optional; every key optional, defaults are the paper's table
+//! g = 9.8              # m/s^2, > 0
+//! zc = 0.8             # CoM height z_h in m, > 0
+//! dt = 0.005           # sampling time in s, > 0
+//! q = 1.0              # weight Q of eq. (6), >= 0
+//! r = 1e-10            # weight R of eq. (6), > 0
+//! horizon = 320        # preview samples N, >= 1
+//! [reference]          # required, all keys required (SPEC section 4)
+//! start = 0.8          # s before the first step, >= 0
+//! single_support = 0.7 # s, > 0
+//! double_support = 0.1 # s, >= 0
+//! step_length = 0.3    # m, any finite value
+//! steps = 2            # >= 1
+//! duration = 5.0       # s of simulated time, >= dt
+//! [aux]                # optional; kind = "none" | "step" | "sine"
+//! kind = "step"
+//! start = 1.0          # s; the auxiliary ZMP is applied on [start, end)
+//! end = 1.3
+//! magnitude = -0.05    # m; the amplitude for "sine"
+//! frequency = 50.0     # rad/s, "sine" only: paux = magnitude * sin(frequency * t)
+//! [inverse]            # optional (missing = mode "none")
+//! mode = "tau"         # "none" | "plain" | "stabilized" | "reset" | "tau"
+//! reset_at = 1.3       # "reset" and "tau": reset the inverse system (eq. 24) at this time
+//! poles = [0.95, 0.951, 0.0]  # "stabilized" (required); "reset"/"tau" (optional): the
+//!                      # poles of eq. (23) used until the reset, otherwise the plain inverse
+//! tau_window = 1.0     # "tau" only, optional (default 1.0 s): how far forward from tau the
+//!                      # search for tau* of eq. (28) looks
+//! ```
+//!
+//! Rules:
+//! - Unknown keys or sections, wrong types and out-of-range values are errors. So are keys that do
+//!   not apply to the chosen `kind`/`mode` (for example `frequency` with `kind = "step"`, or
+//!   `poles` with `mode = "plain"`): a key that would be silently ignored is most likely a mistake
+//!   in the scenario, so it is rejected with a message saying which kind/mode it belongs to.
+//! - Every error reads `SCENARIO_PATH: [section].key: reason` (TOML syntax errors:
+//!   `SCENARIO_PATH: line L, column C: reason`), and maps to exit status 2.
+//! - Range checks here name the scenario key; the pattern generator's own validation
+//!   ([`zmp_core::PreviewParams::validate`] and the checks of [`zmp_core::offline::run`]) runs
+//!   afterwards as a second line of defence.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use zmp_core::offline::{AuxSignal, InverseMode, OfflineConfig};
+use zmp_core::{PreviewParams, StepPlan};
+
+use crate::SimError;
+
+/// Default width of the forward search window for `tau*` (eq. 28), in seconds.
+pub const DEFAULT_TAU_WINDOW: f64 = 1.0;
+
+/// Largest number of samples a scenario may ask for (`duration / dt`), to keep a typo from
+/// exhausting memory.
+pub const MAX_SAMPLES: f64 = 1e7;
+
+/// A parsed and validated scenario: where it came from and the offline run it describes.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file the scenario was read from (used in error messages).
+    pub path: PathBuf,
+    /// The offline run of the pattern generator.
+    pub config: OfflineConfig,
+}
+
+/// Reads and validates a scenario file.
+pub fn load(path: &Path) -> Result<Scenario, SimError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse(path, &text)
+}
+
+/// Parses and validates scenario text; `path` is only used to name the file in errors.
+pub fn parse(path: &Path, text: &str) -> Result<Scenario, SimError> {
+    let file: ScenarioFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let config = file
+        .into_config()
+        .map_err(|(location, reason)| SimError::Scenario {
+            path: path.to_owned(),
+            location,
+            reason,
+        })?;
+    config.params.validate().map_err(|e| SimError::Scenario {
+        path: path.to_owned(),
+        location: "[preview]".into(),
+        reason: e.to_string(),
+    })?;
+    Ok(Scenario {
+        path: path.to_owned(),
+        config,
+    })
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    preview: Option<PreviewSection>,
+    reference: ReferenceSection,
+    aux: Option<AuxSection>,
+    inverse: Option<InverseSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PreviewSection {
+    g: Option<f64>,
+    zc: Option<f64>,
+    dt: Option<f64>,
+    q: Option<f64>,
+    r: Option<f64>,
+    horizon: Option<usize>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReferenceSection {
+    start: f64,
+    single_support: f64,
+    double_support: f64,
+    step_length: f64,
+    steps: usize,
+    duration: f64,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum AuxKind {
+    None,
+    Step,
+    Sine,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AuxSection {
+    kind: AuxKind,
+    start: Option<f64>,
+    end: Option<f64>,
+    magnitude: Option<f64>,
+    frequency: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum Mode {
+    None,
+    Plain,
+    Stabilized,
+    Reset,
+    Tau,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InverseSection {
+    mode: Mode,
+    reset_at: Option<f64>,
+    poles: Option<[f64; 3]>,
+    tau_window: Option<f64>,
+}
+
+/// An error before it gets the file name: (`[section].key`, reason).
+type KeyError = (String, String);
+
+fn key_error(section: &str, key: &str, reason: impl Into<String>) -> KeyError {
+    (format!("[{section}].{key}"), reason.into())
+}
+
+/// A finite value satisfying `ok`, described by `what` ("> 0", ">= 0", ...).
+fn check(
+    section: &str,
+    key: &str,
+    value: f64,
+    what: &str,
+    ok: impl Fn(f64) -> bool,
+) -> Result<f64, KeyError> {
+    if !value.is_finite() {
+        return Err(key_error(
+            section,
+            key,
+            format!("must be finite, got {value}"),
+        ));
+    }
+    if !ok(value) {
+        return Err(key_error(
+            section,
+            key,
+            format!("must be {what}, got {value}"),
+        ));
+    }
+    Ok(value)
+}
+
+fn positive(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
+    check(section, key, value, "> 0", |v| v > 0.0)
+}
+
+fn non_negative(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
+    check(section, key, value, ">= 0", |v| v >= 0.0)
+}
+
+fn finite(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
+    check(section, key, value, "finite", |_| true)
+}
+
+fn required<T>(section: &str, key: &str, value: Option<T>, context: &str) -> Result<T, KeyError> {
+    value.ok_or_else(|| key_error(section, key, format!("missing; required {context}")))
+}
+
+fn not_applicable<T>(
+    section: &str,
+    key: &str,
+    value: &Option<T>,
+    context: &str,
+) -> Result<(), KeyError> {
+    match value {
+        Some(_) => Err(key_error(
+            section,
+            key,
+            format!("does not apply {context}; remove it"),
+        )),
+        None => Ok(()),
+    }
+}
+
+impl ScenarioFile {
+    fn into_config(self) -> Result<OfflineConfig, KeyError> {
+        let params = self
+            .preview
+            .map_or(Ok(PreviewParams::default()), |p| p.params())?;
+        let (plan, duration) = self.reference.plan(params.dt)?;
+        let aux = match self.aux {
+            Some(aux) => aux.signal()?,
+            None => AuxSignal::None,
+        };
+        let inverse = match self.inverse {
+            Some(inverse) => inverse.mode(duration)?,
+            None => InverseMode::None,
+        };
+        Ok(OfflineConfig {
+            params,
+            plan,
+            duration,
+            aux,
+            inverse,
+        })
+    }
+}
+
+impl PreviewSection {
+    fn params(self) -> Result<PreviewParams, KeyError> {
+        const S: &str = "preview";
+        let d = PreviewParams::default();
+        let horizon = self.horizon.unwrap_or(d.horizon);
+        if horizon == 0 {
+            return Err(key_error(S, "horizon", "must be at least 1, got 0"));
+        }
+        Ok(PreviewParams {
+            g: positive(S, "g", self.g.unwrap_or(d.g))?,
+            zc: positive(S, "zc", self.zc.unwrap_or(d.zc))?,
+            dt: positive(S, "dt", self.dt.unwrap_or(d.dt))?,
+            q: non_negative(S, "q", self.q.unwrap_or(d.q))?,
+            r: positive(S, "r", self.r.unwrap_or(d.r))?,
+            horizon,
+        })
+    }
+}
+
+impl ReferenceSection {
+    fn plan(self, dt: f64) -> Result<(StepPlan, f64), KeyError> {
+        const S: &str = "reference";
+        if self.steps == 0 {
+            return Err(key_error(S, "steps", "must be at least 1, got 0"));
+        }
+        let duration = check(
+            S,
+            "duration",
+            self.duration,
+            "at least one sample (>= dt)",
+            |v| v >= dt,
+        )?;
+        if duration / dt > MAX_SAMPLES {
+            return Err(key_error(
+                S,
+                "duration",
+                format!("{duration} s at dt = {dt} s is more than {MAX_SAMPLES:e} samples"),
+            ));
+        }
+        let plan = StepPlan {
+            start: non_negative(S, "start", self.start)?,
+            single_support: positive(S, "single_support", self.single_support)?,
+            double_support: non_negative(S, "double_support", self.double_support)?,
+            step_length: finite(S, "step_length", self.step_length)?,
+            steps: self.steps,
+        };
+        Ok((plan, duration))
+    }
+}
+
+impl AuxSection {
+    fn signal(self) -> Result<AuxSignal, KeyError> {
+        const S: &str = "aux";
+        let (context, is_sine) = match self.kind {
+            AuxKind::None => {
+                let context = "with kind = \"none\"";
+                not_applicable(S, "start", &self.start, context)?;
+                not_applicable(S, "end", &self.end, context)?;
+                not_applicable(S, "magnitude", &self.magnitude, context)?;
+                not_applicable(S, "frequency", &self.frequency, context)?;
+                return Ok(AuxSignal::None);
+            }
+            AuxKind::Step => ("with kind = \"step\"", false),
+            AuxKind::Sine => ("with kind = \"sine\"", true),
+        };
+        let start = non_negative(S, "start", required(S, "start", self.start, context)?)?;
+        let end = required(S, "end", self.end, context)?;
+        let end = check(S, "end", end, &format!("> start ({start})"), |v| v > start)?;
+        let magnitude = finite(
+            S,
+            "magnitude",
+            required(S, "magnitude", self.magnitude, context)?,
+        )?;
+        if !is_sine {
+            not_applicable(S, "frequency", &self.frequency, context)?;
+            Ok(AuxSignal::Step {
+                start,
+                end,
+                magnitude,
+            })
+        } else {
+            let frequency = required(S, "frequency", self.frequency, context)?;
+            Ok(AuxSignal::Sine {
+                start,
+                end,
+                amplitude: magnitude,
+                frequency: finite(S, "frequency", frequency)?,
+            })
+        }
+    }
+}
+
+impl InverseSection {
+    fn mode(self, duration: f64) -> Result<InverseMode, KeyError> {
+        const S: &str = "inverse";
+        let poles = |context: &str| -> Result<Option<[f64; 3]>, KeyError> {
+            let Some(poles) = self.poles else {
+                return Ok(None);
+            };
+            for (i, &pole) in poles.iter().enumerate() {
+                check(
+                    S,
+                    &format!("poles[{i}]"),
+                    pole,
+                    &format!("inside the unit circle (|pole| < 1) {context}"),
+                    |v| v.abs() < 1.0,
+                )?;
+            }
+            Ok(Some(poles))
+        };
+        let reset_at = |context: &str| -> Result<f64, KeyError> {
+            let reset_at = required(S, "reset_at", self.reset_at, context)?;
+            check(
+                S,
+                "reset_at",
+                reset_at,
+                &format!("> 0 and < [reference].duration ({duration})"),
+                |v| v > 0.0 && v < duration,
+            )
+        };
+        match self.mode {
+            Mode::None | Mode::Plain => {
+                let context = match self.mode {
+                    Mode::None => "with mode = \"none\"",
+                    _ => "with mode = \"plain\"",
+                };
+                not_applicable(S, "reset_at", &self.reset_at, context)?;
+                not_applicable(S, "poles", &self.poles, context)?;
+                not_applicable(S, "tau_window", &self.tau_window, context)?;
+                Ok(match self.mode {
+                    Mode::None => InverseMode::None,
+                    _ => InverseMode::Plain,
+                })
+            }
+            Mode::Stabilized => {
+                let context = "with mode = \"stabilized\"";
+                not_applicable(S, "reset_at", &self.reset_at, context)?;
+                not_applicable(S, "tau_window", &self.tau_window, context)?;
+                let poles = required(S, "poles", poles(context)?, context)?;
+                Ok(InverseMode::Stabilized { poles })
+            }
+            Mode::Reset => {
+                let context = "with mode = \"reset\"";
+                not_applicable(S, "tau_window", &self.tau_window, context)?;
+                Ok(InverseMode::Reset {
+                    reset_at: reset_at(context)?,
+                    poles: poles(context)?,
+                })
+            }
+            Mode::Tau => {
+                let context = "with mode = \"tau\"";
+                let window = self.tau_window.unwrap_or(DEFAULT_TAU_WINDOW);
+                Ok(InverseMode::Tau {
+                    reset_at: reset_at(context)?,
+                    poles: poles(context)?,
+                    window: positive(S, "tau_window", window)?,
+                })
+            }
+        }
+    }
+}
+
+/// Turns a TOML (syntax or type) error into `path: [section].key: reason`, finding the key from
+/// the error's span in the source text.
+fn toml_error(path: &Path, text: &str, error: &toml::de::Error) -> SimError {
+    let reason = error.message().trim().to_owned();
+    let location = match error.span() {
+        Some(span) => locate(text, span, &reason),
+        None => "scenario".to_owned(),
+    };
+    SimError::Scenario {
+        path: path.to_owned(),
+        location,
+        reason,
+    }
+}
+
+/// The `[section].key` at a byte span of the TOML text, with the line number.
+///
+/// The scenario format is flat (one `key = value` per line under `[section]` headers), so the
+/// key is the text before `=` on the span's line and the section is the last header above it.
+/// A span on a header line (a missing field or an unknown section) names the section, with the
+/// field taken from a "missing field `x`" message when there is one.
+fn locate(text: &str, span: Range<usize>, reason: &str) -> String {
+    let offset = span.start.min(text.len());
+    let line_no = text[..offset].matches('\n').count();
+    let mut section: Option<String> = None;
+    let mut key: Option<String> = None;
+    for (i, line) in text.lines().enumerate().take(line_no + 1) {
+        let content = line.split('#').next().unwrap_or("").trim();
+        if let Some(header) = content.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+            section = Some(header.trim().to_owned());
+            key = None;
+        } else if i == line_no {
+            key = content
+                .split_once('=')
+                .map(|(k, _)| k.trim().trim_matches('"').to_owned());
+        }
+    }
+    if key.is_none() {
+        key = reason
+            .strip_prefix("missing field `")
+            .and_then(|r| r.split('`').next())
+            .map(str::to_owned);
+    }
+    let place = match (section, key) {
+        (Some(s), Some(k)) => format!("[{s}].{k}"),
+        (Some(s), None) => format!("[{s}]"),
+        (None, Some(k)) => k,
+        (None, None) => "top level".to_owned(),
+    };
+    format!("{place} (line {})", line_no + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = "\
+[reference]
+start = 0.8
+single_support = 0.7
+double_support = 0.1
+step_length = 0.3
+steps = 2
+duration = 5.0
+";
+
+    fn error(text: &str) -> String {
+        parse(Path::new("s.toml"), text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn minimal_scenario_uses_paper_defaults() {
+        let s = parse(Path::new("s.toml"), GOOD).unwrap();
+        assert_eq!(s.config.params, PreviewParams::default());
+        assert_eq!(s.config.plan.steps, 2);
+        assert!(matches!(s.config.aux, AuxSignal::None));
+        assert!(matches!(s.config.inverse, InverseMode::None));
+    }
+
+    #[test]
+    fn unknown_key_names_section_and_key() {
+        let e = error(&format!("{GOOD}speed = 1.0\n"));
+        assert!(
+            e.starts_with("s.toml: [reference].speed (line 8): unknown field"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_type_names_key() {
+        let e = error(&GOOD.replace("steps = 2", "steps = \"two\""));
+        assert!(
+            e.starts_with("s.toml: [reference].steps (line 6): invalid type"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn missing_key_names_key() {
+        let e = error(&GOOD.replace("steps = 2\n", ""));
+        assert!(e.contains("[reference].steps"), "{e}");
+        assert!(e.contains("missing field"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_key() {
+        let e = error(&format!("[preview]\ndt = -1\n{GOOD}"));
+        assert_eq!(e, "s.toml: [preview].dt: must be > 0, got -1");
+        let e = error(&GOOD.replace("steps = 2", "steps = 0"));
+        assert_eq!(e, "s.toml: [reference].steps: must be at least 1, got 0");
+        let e = error(&format!(
+            "{GOOD}[inverse]\nmode = \"stabilized\"\npoles = [0.9, 1.5, 0]\n"
+        ));
+        assert!(
+            e.starts_with("s.toml: [inverse].poles[1]: must be inside"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn keys_of_other_kinds_are_rejected() {
+        let e = error(&format!(
+            "{GOOD}[aux]\nkind = \"step\"\nstart = 1\nend = 1.3\nmagnitude = -0.05\nfrequency = 5\n"
+        ));
+        assert_eq!(
+            e,
+            "s.toml: [aux].frequency: does not apply with kind = \"step\"; remove it"
+        );
+        let e = error(&format!(
+            "{GOOD}[inverse]\nmode = \"plain\"\nreset_at = 1.3\n"
+        ));
+        assert!(
+            e.starts_with("s.toml: [inverse].reset_at: does not apply"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_mode_names_key() {
+        let e = error(&format!("{GOOD}[inverse]\nmode = \"magic\"\n"));
+        assert!(
+            e.starts_with("s.toml: [inverse].mode (line 9): unknown variant"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn tau_mode_defaults_window() {
+        let s = parse(
+            Path::new("s.toml"),
+            &format!("{GOOD}[inverse]\nmode = \"tau\"\nreset_at = 1.3\n"),
+        )
+        .unwrap();
+        match s.config.inverse {
+            InverseMode::Tau {
+                reset_at,
+                poles,
+                window,
+            } => {
+                assert_eq!(reset_at, 1.3);
+                assert_eq!(poles, None);
+                assert_eq!(window, DEFAULT_TAU_WINDOW);
+            }
+            other => panic!("unexpected mode {other:?}"),
+        }
+    }
+}
