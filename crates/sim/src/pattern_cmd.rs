@@ -209,8 +209,11 @@ pub fn figure(scenario: &Scenario, run: &OfflineRun) -> Figure {
     } else {
         com
     };
-    let mut zmp_series =
-        vec![Series::new("reference ZMP pref(tau)", PALETTE[0], pts(&|x| x.pref)).width(3)];
+    let mut zmp_series = vec![Series::new(
+        "reference ZMP pref(tau)",
+        PALETTE[0],
+        pts(&|x| x.pref),
+    )];
     if has_aux {
         // p[k] should equal pref(tau[k]) + paux[k-1] (one sample of delay, eq. 19).
         let target = s
@@ -248,12 +251,12 @@ pub fn figure(scenario: &Scenario, run: &OfflineRun) -> Figure {
     } else {
         u
     };
-    let mut u_series = vec![Series::new("uref = gp(tau)", PALETTE[0], pts(&|x| x.uref)).width(3)];
+    let mut u_series = vec![Series::new("uref = gp(tau)", PALETTE[0], pts(&|x| x.uref))];
     if !matches!(scenario.config.inverse, InverseMode::None) {
         u_series.push(u);
     }
     panels.push(Panel {
-        y_label: "internal signal u [m]".into(),
+        y_label: "internal signal u [m/s]".into(),
         series: u_series,
     });
     panels.push(Panel {

@@ -7,7 +7,7 @@
 //! encoded PNG, so a caller can validate everything before it writes a file.
 //!
 //! The y range of a panel covers the series that have `sets_range` set (all of them if none
-//! has). Other series are clipped to that range: a diverging signal (the CoM of the paper's
+//! has). Other series are cut where they leave that range: a diverging signal (the CoM of the paper's
 //! Fig. 7) then leaves the panel instead of flattening the signals that matter. Non-finite points
 //! are skipped.
 
@@ -176,9 +176,6 @@ where
         .filter(|s| s.sets_range || !any_sets)
         .flat_map(|s| s.points.iter().map(|p| p.1));
     let (y0, y1) = padded_range(ranged, 0.08).unwrap_or((-1.0, 1.0));
-    // Clipped series are clamped just outside the range so their lines leave the plot area
-    // without producing huge pixel coordinates.
-    let (clamp_lo, clamp_hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
 
     let mut chart = ChartBuilder::on(area)
         .margin(10)
@@ -197,19 +194,28 @@ where
         .map_err(draw_err)?;
     for series in &panel.series {
         let style = series.color.stroke_width(series.width);
-        let points = series
-            .points
-            .iter()
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .map(|&(x, y)| (x, y.clamp(clamp_lo, clamp_hi)));
+        // Each run of finite points inside the y range is one line; points outside it end the
+        // run, so a clipped series leaves the panel instead of running along its border.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for &(x, y) in &series.points {
+            let inside = x.is_finite() && y.is_finite() && (y0..=y1).contains(&y);
+            match (inside, runs.last_mut()) {
+                (true, Some(run)) => run.push((x, y)),
+                (false, Some(run)) if !run.is_empty() => runs.push(Vec::new()),
+                _ => {}
+            }
+        }
         let legend_color = series.color;
-        chart
-            .draw_series(LineSeries::new(points, style))
-            .map_err(draw_err)?
-            .label(series.label.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], legend_color.stroke_width(3))
-            });
+        for (i, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
+            let drawn = chart
+                .draw_series(LineSeries::new(run, style))
+                .map_err(draw_err)?;
+            if i == 0 {
+                drawn.label(series.label.as_str()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], legend_color.stroke_width(3))
+                });
+            }
+        }
     }
     chart
         .configure_series_labels()
