@@ -51,12 +51,6 @@ impl Series {
         }
     }
 
-    /// The same series with another line width.
-    pub fn width(mut self, width: u32) -> Self {
-        self.width = width;
-        self
-    }
-
     /// The same series, clipped to the range of the others instead of setting it.
     pub fn clipped(mut self) -> Self {
         self.sets_range = false;
