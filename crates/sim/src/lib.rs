@@ -11,8 +11,8 @@
 //! closed loop with fall detection and sums it up.
 //!
 //! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
-//! status; [`pattern_cmd`] runs one axis offline (`sim pattern`); [`walk_cmd`] is the default
-//! command, a walk on flat or random terrain.
+//! status; [`pattern_cmd`] runs one axis offline (`sim pattern`) from a [`scenario`] file and
+//! draws it with [`plot`]; [`walk_cmd`] is the default command, a walk on flat or random terrain.
 
 pub mod cli;
 pub mod controller;
@@ -20,7 +20,9 @@ pub mod error;
 pub mod gait;
 pub mod kinematics;
 pub mod pattern_cmd;
+pub mod plot;
 pub mod robot;
+pub mod scenario;
 pub mod scene;
 pub mod sensing;
 pub mod swing;
