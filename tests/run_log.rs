@@ -1,0 +1,458 @@
+//! The MCAP run logger (`sim::run_log`): files written from a stepped MuJoCo model read back with
+//! the `mcap` crate as the Foxglove data the logger promises (SPEC section 6).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use mujoco::{Data, Model, ObjType};
+use serde_json::Value;
+use sim::run_log::{LogEvent, RunLogger, StateRecord};
+use sim::terrain::Terrain;
+use sim::SimError;
+
+/// Physics steps per control cycle (1 ms physics, 200 cycles/s).
+const STEPS_PER_CYCLE: usize = 5;
+
+fn model() -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/hrp2c/scene_flat.xml");
+    Model::from_xml_file(path).expect("robot scene loads")
+}
+
+fn body_names(model: &Model) -> Vec<String> {
+    (0..model.nbody())
+        .map(|i| model.id2name(ObjType::Body, i).unwrap().to_owned())
+        .collect()
+}
+
+/// A made-up but varying record for cycle `k` at time `t`, from the simulated CoM.
+fn record(k: usize, t: f64, data: &Data) -> StateRecord {
+    let c = data.subtree_com()[0];
+    let s = (k as f64 * 0.05).sin();
+    StateRecord {
+        t,
+        tau: t - 0.001 * k as f64 / 10.0,
+        com: c,
+        com_ref: [c[0] + 0.001, c[1] - 0.001],
+        zmp: [0.01 * s, 0.05 * s],
+        zmp_ref: [0.0, 0.05 * s],
+        zmp_expected: [0.002, 0.05 * s + 0.001],
+        paux: [0.002, 0.001],
+        uaux: [0.1 * s, -0.1 * s],
+        pitch: 0.01 * s,
+        roll: -0.01 * s,
+        pitch_rate: 0.1,
+        roll_rate: -0.1,
+        foot_fz: [280.0 + s, 290.0 - s],
+        phase: ((k / 40) % 3) as u8,
+        resets: (k / 100) as u32,
+        footholds: [[0.0, -0.06, 0.0], [0.0, 0.06, 0.0]],
+        support_polygon: {
+            let mut p = [[0.0; 2]; 8];
+            p[..4].copy_from_slice(&[[-0.12, -0.13], [0.12, -0.13], [0.12, 0.13], [-0.12, 0.13]]);
+            p
+        },
+        support_polygon_len: 4,
+    }
+}
+
+/// Simulates `cycles` control cycles from the half-sitting keyframe and logs each one (and an
+/// event every 40 cycles). Returns the last cycle's body positions and orientations and its
+/// state record.
+fn run(
+    logger: &mut RunLogger,
+    model: &Model,
+    cycles: usize,
+) -> (Vec<[f64; 3]>, Vec<[f64; 4]>, StateRecord) {
+    let mut data = Data::new(model);
+    data.reset_keyframe(0).unwrap();
+    data.forward();
+    let mut last = StateRecord::default();
+    for k in 0..cycles {
+        for _ in 0..STEPS_PER_CYCLE {
+            data.step();
+        }
+        data.forward();
+        last = record(k, data.time(), &data);
+        logger.log_cycle(&data, &last).unwrap();
+        if k % 40 == 39 {
+            let event = if k % 80 == 39 {
+                LogEvent::Phase { from: 0, to: 1 }
+            } else {
+                LogEvent::Reset { tau_jump: -0.0125 }
+            };
+            logger.event(data.time(), &event).unwrap();
+        }
+    }
+    (data.xpos().to_vec(), data.xquat().to_vec(), last)
+}
+
+fn write_run(path: &Path, cycles: usize) -> (Vec<[f64; 3]>, Vec<[f64; 4]>, StateRecord) {
+    let model = model();
+    let mut logger = RunLogger::create(path, &model, &Terrain::flat()).unwrap();
+    let out = run(&mut logger, &model, cycles);
+    logger.finish().unwrap();
+    out
+}
+
+/// Messages by topic: (log time, JSON payload).
+fn messages_by_topic(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)>> {
+    let mut topics: BTreeMap<String, Vec<(u64, Value)>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        assert_eq!(msg.channel.message_encoding, "json");
+        let value: Value = serde_json::from_slice(&msg.data).unwrap();
+        topics
+            .entry(msg.channel.topic.clone())
+            .or_default()
+            .push((msg.log_time, value));
+    }
+    topics
+}
+
+fn temp_path(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
+
+fn xyz(v: &Value) -> [f64; 3] {
+    [
+        v["x"].as_f64().unwrap(),
+        v["y"].as_f64().unwrap(),
+        v["z"].as_f64().unwrap(),
+    ]
+}
+
+/// Rotates `v` by the quaternion `{x, y, z, w}` in `q`.
+fn rotate(q: &Value, v: [f64; 3]) -> [f64; 3] {
+    let [x, y, z] = xyz(q);
+    let w = q["w"].as_f64().unwrap();
+    // v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    let u = [x, y, z];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let t = cross(u, v);
+    let tt = cross(u, t);
+    [0, 1, 2].map(|i| v[i] + 2.0 * w * t[i] + 2.0 * tt[i])
+}
+
+fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    // x y z w order
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+}
+
+#[test]
+fn log_reads_back_as_foxglove_channels() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "run.mcap");
+    let cycles = 300;
+    let (xpos, xquat, last) = write_run(&path, cycles);
+    let bytes = std::fs::read(&path).unwrap();
+    let model = model();
+    let names = body_names(&model);
+
+    // Schema names (the only thing Foxglove identifies its types by), one per topic.
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("file has a summary");
+    let schema_of: BTreeMap<String, (String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().unwrap();
+            (c.topic.clone(), (s.name.clone(), s.encoding.clone()))
+        })
+        .collect();
+    let expected = [
+        ("/robot_description", "std_msgs/msg/String"),
+        ("/terrain", "foxglove.SceneUpdate"),
+        ("/robot_geometry", "foxglove.SceneUpdate"),
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/markers", "foxglove.SceneUpdate"),
+        ("/state", "sim.State"),
+        ("/events", "foxglove.Log"),
+    ];
+    assert_eq!(schema_of.len(), expected.len());
+    for (topic, schema) in expected {
+        assert_eq!(
+            schema_of[topic],
+            (schema.to_owned(), "jsonschema".to_owned()),
+            "{topic}"
+        );
+    }
+
+    // One message per cycle on each per-cycle topic, at nondecreasing log times equal to the
+    // simulation time; the statistics agree.
+    let topics = messages_by_topic(&bytes);
+    let dt_ns = (STEPS_PER_CYCLE as f64 * model.timestep() * 1e9).round() as u64;
+    for topic in ["/tf", "/markers", "/state"] {
+        let msgs = &topics[topic];
+        assert_eq!(msgs.len(), cycles, "{topic}");
+        for (k, (time, _)) in msgs.iter().enumerate() {
+            let expected = (k as u64 + 1) * dt_ns;
+            assert!(
+                time.abs_diff(expected) <= 1,
+                "{topic} cycle {k}: {time} vs {expected}"
+            );
+        }
+        assert!(
+            msgs.windows(2).all(|w| w[0].0 < w[1].0),
+            "{topic} times increase"
+        );
+    }
+    for topic in ["/robot_description", "/terrain", "/robot_geometry"] {
+        assert_eq!(topics[topic].len(), 1, "{topic}");
+        assert_eq!(topics[topic][0].0, 0, "{topic} at time 0");
+    }
+    assert_eq!(topics["/events"].len(), cycles / 40);
+    let stats = summary.stats.unwrap();
+    assert_eq!(
+        stats.message_count,
+        3 * cycles as u64 + 3 + (cycles / 40) as u64
+    );
+    assert_eq!(stats.message_start_time, 0);
+    assert_eq!(stats.message_end_time, (last.t * 1e9).round() as u64);
+
+    // The frame tree: exactly one transform per non-world body, children named as the bodies,
+    // every frame connected to `world`; composing the last cycle's transforms up the tree gives
+    // back MuJoCo's world positions of the bodies.
+    let (_, tf) = topics["/tf"].last().unwrap();
+    let transforms = tf["transforms"].as_array().unwrap();
+    let mut parent_of: BTreeMap<String, &Value> = BTreeMap::new();
+    for t in transforms {
+        let child = t["child_frame_id"].as_str().unwrap().to_owned();
+        assert!(
+            parent_of.insert(child, t).is_none(),
+            "duplicate child frame"
+        );
+    }
+    let children: BTreeSet<&str> = parent_of.keys().map(String::as_str).collect();
+    let bodies: BTreeSet<&str> = names[1..].iter().map(String::as_str).collect();
+    assert_eq!(children, bodies);
+    assert_eq!(parent_of["WAIST"]["parent_frame_id"], "world");
+    for (i, name) in names.iter().enumerate().skip(1) {
+        // World pose of `name` by walking up to the root.
+        let (mut pos, mut quat) = ([0.0; 3], [0.0, 0.0, 0.0, 1.0]);
+        let mut frame = name.as_str();
+        let mut hops = 0;
+        while frame != "world" {
+            // Child pose in the parent frame: p' = R p + t, q' = r q.
+            let t = parent_of[frame];
+            let tr = xyz(&t["translation"]);
+            let r = &t["rotation"];
+            let rp = rotate(r, pos);
+            pos = [0, 1, 2].map(|k| rp[k] + tr[k]);
+            let rq = [&r["x"], &r["y"], &r["z"], &r["w"]].map(|v| v.as_f64().unwrap());
+            quat = quat_mul(rq, quat);
+            frame = t["parent_frame_id"].as_str().unwrap();
+            hops += 1;
+            assert!(hops <= names.len(), "cycle in the frame tree at {name}");
+        }
+        for k in 0..3 {
+            assert!(
+                (pos[k] - xpos[i][k]).abs() < 1e-9,
+                "{name}: {pos:?} vs {:?}",
+                xpos[i]
+            );
+        }
+        // Same rotation as MuJoCo's (w x y z) quaternion, up to the sign of q.
+        let [w, x, y, z] = xquat[i];
+        let dot = quat[0] * x + quat[1] * y + quat[2] * z + quat[3] * w;
+        assert!(
+            (dot.abs() - 1.0).abs() < 1e-9,
+            "{name}: {quat:?} vs {:?}",
+            xquat[i]
+        );
+    }
+    assert_eq!(transforms[0]["timestamp"]["sec"], (last.t as u64));
+
+    // The URDF parses and names exactly the bodies as links, with a floating root.
+    let urdf_text = topics["/robot_description"][0].1["data"].as_str().unwrap();
+    let robot = urdf_rs::read_from_string(urdf_text).expect("URDF parses");
+    let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    assert_eq!(links, names.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(robot.joints.len(), names.len() - 1);
+    let floating: Vec<_> = robot
+        .joints
+        .iter()
+        .filter(|j| j.joint_type == urdf_rs::JointType::Floating)
+        .collect();
+    assert_eq!(floating.len(), 1);
+    assert_eq!(
+        (
+            floating[0].parent.link.as_str(),
+            floating[0].child.link.as_str()
+        ),
+        ("world", "WAIST")
+    );
+    let knee = robot
+        .joints
+        .iter()
+        .find(|j| j.name == "RLEG_JOINT3")
+        .unwrap();
+    assert_eq!(knee.joint_type, urdf_rs::JointType::Revolute);
+    assert_eq!(knee.axis.xyz.0, [0.0, 1.0, 0.0]);
+    assert_eq!((knee.limit.lower, knee.limit.upper), (-0.0349, 2.618));
+    let visuals: usize = robot.links.iter().map(|l| l.visual.len()).sum();
+    assert!(
+        visuals >= names.len() - 1,
+        "every robot link has some geometry"
+    );
+
+    // Robot geometry: entities locked to body frames, kept forever.
+    let geometry = &topics["/robot_geometry"][0].1["entities"];
+    for e in geometry.as_array().unwrap() {
+        assert!(bodies.contains(e["frame_id"].as_str().unwrap()));
+        assert_eq!(e["frame_locked"], true);
+        assert_eq!(e["lifetime"], serde_json::json!({ "sec": 0, "nsec": 0 }));
+    }
+
+    // The last /state message holds the last record's numbers under their names.
+    let (_, state) = topics["/state"].last().unwrap();
+    assert_eq!(state["com_x"].as_f64().unwrap(), last.com[0]);
+    assert_eq!(state["zmp_exp_y"].as_f64().unwrap(), last.zmp_expected[1]);
+    assert_eq!(state["tau_minus_t"].as_f64().unwrap(), last.tau - last.t);
+    assert_eq!(state["fz_left"].as_f64().unwrap(), last.foot_fz[1]);
+    assert_eq!(state["phase"].as_f64().unwrap(), f64::from(last.phase));
+
+    // Markers: the support polygon is a closed line with its 4 vertices on the ground.
+    let (_, markers) = topics["/markers"].last().unwrap();
+    let polygon = markers["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "support_polygon")
+        .unwrap();
+    let line = &polygon["lines"][0];
+    assert_eq!(line["type"], 1, "LINE_LOOP");
+    assert_eq!(line["points"].as_array().unwrap().len(), 4);
+    assert!(line["points"][0]["z"].as_f64().unwrap().abs() < 0.01);
+
+    // Events are Log messages with a level and text.
+    let (_, first_event) = &topics["/events"][0];
+    assert_eq!(first_event["level"], 2, "INFO");
+    assert!(first_event["message"]
+        .as_str()
+        .unwrap()
+        .contains("phase 0 -> 1"));
+    assert_eq!(topics["/events"][1].1["level"], 3, "WARNING");
+}
+
+#[test]
+fn dropped_logger_leaves_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "dropped.mcap");
+    let model = model();
+    {
+        let mut logger = RunLogger::create(&path, &model, &Terrain::flat()).unwrap();
+        run(&mut logger, &model, 50);
+        // dropped here without finish()
+    }
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(
+        &bytes[bytes.len() - 8..],
+        b"\x89MCAP0\r\n",
+        "ends with the magic"
+    );
+    mcap::read::footer(&bytes).expect("has a footer");
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("has a summary");
+    assert_eq!(summary.stats.unwrap().message_count, 3 * 50 + 3 + 1);
+    assert_eq!(messages_by_topic(&bytes)["/tf"].len(), 50);
+}
+
+#[test]
+fn identical_runs_give_identical_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (temp_path(&dir, "a.mcap"), temp_path(&dir, "b.mcap"));
+    write_run(&a, 120);
+    // A pause, so that any wall-clock time written would differ.
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    write_run(&b, 120);
+    let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    assert!(a == b, "files differ ({} and {} bytes)", a.len(), b.len());
+}
+
+#[test]
+fn random_terrain_plates_are_drawn_at_their_heights() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "terrain.mcap");
+    let model = model();
+    let terrain = Terrain::random(5, 0.02, 0.3, 6).unwrap();
+    RunLogger::create(&path, &model, &terrain)
+        .unwrap()
+        .finish()
+        .unwrap();
+    let topics = messages_by_topic(&std::fs::read(&path).unwrap());
+    let cubes = topics["/terrain"][0].1["entities"][0]["cubes"]
+        .as_array()
+        .unwrap()
+        .clone();
+    // Run-out, six plates, run-out; each box's top is the plate's surface.
+    assert_eq!(cubes.len(), terrain.plates.len() + 2);
+    for (cube, plate) in cubes[1..].iter().zip(&terrain.plates) {
+        let z = cube["pose"]["position"]["z"].as_f64().unwrap();
+        let h = cube["size"]["z"].as_f64().unwrap();
+        assert!((z + h / 2.0 - plate.height).abs() < 1e-12);
+        let x = cube["pose"]["position"]["x"].as_f64().unwrap();
+        assert!((x - 0.5 * (plate.x_min + plate.x_max)).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn unwritable_path_fails_at_create() {
+    let model = model();
+    let err = RunLogger::create(
+        Path::new("/nonexistent/dir/x.mcap"),
+        &model,
+        &Terrain::flat(),
+    )
+    .err()
+    .expect("cannot create");
+    assert!(matches!(err, SimError::Io { .. }), "{err}");
+}
+
+#[test]
+fn non_finite_state_is_an_error_and_the_file_stays_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "nan.mcap");
+    let model = model();
+    let mut data = Data::new(&model);
+    data.forward();
+    let mut logger = RunLogger::create(&path, &model, &Terrain::flat()).unwrap();
+    let good = record(0, 0.005, &data);
+    logger.log_cycle(&data, &good).unwrap();
+    let bad = StateRecord {
+        zmp: [f64::NAN, 0.0],
+        ..good.clone()
+    };
+    assert!(matches!(
+        logger.log_cycle(&data, &bad),
+        Err(SimError::BadInput(_))
+    ));
+    let negative_time = StateRecord { t: -1.0, ..good };
+    assert!(logger.log_cycle(&data, &negative_time).is_err());
+    logger.finish().unwrap();
+    let topics = messages_by_topic(&std::fs::read(&path).unwrap());
+    assert_eq!(topics["/state"].len(), 1);
+}
+
+/// 2000 cycles (10 s at 200 cycles/s) must stay under the 20 MB budget; prints the size.
+#[test]
+fn ten_second_run_fits_the_size_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "ten_seconds.mcap");
+    write_run(&path, 2000);
+    let size = std::fs::metadata(&path).unwrap().len();
+    println!("run log of 2000 cycles: {size} bytes");
+    assert!(size < 20_000_000, "{size} bytes");
+}
