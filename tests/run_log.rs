@@ -456,3 +456,26 @@ fn ten_second_run_fits_the_size_budget() {
     println!("run log of 2000 cycles: {size} bytes");
     assert!(size < 20_000_000, "{size} bytes");
 }
+
+#[test]
+fn interrupt_flag_is_set_by_sigint() {
+    let flag = sim::run_log::install_interrupt_flag();
+    assert!(std::sync::Arc::ptr_eq(
+        &flag,
+        &sim::run_log::install_interrupt_flag()
+    ));
+    assert!(!flag.load(std::sync::atomic::Ordering::SeqCst));
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &std::process::id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    while !flag.load(std::sync::atomic::Ordering::SeqCst) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "flag not set after SIGINT"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}

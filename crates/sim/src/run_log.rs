@@ -705,7 +705,7 @@ fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
             },
             _ => continue,
         };
-        let rgba = model.geom_rgba()[g].map(f64::from);
+        let rgba = model.geom_rgba()[g].map(decimal_f64);
         links[body].visual.push(urdf_rs::Visual {
             name: model.id2name(ObjType::Geom, g).map(str::to_owned),
             origin: urdf_rs::Pose {
@@ -787,9 +787,7 @@ fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
         joints.push(joint);
     }
     let robot = urdf_rs::Robot {
-        name: model
-            .id2name(ObjType::Body, 1)
-            .map_or_else(|| "robot".to_owned(), str::to_owned),
+        name: "robot".to_owned(),
         version: None,
         links,
         joints,
@@ -797,6 +795,12 @@ fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
     };
     urdf_rs::write_to_string(&robot)
         .map_err(|e| SimError::Failed(format!("run log: cannot write the URDF: {e}")))
+}
+
+/// `x` as the `f64` of its shortest decimal form, so a colour written as 0.8 in the model
+/// stays 0.8 in the log instead of 0.800000011920929.
+fn decimal_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
 }
 
 /// Largest force magnitude of the actuator driving joint `j`, 0 if none drives it.
@@ -822,7 +826,7 @@ fn robot_geometry_scene(model: &mujoco::Model, names: &[String]) -> SceneUpdate 
         if body == 0 {
             continue;
         }
-        let [r, gr, b, a] = model.geom_rgba()[g].map(f64::from);
+        let [r, gr, b, a] = model.geom_rgba()[g].map(decimal_f64);
         let color = Color::new(r, gr, b, a);
         let (pos, quat, size) = (
             model.geom_pos()[g],
