@@ -339,15 +339,14 @@ impl Output {
     }
 
     /// Serialises `msg` into the reused buffer and writes it on `channel` at `time` (ns).
-    fn write(
+    fn write<M: Serialize>(
         &mut self,
         channel: &mut Channel,
         time: u64,
-        msg: &dyn erased::Message,
+        msg: &M,
     ) -> Result<(), SimError> {
         self.buf.clear();
-        msg.to_json(&mut self.buf)
-            .map_err(|e| json_error(&self.path, e))?;
+        serde_json::to_writer(&mut self.buf, msg).map_err(|e| json_error(&self.path, e))?;
         let writer = self.writer.as_mut().ok_or_else(|| {
             SimError::Failed(format!("{}: run log already finished", self.path.display()))
         })?;
@@ -886,19 +885,6 @@ const LOG_ERROR: u8 = 4;
 
 /// `foxglove.LinePrimitive` type: closed polygon.
 const LINE_LOOP: u8 = 1;
-
-/// Object-safe JSON serialisation, so `write` can take any message type.
-mod erased {
-    pub trait Message {
-        fn to_json(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error>;
-    }
-
-    impl<T: serde::Serialize> Message for T {
-        fn to_json(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
-            serde_json::to_writer(out, self)
-        }
-    }
-}
 
 /// A never-used primitive type, for the primitive lists this logger leaves empty.
 #[derive(Serialize)]
