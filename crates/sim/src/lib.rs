@@ -8,7 +8,8 @@
 //! time; [`swing`] the swing-foot profile; [`kinematics`] the leg forward and closed-form
 //! inverse kinematics; [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
 //! combines them with eq. (29) and the pattern generator every 5 ms; [`walk`] runs the
-//! closed loop with fall detection and sums it up.
+//! closed loop with fall detection and sums it up; [`run_log`] writes a run to an MCAP file
+//! for Foxglove (poses, geometry, terrain, markers, state, events).
 //!
 //! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
 //! status; [`pattern_cmd`] runs one axis offline (`sim pattern`) from a [`scenario`] file and
@@ -22,6 +23,7 @@ pub mod kinematics;
 pub mod pattern_cmd;
 pub mod plot;
 pub mod robot;
+pub mod run_log;
 pub mod scenario;
 pub mod scene;
 pub mod sensing;
