@@ -64,8 +64,8 @@
     <!-- Soles: stiff, well damped contact (time constant 5 ms, damping ratio 1). priority 1 makes
          the sole's contact parameters win over the ground's. -->
     <default class="sole">
-      <geom type="box" size="0.12 0.07 0.01" pos="0 0 -0.095" condim="3" priority="1"
-            friction="1 0.005 0.0001" solref="0.005 1" solimp="0.95 0.99 0.001"
+      <geom type="box" size="0.12 0.07 0.01" pos="0 0 -0.095" condim="4" priority="1"
+            friction="1 0.02 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001"
             rgba="0.3 0.3 0.35 1"/>
     </default>
     <!-- Mass-carrying geoms that never touch anything (inside a foot, above a sole). -->

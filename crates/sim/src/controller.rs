@@ -22,12 +22,17 @@ use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
 
+use crate::compliance::{ComplianceGains, FootCompliance};
 use crate::gait::{GaitParams, GaitPlan, Phase};
 use crate::kinematics::{leg_ik_limited, LegGeometry, Side};
 use crate::robot::RobotIndex;
 use crate::sensing::Measurement;
 use crate::swing::{swing_height, swing_horizontal};
 use crate::SimError;
+
+/// Half-extent `[x, y]` of the region of the sole where the compliance puts the desired
+/// pressure [m] (the sole is 0.24 by 0.14 m).
+const COP_MARGIN: [f64; 2] = [0.08, 0.045];
 
 /// Feedback gains of eq. (29), the same for both axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +60,8 @@ pub struct ControllerConfig {
     pub swing_clearance: f64,
     /// Touchdown handling (see the module doc).
     pub touchdown: bool,
+    /// Foot compliance (ankle damping and force difference control); `None` switches it off.
+    pub compliance: Option<ComplianceGains>,
     /// Vertical force [N] above which a descending swing foot counts as landed.
     pub touchdown_force: f64,
     /// Speed [m/s] at which a foot that has not landed keeps descending.
@@ -80,6 +87,7 @@ impl Default for ControllerConfig {
             },
             swing_clearance: 0.07,
             touchdown: true,
+            compliance: Some(ComplianceGains::default()),
             touchdown_force: 60.0,
             search_speed: 0.3,
             search_depth: 0.06,
@@ -135,6 +143,9 @@ pub struct WalkController {
     /// Waist height above the support in half-sitting.
     waist_height: f64,
     feet: [FootState; 2],
+    compliance: FootCompliance,
+    /// Sole targets of the last cycle.
+    last_footholds: [[f64; 3]; 2],
     /// Swing count of the last cycle's phase, to detect lift-off.
     last_swing: Option<(usize, Side)>,
     /// Joint targets in [`crate::robot::JOINT_NAMES`] order.
@@ -181,6 +192,8 @@ impl WalkController {
                 landed: true,
                 search_z: 0.0,
             }; 2],
+            compliance: FootCompliance::default(),
+            last_footholds: robot.sole_site.map(|s| data.site_xpos()[s]),
             last_swing: None,
             targets,
             ik_clamps: 0,
@@ -218,7 +231,8 @@ impl WalkController {
         let tau = self.pattern.tau();
         let pref = self.plan.reference_zmp(tau);
         let pref = [pref.0, pref.1];
-        let paux = match (self.config.feedback, m.zmp) {
+        let zmp = self.zmp_in_plan(m);
+        let paux = match (self.config.feedback, zmp) {
             (Some(g), Some(p)) => {
                 [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * (pref[a] - p[a]))
             }
@@ -234,9 +248,29 @@ impl WalkController {
         let out = self.pattern.step(paux);
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
-        let footholds = self.foot_targets(phase, m);
+        let mut footholds = self.foot_targets(phase, m);
         let com_ref = [out.next[0].x, out.next[1].x];
         let weight_left = self.left_support_weight(tau_next, &footholds);
+        let mut tilts = [[0.0; 2]; 2];
+        if let Some(gains) = &self.config.compliance {
+            // Desired pressure: under the reference ZMP on a single stance foot (kept inside
+            // the sole), at the sole centres in double support.
+            let mut cop_ref = [[0.0; 2]; 2];
+            if let Phase::Single { swing, .. } = phase {
+                let stance = swing.other().index();
+                let next_pref = self.plan.reference_zmp(tau_next);
+                cop_ref[stance] = [
+                    (next_pref.0 - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
+                    (next_pref.1 - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
+                ];
+            }
+            self.compliance
+                .update(gains, self.config.preview.dt, m, cop_ref, weight_left);
+            for (foot, hold) in footholds.iter_mut().enumerate() {
+                hold[2] += self.compliance.height_offset(foot);
+                tilts[foot] = self.compliance.tilt(foot);
+            }
+        }
         let support_z = footholds[0][2] + weight_left * (footholds[1][2] - footholds[0][2]);
         let support_z = if matches!(phase, Phase::Single { .. }) {
             // Only the stance foot's ground counts while the other foot swings.
@@ -245,7 +279,8 @@ impl WalkController {
         } else {
             support_z
         };
-        self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds)?;
+        self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        self.last_footholds = footholds;
         Ok(CycleReport {
             tau: out.tau,
             tau_next,
@@ -257,6 +292,22 @@ impl WalkController {
             footholds,
             reset: out.reset,
         })
+    }
+
+    /// The measured ZMP in the frame of the plan: the robot drifts from the planned footholds
+    /// (the leg kinematics only set feet relative to the waist), so the centre of pressure is
+    /// taken relative to the feet that carry the load and put back on their planned footholds.
+    fn zmp_in_plan(&self, m: &Measurement) -> Option<[f64; 2]> {
+        let p = m.zmp?;
+        let total = m.foot_fz[0] + m.foot_fz[1];
+        let mut out = p;
+        for foot in 0..2 {
+            let w = m.foot_fz[foot] / total;
+            for (axis, o) in out.iter_mut().enumerate() {
+                *o += w * (self.last_footholds[foot][axis] - m.sole_xy[foot][axis]);
+            }
+        }
+        Some(out)
     }
 
     /// Fraction of the support on the left foot implied by the reference ZMP at `tau`.
@@ -347,6 +398,7 @@ impl WalkController {
         com_ref: [f64; 2],
         waist_z: f64,
         footholds: &[[f64; 3]; 2],
+        tilts: &[[f64; 2]; 2],
     ) -> Result<(), SimError> {
         const ITERATIONS: usize = 2;
         let mut waist = [
@@ -361,9 +413,11 @@ impl WalkController {
             let mut clamped = false;
             for side in [Side::Right, Side::Left] {
                 let f = footholds[side.index()];
+                let [pitch, roll] = tilts[side.index()];
                 let sole = Isometry3::from_parts(
                     Translation3::new(f[0], f[1], f[2]),
-                    UnitQuaternion::identity(),
+                    UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
+                        * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
                 let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)

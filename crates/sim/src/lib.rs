@@ -6,7 +6,8 @@
 //!
 //! The controller: [`gait`] is the footstep plan, support phase and reference ZMP on virtual
 //! time; [`swing`] the swing-foot profile; [`kinematics`] the leg forward and closed-form
-//! inverse kinematics; [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
+//! inverse kinematics; [`compliance`] the foot compliance (ankle damping and foot force
+//! difference control); [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
 //! combines them with eq. (29) and the pattern generator every 5 ms; [`walk`] runs the
 //! closed loop with fall detection and sums it up; [`run_log`] writes a run to an MCAP file
 //! for Foxglove (poses, geometry, terrain, markers, state, events).
@@ -16,6 +17,7 @@
 //! draws it with [`plot`]; [`walk_cmd`] is the default command, a walk on flat or random terrain.
 
 pub mod cli;
+pub mod compliance;
 pub mod controller;
 pub mod error;
 pub mod gait;

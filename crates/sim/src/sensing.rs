@@ -21,6 +21,11 @@ pub struct Measurement {
     /// Force-weighted height of each foot's contact points (the ground under it), `None`
     /// when the foot carries no load.
     pub foot_ground_z: [Option<f64>; 2],
+    /// Each foot's centre of pressure relative to its sole centre `(x, y)` (world axes),
+    /// `None` when the foot carries no load.
+    pub foot_cop: [Option<[f64; 2]>; 2],
+    /// Horizontal position of each sole centre `[right, left]`.
+    pub sole_xy: [[f64; 2]; 2],
     /// Body lean `[pitch, lean_y]` [rad]: forward lean about `y` (the sagittal `theta` of
     /// eq. 29), and sideways lean towards `+y` (minus the roll about `x`, the lateral `theta`).
     pub lean: [f64; 2],
@@ -39,7 +44,7 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
     let mut fz_sum = 0.0;
     let mut moment = [0.0; 3];
     let mut foot_fz = [0.0; 2];
-    let mut foot_z_moment = [0.0; 2];
+    let mut foot_moment = [[0.0; 3]; 2];
     let mut body_on_ground = false;
     for c in data.contacts() {
         let (robot_geom, sign) = match (is_ground(c.geom1), is_ground(c.geom2)) {
@@ -53,7 +58,9 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
             Some(f) => {
                 let fz = sign * c.world_force()[2];
                 foot_fz[f] += fz;
-                foot_z_moment[f] += fz * c.pos[2];
+                for (m, p) in foot_moment[f].iter_mut().zip(c.pos) {
+                    *m += fz * p;
+                }
                 fz_sum += fz;
                 for (m, p) in moment.iter_mut().zip(c.pos) {
                     *m += fz * p;
@@ -72,12 +79,28 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
         data.sensor(robot.imu_quat).unwrap_or(&[1.0, 0.0, 0.0, 0.0]),
         data.sensor(robot.imu_gyro).unwrap_or(&[0.0; 3]),
     );
-    let foot_ground_z = [0, 1].map(|f| (foot_fz[f] > 1.0).then(|| foot_z_moment[f] / foot_fz[f]));
+    let loaded = |f: usize| foot_fz[f] > 1.0;
+    let foot_ground_z = [0, 1].map(|f| loaded(f).then(|| foot_moment[f][2] / foot_fz[f]));
+    let foot_cop = [0, 1].map(|f| {
+        let centre = data.site_xpos()[robot.sole_site[f]];
+        loaded(f).then(|| {
+            [
+                foot_moment[f][0] / foot_fz[f] - centre[0],
+                foot_moment[f][1] / foot_fz[f] - centre[1],
+            ]
+        })
+    });
+    let sole_xy = robot.sole_site.map(|s| {
+        let p = data.site_xpos()[s];
+        [p[0], p[1]]
+    });
     Measurement {
         zmp,
+        sole_xy,
         zmp_z,
         foot_fz,
         foot_ground_z,
+        foot_cop,
         lean,
         lean_rate,
         body_on_ground,

@@ -219,7 +219,7 @@ pub fn run_walk(
             }
         }
         last_phase = Some(report.phase);
-        if let Some(r) = report.reset {
+        if let Some(r) = report.reset.filter(|r| r.root_found) {
             observer.event(
                 t,
                 &WalkEvent::Reset {

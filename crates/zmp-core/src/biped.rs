@@ -3,15 +3,23 @@
 //!
 //! Each control cycle, for both axes: `uref = gp(tau)` (eq. 25), `uaux` from the stabilised
 //! inverse system driven by `paux` (eq. 22-23), and the generator is stepped with
-//! `u = uref + uaux` (eq. 10). When `|uaux|` of either axis passes the reset threshold, both
-//! inverse systems are reset (eq. 24) and, with tau adjust on, virtual time jumps per eq. (28).
+//! `u = uref + uaux` (eq. 10).
 //!
-//! One `tau` for two axes: eq. (28) cannot in general hold for both axes at one `tau*`. We solve
-//! it on the sagittal axis, whose reference rises monotonically with the walk, so its root is
-//! well defined and sets the progress along the plan; the lateral axis follows the same `tau`
-//! (its reference is a function of the same plan), and its jump of `u` at the reset is reported
-//! in [`Reset::lateral_u_jump`]. The lateral reference is periodic with the gait, so a lateral
-//! root would pick an arbitrary phase.
+//! Reset and tau adjust (eq. 24, 28), with one `tau` for two axes: when `|uaux|` of an axis
+//! passes the threshold, that axis's inverse system is reset and `tau*` solves eq. (28) on
+//! that axis, so its internal signal stays continuous. The other axis is not reset: its
+//! reference moves with the same `tau`, and the change `gp(tau + dt) - gp(tau*)` this makes in
+//! its preview input is added to its inverse system's output ([`InverseSystem::shift_output`]),
+//! so its internal signal stays continuous too and the difference decays through its
+//! stabilised dynamics. If both axes pass at once, the sagittal one decides.
+//!
+//! Two closed-loop details, both documented choices:
+//! - The feedback keeps producing `paux` after a reset, so the reset removes only the state
+//!   part of `uaux`; eq. (28) is solved for `gp(tau*) = u[k] - d1 paux[k]`, which keeps `u`
+//!   continuous when `paux` goes on (and is eq. 28 itself when `paux` stops, as offline).
+//! - Virtual time does not run backwards: the window starts at `tau`. When it holds no root,
+//!   the reset is not done (it would make `u` jump, the Fig. 10 case); the inverse system
+//!   keeps running stabilised, and the failure is counted.
 
 use crate::error::ZmpError;
 use crate::generator::AxisGenerator;
@@ -27,7 +35,9 @@ pub struct AuxConfig {
     /// Poles of the stabilised inverse system (eq. 23).
     pub poles: [f64; 3],
     /// `Some(threshold)`: reset the inverse systems and adjust tau (eq. 28) when `|uaux|` of an
-    /// axis passes `threshold`. `None`: stabilised inverse only, never reset.
+    /// axis passes `threshold`, i.e. rises from at most `threshold` to above it (right after a
+    /// reset `uaux = d1 paux` may still be above it; that does not trigger another reset).
+    /// `None`: stabilised inverse only, never reset.
     pub tau_adjust: Option<f64>,
     /// Window searched forward from `tau` for `tau*` [s].
     pub tau_window: f64,
@@ -46,19 +56,21 @@ pub struct BipedCycle {
     pub uref: [f64; 2],
     /// The inverse system's output `uaux[k]`.
     pub uaux: [f64; 2],
-    /// A reset at the end of this cycle, if one happened.
+    /// A reset at the end of this cycle, or a reset that found no root, if either happened.
     pub reset: Option<Reset>,
 }
 
-/// A reset of the inverse systems (eq. 24), with or without a jump of virtual time.
+/// A reset of an inverse system (eq. 24) with its jump of virtual time (eq. 28).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reset {
-    /// `tau[k+1] - (tau[k] + dt)`: the virtual time gained (0 without tau adjust or root).
+    /// The axis that passed the threshold (0 sagittal, 1 lateral).
+    pub axis: usize,
+    /// `tau[k+1] - (tau[k] + dt)`: the virtual time gained (0 without a root).
     pub tau_jump: f64,
-    /// Whether eq. (28) had a root in the window.
+    /// Whether eq. (28) had a root in the window (without one, nothing was reset).
     pub root_found: bool,
-    /// `gp_y(tau[k+1]) - u_y[k]`: the lateral internal-signal jump the shared tau leaves.
-    pub lateral_u_jump: f64,
+    /// Change of the other axis's preview input that its inverse system took over.
+    pub other_axis_shift: f64,
 }
 
 /// The two-axis walking pattern generator.
@@ -70,6 +82,8 @@ pub struct BipedPattern {
     inverse: [InverseSystem; 2],
     config: AuxConfig,
     tau: f64,
+    /// Whether `|uaux|` of each axis was above the threshold in the last cycle.
+    above: [bool; 2],
     resets: usize,
     tau_failures: usize,
 }
@@ -121,6 +135,7 @@ impl BipedPattern {
             inverse,
             config,
             tau: 0.0,
+            above: [false; 2],
             resets: 0,
             tau_failures: 0,
         })
@@ -146,7 +161,7 @@ impl BipedPattern {
         self.resets
     }
 
-    /// Number of resets at which eq. (28) had no root in the window.
+    /// Number of threshold crossings at which eq. (28) had no root in the window.
     pub fn tau_adjust_failures(&self) -> usize {
         self.tau_failures
     }
@@ -169,28 +184,42 @@ impl BipedPattern {
         let mut next_tau = tau + dt;
         let mut reset = None;
         if let Some(threshold) = self.config.tau_adjust {
-            if uaux.iter().any(|v| v.abs() > threshold) {
-                self.inverse.iter_mut().for_each(InverseSystem::reset);
-                self.resets += 1;
+            let above = uaux.map(|v| v.abs() > threshold);
+            let passed = [0, 1].map(|a| above[a] && !self.above[a]);
+            self.above = above;
+            if let Some(axis) = passed.iter().position(|&p| p) {
+                let other = 1 - axis;
                 let search = TauSearch {
                     window: self.config.tau_window,
                 };
-                let root_found = match search.find(&self.gains, &self.tracks[0], tau, u[0]) {
-                    TauOutcome::Found(t) => {
-                        next_tau = t;
-                        true
-                    }
-                    TauOutcome::NoRoot => {
-                        self.tau_failures += 1;
-                        false
-                    }
-                };
-                let lateral = preview_input(&self.gains, &self.tracks[1], next_tau) - u[1];
-                reset = Some(Reset {
-                    tau_jump: next_tau - (tau + dt),
-                    root_found,
-                    lateral_u_jump: lateral,
-                });
+                let target = u[axis] - self.inverse[axis].d1() * paux[axis];
+                reset = Some(
+                    match search.find(&self.gains, &self.tracks[axis], tau, target) {
+                        TauOutcome::Found(t) => {
+                            self.inverse[axis].reset();
+                            self.resets += 1;
+                            next_tau = t;
+                            let shift = preview_input(&self.gains, &self.tracks[other], tau + dt)
+                                - preview_input(&self.gains, &self.tracks[other], t);
+                            self.inverse[other].shift_output(shift);
+                            Reset {
+                                axis,
+                                tau_jump: t - (tau + dt),
+                                root_found: true,
+                                other_axis_shift: shift,
+                            }
+                        }
+                        TauOutcome::NoRoot => {
+                            self.tau_failures += 1;
+                            Reset {
+                                axis,
+                                tau_jump: 0.0,
+                                root_found: false,
+                                other_axis_shift: 0.0,
+                            }
+                        }
+                    },
+                );
             }
         }
         self.tau = next_tau;

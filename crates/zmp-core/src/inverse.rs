@@ -77,6 +77,17 @@ impl InverseSystem {
         uaux
     }
 
+    /// Adds `delta` to the next output `uaux` by moving the state along the output row
+    /// `c1 + d1 Kinv`; the stabilised dynamics then let it decay. Used to keep the internal
+    /// signal continuous when the reference is shifted in time under this axis.
+    pub fn shift_output(&mut self, delta: f64) {
+        let row = self.c1 + self.kinv * self.d1;
+        let norm = row.norm_squared();
+        if norm > 0.0 && delta.is_finite() {
+            self.x += row.transpose() * (delta / norm);
+        }
+    }
+
     /// Reset of eq. (24): `xinv = 0`.
     pub fn reset(&mut self) {
         self.x = Vector3::zeros();
