@@ -1,16 +1,12 @@
-//! Foot compliance: what HRP-2's rubber ankle bushes and its stabiliser do for a stiff
-//! position-servoed robot, as two small corrections of the sole targets (SPEC section 5 allows
-//! such additions when they are switchable and applied to every variant alike).
+//! Foot compliance: what HRP-2's rubber ankle bushes do for a stiff position-servoed robot,
+//! as a small correction of the sole targets (SPEC section 5 allows such additions when they
+//! are switchable and applied to every variant alike).
 //!
-//! - Ankle damping control, per foot in contact: the sole target is tilted about its pitch and
-//!   roll axes by angles that integrate the error between the measured and the desired ankle
-//!   torque and relax back to zero, `d angle/dt = (tau - tau_ref) / D - angle / T`. The torque
-//!   is that of the foot's centre of pressure about the sole centre, so the foot yields where
-//!   the pressure goes too far towards an edge and stays flat on the ground.
-//! - Foot force difference control, in double support: the two sole targets are moved up and
-//!   down by `±dz/2` with `d dz/dt = k (dF - dF_ref) - dz / T`, where `dF = F_left - F_right`
-//!   and the reference shares the measured load as the reference ZMP lies between the feet.
-//!   A foot that carries more than its share is raised, which settles uneven ground heights.
+//! Ankle damping control, per foot in contact: the sole target is tilted about its pitch and
+//! roll axes by angles that integrate the error between the measured and the desired ankle
+//! torque and relax back to zero, `d angle/dt = (tau - tau_ref) / D - angle / T`. The torque is
+//! that of the foot's centre of pressure about the sole centre, so the foot yields where the
+//! pressure goes too far towards an edge and stays flat on the ground.
 
 use crate::sensing::Measurement;
 
@@ -23,23 +19,14 @@ pub struct ComplianceGains {
     pub ankle_return: f64,
     /// Largest ankle correction [rad].
     pub ankle_limit: f64,
-    /// Force-difference gain `k` [m/(N s)].
-    pub force_gain: f64,
-    /// Time constant of the height difference's return to zero [s].
-    pub force_return: f64,
-    /// Largest height difference [m].
-    pub force_limit: f64,
 }
 
 impl Default for ComplianceGains {
     fn default() -> Self {
         ComplianceGains {
-            ankle_damping: 150.0,
-            ankle_return: 0.5,
+            ankle_damping: 200.0,
+            ankle_return: 0.1,
             ankle_limit: 0.2,
-            force_gain: 2e-4,
-            force_return: 1.0,
-            force_limit: 0.05,
         }
     }
 }
@@ -52,22 +39,19 @@ const CONTACT_FORCE: f64 = 30.0;
 pub struct FootCompliance {
     /// `[pitch, roll]` correction of each foot `[right, left]` [rad].
     angles: [[f64; 2]; 2],
-    /// Height difference `z_left - z_right` correction [m].
-    dz: f64,
 }
 
 impl FootCompliance {
     /// One update. `cop_ref` is the desired centre of pressure of each foot relative to its
-    /// sole centre `[x, y]`; `left_share` the desired fraction of the load on the left foot.
+    /// sole centre `[x, y]`.
     pub fn update(
         &mut self,
         gains: &ComplianceGains,
         dt: f64,
         m: &Measurement,
         cop_ref: [[f64; 2]; 2],
-        left_share: f64,
     ) {
-        for foot in 0..2 {
+        for (foot, a) in self.angles.iter_mut().enumerate() {
             let fz = m.foot_fz[foot];
             let (err_pitch, err_roll) = match m.foot_cop[foot] {
                 Some(cop) if fz > CONTACT_FORCE => {
@@ -80,38 +64,17 @@ impl FootCompliance {
                 }
                 _ => (0.0, 0.0),
             };
-            let a = &mut self.angles[foot];
             a[0] += dt * (err_pitch / gains.ankle_damping - a[0] / gains.ankle_return);
             a[1] += dt * (err_roll / gains.ankle_damping - a[1] / gains.ankle_return);
             for v in a.iter_mut() {
                 *v = v.clamp(-gains.ankle_limit, gains.ankle_limit);
             }
         }
-        let both = m.foot_fz.iter().all(|&f| f > CONTACT_FORCE);
-        let drive = if both {
-            let total = m.foot_fz[0] + m.foot_fz[1];
-            let df = m.foot_fz[1] - m.foot_fz[0];
-            let df_ref = (2.0 * left_share - 1.0) * total;
-            gains.force_gain * (df - df_ref)
-        } else {
-            0.0
-        };
-        self.dz += dt * (drive - self.dz / gains.force_return);
-        self.dz = self.dz.clamp(-gains.force_limit, gains.force_limit);
     }
 
     /// `[pitch, roll]` tilt of the sole target of `foot` (0 right, 1 left) [rad].
     pub fn tilt(&self, foot: usize) -> [f64; 2] {
         self.angles[foot]
-    }
-
-    /// Height offset of the sole target of `foot` (0 right, 1 left) [m].
-    pub fn height_offset(&self, foot: usize) -> f64 {
-        if foot == 1 {
-            0.5 * self.dz
-        } else {
-            -0.5 * self.dz
-        }
     }
 }
 
@@ -132,22 +95,11 @@ mod tests {
         let mut c = FootCompliance::default();
         let m = measurement([0.0, 500.0], [[0.0; 2], [0.1, 0.0]]);
         for _ in 0..10 {
-            c.update(&ComplianceGains::default(), 0.005, &m, [[0.0; 2]; 2], 1.0);
+            c.update(&ComplianceGains::default(), 0.005, &m, [[0.0; 2]; 2]);
         }
         // Negative pitch about +y raises the toe, which moves the pressure back.
         assert!(c.tilt(1)[0] < 0.0);
         assert_eq!(c.tilt(0), [0.0, 0.0]);
-    }
-
-    #[test]
-    fn the_overloaded_foot_is_raised_in_double_support() {
-        let mut c = FootCompliance::default();
-        // Left carries 400 N of 500 N while the reference wants an even share.
-        let m = measurement([100.0, 400.0], [[0.0; 2]; 2]);
-        for _ in 0..10 {
-            c.update(&ComplianceGains::default(), 0.005, &m, [[0.0; 2]; 2], 0.5);
-        }
-        assert!(c.height_offset(1) > 0.0 && c.height_offset(0) < 0.0);
     }
 
     #[test]

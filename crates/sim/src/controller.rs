@@ -34,6 +34,10 @@ use crate::SimError;
 /// pressure [m] (the sole is 0.24 by 0.14 m).
 const COP_MARGIN: [f64; 2] = [0.08, 0.045];
 
+/// Time constant [s] with which the commanded feet rejoin the plan after a jump of virtual
+/// time.
+const FOOT_OFFSET_DECAY: f64 = 0.05;
+
 /// Feedback gains of eq. (29), the same for both axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FeedbackGains {
@@ -56,11 +60,14 @@ pub struct ControllerConfig {
     pub feedback: Option<FeedbackGains>,
     /// Stabilised inverse system and tau adjust (eq. 23, 28).
     pub aux: AuxConfig,
+    /// Time constant of the first-order low-pass filter on the measured ZMP used in eq. (29)
+    /// [s] (0: unfiltered). Contact impacts make the raw centre of pressure jump.
+    pub zmp_filter: f64,
     /// Swing-foot clearance above the higher of lift-off and nominal ground [m].
     pub swing_clearance: f64,
     /// Touchdown handling (see the module doc).
     pub touchdown: bool,
-    /// Foot compliance (ankle damping and force difference control); `None` switches it off.
+    /// Foot compliance (ankle damping control); `None` switches it off.
     pub compliance: Option<ComplianceGains>,
     /// Vertical force [N] above which a descending swing foot counts as landed.
     pub touchdown_force: f64,
@@ -76,15 +83,17 @@ impl Default for ControllerConfig {
             preview: PreviewParams::default(),
             gait: GaitParams::default(),
             feedback: Some(FeedbackGains {
-                k1: -0.05,
-                k2: -0.01,
+                k1: -0.6,
+                k2: -0.06,
                 k3: 0.0,
             }),
             aux: AuxConfig {
                 poles: [0.95, 0.951, 0.0],
-                tau_adjust: Some(0.05),
-                tau_window: 1.0,
+                tau_adjust: Some(3.0),
+                tau_window: 0.25,
+                tau_backward: 0.1,
             },
+            zmp_filter: 0.03,
             swing_clearance: 0.07,
             touchdown: true,
             compliance: Some(ComplianceGains::default()),
@@ -146,6 +155,10 @@ pub struct WalkController {
     compliance: FootCompliance,
     /// Sole targets of the last cycle.
     last_footholds: [[f64; 3]; 2],
+    /// Offset of the commanded soles from the plan after a jump of virtual time.
+    foot_offset: [[f64; 3]; 2],
+    /// Low-pass filtered measured ZMP (plan frame).
+    zmp_filtered: Option<[f64; 2]>,
     /// Swing count of the last cycle's phase, to detect lift-off.
     last_swing: Option<(usize, Side)>,
     /// Joint targets in [`crate::robot::JOINT_NAMES`] order.
@@ -194,6 +207,8 @@ impl WalkController {
             }; 2],
             compliance: FootCompliance::default(),
             last_footholds: robot.sole_site.map(|s| data.site_xpos()[s]),
+            foot_offset: [[0.0; 3]; 2],
+            zmp_filtered: None,
             last_swing: None,
             targets,
             ik_clamps: 0,
@@ -231,7 +246,16 @@ impl WalkController {
         let tau = self.pattern.tau();
         let pref = self.plan.reference_zmp(tau);
         let pref = [pref.0, pref.1];
-        let zmp = self.zmp_in_plan(m);
+        let zmp = self.zmp_in_plan(m).map(|p| {
+            let dt = self.config.preview.dt;
+            let alpha = dt / (dt + self.config.zmp_filter);
+            let filtered = match self.zmp_filtered {
+                Some(f) => [0, 1].map(|a| f[a] + alpha * (p[a] - f[a])),
+                None => p,
+            };
+            self.zmp_filtered = Some(filtered);
+            filtered
+        });
         let paux = match (self.config.feedback, zmp) {
             (Some(g), Some(p)) => {
                 [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * (pref[a] - p[a]))
@@ -249,6 +273,26 @@ impl WalkController {
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);
+        // A jump of virtual time moves the planned feet at once; the commanded feet instead
+        // take up the difference smoothly.
+        if out.reset.is_some_and(|r| r.root_found) {
+            for (offset, (last, hold)) in self
+                .foot_offset
+                .iter_mut()
+                .zip(self.last_footholds.iter().zip(&footholds))
+            {
+                for axis in 0..3 {
+                    offset[axis] = last[axis] - hold[axis];
+                }
+            }
+        }
+        let decay = (-self.config.preview.dt / FOOT_OFFSET_DECAY).exp();
+        for (offset, hold) in self.foot_offset.iter_mut().zip(footholds.iter_mut()) {
+            for axis in 0..3 {
+                hold[axis] += offset[axis];
+                offset[axis] *= decay;
+            }
+        }
         let com_ref = [out.next[0].x, out.next[1].x];
         let weight_left = self.left_support_weight(tau_next, &footholds);
         let mut tilts = [[0.0; 2]; 2];
@@ -265,11 +309,8 @@ impl WalkController {
                 ];
             }
             self.compliance
-                .update(gains, self.config.preview.dt, m, cop_ref, weight_left);
-            for (foot, hold) in footholds.iter_mut().enumerate() {
-                hold[2] += self.compliance.height_offset(foot);
-                tilts[foot] = self.compliance.tilt(foot);
-            }
+                .update(gains, self.config.preview.dt, m, cop_ref);
+            tilts = [0, 1].map(|foot| self.compliance.tilt(foot));
         }
         let support_z = footholds[0][2] + weight_left * (footholds[1][2] - footholds[0][2]);
         let support_z = if matches!(phase, Phase::Single { .. }) {

@@ -46,7 +46,10 @@ fn bench(c: &mut Criterion) {
         InverseSystem::stabilized(&gains, poles).unwrap(),
     ];
     let tracks = [&track_x, &track_y];
-    let search = TauSearch { window: 1.0 };
+    let search = TauSearch {
+        window: 1.0,
+        backward: 0.0,
+    };
     let mut group = c.benchmark_group("zmp-core");
     group
         .measurement_time(Duration::from_secs(3))

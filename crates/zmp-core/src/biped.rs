@@ -41,6 +41,9 @@ pub struct AuxConfig {
     pub tau_adjust: Option<f64>,
     /// Window searched forward from `tau` for `tau*` [s].
     pub tau_window: f64,
+    /// How far before `tau` the search may go [s]; 0 (virtual time never runs backwards) is
+    /// the paper's setting.
+    pub tau_backward: f64,
 }
 
 /// What one cycle produced, per axis `[x, y]`.
@@ -97,11 +100,16 @@ impl BipedPattern {
         initial: [f64; 2],
         config: AuxConfig,
     ) -> Result<Self, ZmpError> {
-        if !(config.tau_window.is_finite() && config.tau_window >= 0.0) {
-            return Err(ZmpError::InvalidParameter {
-                name: "tau_window",
-                reason: format!("must be finite and non-negative, got {}", config.tau_window),
-            });
+        for (name, v) in [
+            ("tau_window", config.tau_window),
+            ("tau_backward", config.tau_backward),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ZmpError::InvalidParameter {
+                    name,
+                    reason: format!("must be finite and non-negative, got {v}"),
+                });
+            }
         }
         if let Some(t) = config.tau_adjust {
             if !(t.is_finite() && t > 0.0) {
@@ -191,6 +199,7 @@ impl BipedPattern {
                 let other = 1 - axis;
                 let search = TauSearch {
                     window: self.config.tau_window,
+                    backward: self.config.tau_backward,
                 };
                 let target = u[axis] - self.inverse[axis].d1() * paux[axis];
                 reset = Some(

@@ -221,6 +221,7 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
             Some(finite("inverse.reset_at", reset_at)?),
             Some(TauSearch {
                 window: positive("inverse.window", window)?,
+                backward: 0.0,
             }),
         ),
     };

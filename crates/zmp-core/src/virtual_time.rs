@@ -94,11 +94,14 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Search for the virtual time of eq. (28) over `[tau, tau + window]`.
+/// Search for the virtual time of eq. (28) over `[tau - backward, tau + window]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TauSearch {
-    /// Length of the searched interval after `tau` [s]; virtual time never runs backwards.
+    /// Length of the searched interval after `tau` [s].
     pub window: f64,
+    /// Length of the searched interval before `tau` [s]; 0 (the paper's setting): virtual time
+    /// never runs backwards.
+    pub backward: f64,
 }
 
 /// Result of [`TauSearch::find`].
@@ -114,7 +117,7 @@ pub enum TauOutcome {
 const MAX_BISECTIONS: usize = 200;
 
 impl TauSearch {
-    /// Finds `tau*` in `[tau, tau + window]` with `gp(tau*) = target` (eq. 28), the root nearest
+    /// Finds `tau*` in `[tau - backward, tau + window]` with `gp(tau*) = target` (eq. 28), the root nearest
     /// `tau + dt`. Allocation-free.
     ///
     /// `gp` is evaluated at the grid points `m dt_track` inside the window and at its ends. With
@@ -130,8 +133,13 @@ impl TauSearch {
     ) -> TauOutcome {
         let dt = gains.params().dt;
         let h = track.dt();
+        let start = tau - self.backward;
         let end = tau + self.window;
-        if !(tau.is_finite() && self.window.is_finite() && self.window >= 0.0 && target.is_finite())
+        if !(start.is_finite()
+            && end.is_finite()
+            && self.window >= 0.0
+            && self.backward >= 0.0
+            && target.is_finite())
         {
             return TauOutcome::NoRoot;
         }
@@ -147,9 +155,9 @@ impl TauSearch {
         let eval = |t: f64| preview_input(gains, track, t) - target;
 
         let mut best: Option<(f64, f64)> = None; // (root, distance to aim)
-        let mut a = tau;
-        let mut ha = eval(tau);
-        let mut m = (tau / h).floor() as i64 + 1;
+        let mut a = start;
+        let mut ha = eval(start);
+        let mut m = (start / h).floor() as i64 + 1;
         loop {
             let grid = m as f64 * h;
             let (b, hb) = if grid < end {

@@ -36,7 +36,10 @@ fn control_cycle_calls_do_not_allocate() {
     let track = ReferenceTrack::from_fn(0.005, 6.0, |t| plan.sagittal(t)).unwrap();
     let mut gen = AxisGenerator::new(&gains, CartState::default());
     let mut inv = InverseSystem::stabilized(&gains, [0.95, 0.951, 0.0]).unwrap();
-    let search = TauSearch { window: 1.0 };
+    let search = TauSearch {
+        window: 1.0,
+        backward: 0.0,
+    };
     let mut checksum = 0.0;
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for k in 0..2000 {

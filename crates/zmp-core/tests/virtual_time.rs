@@ -53,7 +53,10 @@ fn reference_track_interpolates_and_holds() {
 #[test]
 fn tau_search_hits_the_target() {
     let (gains, track) = setup();
-    let search = TauSearch { window: 1.0 };
+    let search = TauSearch {
+        window: 1.0,
+        backward: 0.0,
+    };
     let mut found = 0;
     for i in 0..200 {
         let tau = 0.5 + i as f64 * 0.0071;
@@ -77,7 +80,10 @@ fn tau_search_hits_the_target() {
 #[test]
 fn tau_search_takes_the_root_nearest_tau_plus_dt() {
     let (gains, track) = setup();
-    let search = TauSearch { window: 3.0 };
+    let search = TauSearch {
+        window: 3.0,
+        backward: 0.0,
+    };
     let dt = 0.005;
     // Scan gp on a fine grid and collect all crossings of a target, then compare.
     let tau = 1.0;
@@ -112,7 +118,10 @@ fn tau_search_takes_the_root_nearest_tau_plus_dt() {
 #[test]
 fn tau_search_reports_no_root_out_of_range() {
     let (gains, track) = setup();
-    let search = TauSearch { window: 1.0 };
+    let search = TauSearch {
+        window: 1.0,
+        backward: 0.0,
+    };
     let (lo, hi) = (0..=1000).fold((f64::MAX, f64::MIN), |(lo, hi), i| {
         let g = preview_input(&gains, &track, i as f64 * 0.006);
         (lo.min(g), hi.max(g))
@@ -135,7 +144,10 @@ fn tau_search_reports_no_root_out_of_range() {
 #[test]
 fn tau_search_is_fast_enough() {
     let (gains, track) = setup();
-    let search = TauSearch { window: 1.0 };
+    let search = TauSearch {
+        window: 1.0,
+        backward: 0.0,
+    };
     let target = preview_input(&gains, &track, 0.0) - 1.0; // no root: full scan
     let start = std::time::Instant::now();
     let reps = 200;
