@@ -104,27 +104,15 @@ mod tests {
 
     #[test]
     fn corrections_relax_without_load() {
+        let gains = ComplianceGains::default();
         let mut c = FootCompliance::default();
         let loaded = measurement([300.0, 300.0], [[0.1, 0.05]; 2]);
-        c.update(
-            &ComplianceGains::default(),
-            0.005,
-            &loaded,
-            [[0.0; 2]; 2],
-            0.2,
-        );
-        let before = (c.tilt(0)[0].abs(), c.height_offset(1).abs());
+        c.update(&gains, 0.005, &loaded, [[0.0; 2]; 2]);
+        let before = c.tilt(0)[0].abs();
         let free = measurement([0.0, 0.0], [[0.0; 2]; 2]);
         for _ in 0..400 {
-            c.update(
-                &ComplianceGains::default(),
-                0.005,
-                &free,
-                [[0.0; 2]; 2],
-                0.5,
-            );
+            c.update(&gains, 0.005, &free, [[0.0; 2]; 2]);
         }
-        assert!(c.tilt(0)[0].abs() < 0.05 * before.0);
-        assert!(c.height_offset(1).abs() < 0.2 * before.1);
+        assert!(before > 0.0 && c.tilt(0)[0].abs() < 0.05 * before);
     }
 }
