@@ -9,7 +9,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 /// HRP-2-class humanoid.
 ///
 /// Exit status: 0 success (the robot walked), 1 the robot fell, 2 bad input
-/// (arguments, files, model).
+/// (arguments, files, model), 3 a run that could not complete, 130 a walk stopped by Ctrl-C
+/// (its summary and run log are still written).
 #[derive(Debug, Parser)]
 #[command(name = "sim", version, args_conflicts_with_subcommands = true)]
 pub struct Cli {
@@ -49,7 +50,7 @@ pub struct WalkArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Plate height amplitude in metres (random terrain).
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
     pub amplitude: f64,
     /// Number of steps (swing phases, the closing step included).
     #[arg(long, default_value_t = 10)]
@@ -63,4 +64,9 @@ pub struct WalkArgs {
     /// Write the run's summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,
+    /// Write the run to an MCAP file for Foxglove. Without PATH:
+    /// runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap in the current directory
+    /// (runs/ is created; flat ground has amplitude 0).
+    #[arg(long, value_name = "PATH", num_args = 0..=1)]
+    pub mcap: Option<Option<PathBuf>>,
 }

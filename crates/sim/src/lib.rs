@@ -9,7 +9,8 @@
 //! inverse kinematics; [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
 //! combines them with eq. (29) and the pattern generator every 5 ms; [`walk`] runs the
 //! closed loop with fall detection and sums it up; [`run_log`] writes a run to an MCAP file
-//! for Foxglove (poses, geometry, terrain, markers, state, events).
+//! for Foxglove (poses, geometry, terrain, markers, state, events), and [`walk_log`] feeds it
+//! from a walk.
 //!
 //! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
 //! status; [`pattern_cmd`] runs one axis offline (`sim pattern`) from a [`scenario`] file and
@@ -31,5 +32,6 @@ pub mod swing;
 pub mod terrain;
 pub mod walk;
 pub mod walk_cmd;
+pub mod walk_log;
 
 pub use error::SimError;

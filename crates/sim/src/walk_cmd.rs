@@ -1,18 +1,27 @@
 //! The default command: one closed-loop walk on flat or random terrain, a short human summary
-//! on stdout, optionally the summary as JSON. Exit status 0 walked, 1 fell, 2 bad input.
+//! on stdout, optionally the summary as JSON and the run as an MCAP log. Exit status 0 walked,
+//! 1 fell, 2 bad input, 130 stopped by Ctrl-C.
+//!
+//! Every output file is opened before the simulation starts, so a path that cannot be written
+//! fails at once (exit status 2). Ctrl-C stops the walk at the next control cycle; the summary
+//! (outcome `interrupted`) and the MCAP file are still written completely.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
 use crate::cli::{TerrainKind, WalkArgs};
 use crate::controller::ControllerConfig;
+use crate::run_log::install_interrupt_flag;
 use crate::scene::{default_model_path, load_scene};
 use crate::terrain::Terrain;
-use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkResult};
+use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkObserver, WalkResult};
+use crate::walk_log::WalkLog;
 use crate::SimError;
+
+/// Exit status of a walk stopped by Ctrl-C (128 + SIGINT, as shells report it).
+pub const EXIT_INTERRUPTED: u8 = 130;
 
 /// Plate length of the random terrain: one footstep per plate (SPEC section 5).
 pub const PLATE_LENGTH: f64 = 0.30;
@@ -93,24 +102,89 @@ pub fn terrain(args: &WalkArgs) -> Result<Terrain, SimError> {
     }
 }
 
-pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
+/// Everything a walk of the flags needs, before any simulation.
+pub struct WalkSetup {
+    pub variant: Variant,
+    pub terrain: Terrain,
+    pub model: mujoco::Model,
+    pub config: ControllerConfig,
+}
+
+/// Checks the flags and builds the terrain, the scene and the controller configuration.
+///
+/// Errors: [`SimError::BadInput`] for a negative or non-finite amplitude; model errors.
+pub fn setup(args: &WalkArgs) -> Result<WalkSetup, SimError> {
     if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
         return Err(SimError::BadInput(format!(
             "--amplitude must be a finite non-negative number of metres, got {}",
             args.amplitude
         )));
     }
-    if let Some(path) = &args.summary {
-        check_writable(path)?;
-    }
     let variant = variant(args);
     let terrain = terrain(args)?;
     let model = load_scene(&default_model_path(), &terrain)?;
     let mut config = ControllerConfig::default();
     config.gait.steps = args.steps;
-    let config = variant.apply(config);
-    let stop = AtomicBool::new(false);
-    let result = run_walk(&model, config, &mut NoObserver, &stop)?;
+    Ok(WalkSetup {
+        variant,
+        config: variant.apply(config),
+        terrain,
+        model,
+    })
+}
+
+/// The default `--mcap` file of a walk, relative to the current directory:
+/// `runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap` (amplitude 0 on flat ground).
+pub fn default_mcap_path(args: &WalkArgs, terrain: &Terrain) -> PathBuf {
+    let name = match args.terrain {
+        TerrainKind::Flat => "flat",
+        TerrainKind::Random => "random",
+    };
+    // Millimetres, rounded to a micrometre so that 0.03 m is written as 30.
+    let mm = (terrain.amplitude * 1e6).round() / 1e3;
+    PathBuf::from("runs").join(format!(
+        "{name}-seed{}-a{mm}-{}.mcap",
+        args.seed,
+        variant(args).name()
+    ))
+}
+
+pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
+    // Installed first, so a Ctrl-C once the outputs exist always stops the walk cleanly.
+    let stop = install_interrupt_flag();
+    let setup = setup(args)?;
+    if let Some(path) = &args.summary {
+        check_writable(path)?;
+    }
+    let mut log = match &args.mcap {
+        None => None,
+        Some(path) => {
+            let path = match path {
+                Some(p) => p.clone(),
+                None => {
+                    let p = default_mcap_path(args, &setup.terrain);
+                    if let Some(dir) = p.parent() {
+                        std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
+                            path: dir.to_path_buf(),
+                            source,
+                        })?;
+                    }
+                    p
+                }
+            };
+            Some(WalkLog::create(&path, &setup.model, &setup.terrain)?)
+        }
+    };
+    let observer: &mut dyn WalkObserver = match &mut log {
+        Some(log) => log,
+        None => &mut NoObserver,
+    };
+    // On an error the log is dropped, which still finalises the file.
+    let result = run_walk(&setup.model, setup.config, observer, &stop)?;
+    if let Some(log) = log {
+        log.finish()?;
+    }
+    let variant = setup.variant;
     let summary = Summary::new(args, variant, &result);
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m): {} of {} steps, sim time {:.2} s, \
@@ -142,7 +216,8 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     }
     Ok(match result.outcome {
         Outcome::Walked => ExitCode::SUCCESS,
-        Outcome::Fell { .. } | Outcome::Interrupted => ExitCode::from(1),
+        Outcome::Fell { .. } => ExitCode::from(1),
+        Outcome::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
     })
 }
 

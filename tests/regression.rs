@@ -1,0 +1,207 @@
+//! Walk outcome regression: a fixed list of terrains, seeds and variants, each walked with the
+//! default 10-step plan, against the committed expectations in `tests/regression/expected.csv`
+//! (outcome and completed steps). Every changed case is named in the failure.
+//!
+//! Cases: flat ground with the three variants, and random plates of +-30 mm with seeds 0..20
+//! and the three variants (63 walks, run on two threads).
+//!
+//! After an intended change of the controller, regenerate the file with
+//! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use clap::Parser;
+use sim::cli::Cli;
+use sim::walk::{run_walk, NoObserver, Outcome};
+
+const HEADER: &str = "terrain,seed,amplitude,variant,outcome,steps_completed";
+const AMPLITUDE: &str = "0.03";
+const SEEDS: std::ops::Range<u64> = 0..20;
+const VARIANTS: [(&str, &[&str]); 3] = [
+    ("tau", &[]),
+    ("no-tau", &["--no-tau-adjust"]),
+    ("open-loop", &["--no-feedback"]),
+];
+/// Worker threads (CI has two cores).
+const THREADS: usize = 2;
+
+/// One walk: terrain, seed, amplitude and variant as written in the file.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Case {
+    terrain: &'static str,
+    seed: u64,
+    amplitude: &'static str,
+    variant: &'static str,
+}
+
+impl Case {
+    fn key(&self) -> String {
+        format!(
+            "{},{},{},{}",
+            self.terrain, self.seed, self.amplitude, self.variant
+        )
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "terrain {} seed {} amplitude {} variant {}",
+            self.terrain, self.seed, self.amplitude, self.variant
+        )
+    }
+
+    /// Walks this case; returns (outcome, steps completed).
+    fn run(&self) -> (String, usize) {
+        let seed = self.seed.to_string();
+        let mut args = vec![
+            "sim",
+            "--terrain",
+            self.terrain,
+            "--seed",
+            &seed,
+            "--amplitude",
+            self.amplitude,
+        ];
+        let flags = VARIANTS.iter().find(|(v, _)| *v == self.variant).unwrap().1;
+        args.extend_from_slice(flags);
+        let cli = Cli::try_parse_from(&args).unwrap();
+        let setup = sim::walk_cmd::setup(&cli.walk).unwrap();
+        assert_eq!(setup.variant.name(), self.variant);
+        let result = run_walk(
+            &setup.model,
+            setup.config,
+            &mut NoObserver,
+            &AtomicBool::new(false),
+        )
+        .unwrap_or_else(|e| panic!("{}: {e}", self.describe()));
+        let outcome = match result.outcome {
+            Outcome::Walked => "walked",
+            Outcome::Fell { .. } => "fell",
+            Outcome::Interrupted => "interrupted",
+        };
+        (outcome.to_owned(), result.steps_completed)
+    }
+}
+
+fn cases() -> Vec<Case> {
+    let mut cases = Vec::new();
+    for (variant, _) in VARIANTS {
+        cases.push(Case {
+            terrain: "flat",
+            seed: 0,
+            amplitude: "0",
+            variant,
+        });
+    }
+    for seed in SEEDS {
+        for (variant, _) in VARIANTS {
+            cases.push(Case {
+                terrain: "random",
+                seed,
+                amplitude: AMPLITUDE,
+                variant,
+            });
+        }
+    }
+    cases
+}
+
+fn expected_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/regression/expected.csv")
+}
+
+/// Runs every case on [`THREADS`] threads; results in case order.
+fn run_all(cases: &[Case]) -> Vec<(String, usize)> {
+    let next = AtomicUsize::new(0);
+    let results = Mutex::new(vec![None; cases.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..THREADS {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(case) = cases.get(i) else { break };
+                let r = case.run();
+                results.lock().unwrap()[i] = Some(r);
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.expect("every case ran"))
+        .collect()
+}
+
+fn write_expected(cases: &[Case], results: &[(String, usize)]) {
+    let mut text = String::from(
+        "# Expected walk outcomes of tests/regression.rs (default 10-step plan).\n\
+         # Regenerate after an intended controller change with\n\
+         #   UPDATE_EXPECTED=1 cargo test --release -p sim --test regression\n",
+    );
+    text.push_str(HEADER);
+    text.push('\n');
+    for (case, (outcome, steps)) in cases.iter().zip(results) {
+        text.push_str(&format!("{},{outcome},{steps}\n", case.key()));
+    }
+    std::fs::write(expected_path(), text).unwrap();
+}
+
+/// The expectations by case key: (outcome, steps completed).
+fn read_expected() -> BTreeMap<String, (String, usize)> {
+    let text = std::fs::read_to_string(expected_path()).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (generate it with UPDATE_EXPECTED=1)",
+            expected_path().display()
+        )
+    });
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    assert_eq!(lines.next(), Some(HEADER), "header of expected.csv");
+    lines
+        .map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            assert_eq!(fields.len(), 6, "bad line in expected.csv: {line}");
+            let steps = fields[5]
+                .parse()
+                .unwrap_or_else(|e| panic!("bad steps in {line}: {e}"));
+            (fields[..4].join(","), (fields[4].to_owned(), steps))
+        })
+        .collect()
+}
+
+#[test]
+fn walk_outcomes_match_the_expectations() {
+    let cases = cases();
+    let results = run_all(&cases);
+    if std::env::var_os("UPDATE_EXPECTED").is_some_and(|v| v == "1") {
+        write_expected(&cases, &results);
+        return;
+    }
+    let mut expected = read_expected();
+    let mut mismatches = Vec::new();
+    for (case, got) in cases.iter().zip(&results) {
+        match expected.remove(&case.key()) {
+            None => mismatches.push(format!("{}: no expectation", case.describe())),
+            Some(want) if want != *got => mismatches.push(format!(
+                "{}: expected {} after {} steps, got {} after {} steps",
+                case.describe(),
+                want.0,
+                want.1,
+                got.0,
+                got.1
+            )),
+            Some(_) => {}
+        }
+    }
+    for key in expected.keys() {
+        mismatches.push(format!("{key}: expected but not in the case list"));
+    }
+    assert!(
+        mismatches.is_empty(),
+        "{} of {} walks changed:\n{}",
+        mismatches.len(),
+        cases.len(),
+        mismatches.join("\n")
+    );
+}

@@ -1,0 +1,341 @@
+//! The walk command (`sim` without a subcommand): exit status and messages for bad input, the
+//! JSON summary, determinism, the `--mcap` run log, Ctrl-C, and a log that survives an error in
+//! the middle of a run.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use mujoco::Data;
+use serde_json::Value;
+use sim::cli::Cli;
+use sim::walk::{run_walk, CycleRecord, WalkEvent, WalkObserver};
+use sim::walk_log::WalkLog;
+use sim::SimError;
+
+/// The control period of the walk (s).
+const DT: f64 = 0.005;
+
+fn sim_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run sim")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Asserts a bad-input failure: exit status 2, nothing on stdout (no simulation ran, as the
+/// walk prints its summary line only after simulating), and one error line on stderr that
+/// contains `needle`.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(
+        out.stdout.is_empty(),
+        "stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_eq!(err.lines().count(), 1, "one line expected: {err}");
+    assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
+}
+
+fn read_json(path: &Path) -> BTreeMap<String, Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Messages of an MCAP file by topic: (log time, JSON payload).
+fn messages_by_topic(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)>> {
+    let mut topics: BTreeMap<String, Vec<(u64, Value)>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        let value: Value = serde_json::from_slice(&msg.data).unwrap();
+        topics
+            .entry(msg.channel.topic.clone())
+            .or_default()
+            .push((msg.log_time, value));
+    }
+    topics
+}
+
+/// Asserts that `bytes` is a complete MCAP file (footer, summary and statistics) and returns
+/// its messages by topic; the statistics count every message that reads back.
+fn complete_mcap(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)>> {
+    mcap::read::footer(bytes).expect("has a footer");
+    let summary = mcap::Summary::read(bytes).unwrap().expect("has a summary");
+    let stats = summary.stats.expect("has statistics");
+    let topics = messages_by_topic(bytes);
+    let total: usize = topics.values().map(Vec::len).sum();
+    assert_eq!(stats.message_count as usize, total);
+    topics
+}
+
+#[test]
+fn bad_flag_is_exit_status_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = sim_in(dir.path(), &["--no-such-flag"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(out.stdout.is_empty());
+    assert!(stderr(&out).contains("--no-such-flag"));
+}
+
+#[test]
+fn bad_amplitude_is_one_clear_line() {
+    let dir = tempfile::tempdir().unwrap();
+    for value in ["-0.01", "nan", "inf"] {
+        let out = sim_in(dir.path(), &["--terrain", "random", "--amplitude", value]);
+        assert_bad_input(&out, "--amplitude must be a finite non-negative number");
+    }
+}
+
+#[test]
+fn unwritable_outputs_fail_before_simulating() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = sim_in(dir.path(), &["--summary", "/nonexistent/x.json"]);
+    assert_bad_input(&out, "/nonexistent/x.json");
+    let out = sim_in(dir.path(), &["--mcap", "/nonexistent/x.mcap"]);
+    assert_bad_input(&out, "/nonexistent/x.mcap");
+    // The default log directory cannot be created under a file.
+    std::fs::write(dir.path().join("runs"), "not a directory").unwrap();
+    let out = sim_in(dir.path(), &["--mcap"]);
+    assert_bad_input(&out, "runs");
+}
+
+/// Runs a 2-step flat walk of the default variant; returns the exit status and the summary.
+fn flat_walk(dir: &Path) -> (Option<i32>, BTreeMap<String, Value>) {
+    let path = dir.join("summary.json");
+    let out = sim_in(dir, &["--steps", "2", "--summary", path.to_str().unwrap()]);
+    assert!(
+        stderr(&out).is_empty(),
+        "stderr of a walk: {}",
+        stderr(&out)
+    );
+    (out.status.code(), read_json(&path))
+}
+
+#[test]
+fn flat_walk_exits_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, summary) = flat_walk(dir.path());
+    assert_eq!(code, Some(0), "summary: {summary:?}");
+    assert_eq!(summary["outcome"], "walked");
+    assert_eq!(summary["fall_time"], Value::Null);
+    assert_eq!(summary["steps_completed"], 2);
+}
+
+#[test]
+fn walk_summary_has_every_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, summary) = flat_walk(dir.path());
+    // The exit status follows the outcome.
+    let expected_code = match summary["outcome"].as_str() {
+        Some("walked") => 0,
+        Some("fell") => 1,
+        other => panic!("outcome {other:?}"),
+    };
+    assert_eq!(code, Some(expected_code));
+    for key in [
+        "outcome",
+        "fall_time",
+        "steps_completed",
+        "sim_time",
+        "time_shift",
+        "resets",
+        "max_zmp_error",
+        "ik_clamps",
+        "seed",
+        "amplitude",
+        "variant",
+        "wall_time_s",
+        "physics_steps_per_s",
+    ] {
+        assert!(summary.contains_key(key), "missing {key}: {summary:?}");
+    }
+    assert_eq!(summary["fall_time"].is_null(), expected_code == 0);
+    assert_eq!(summary["variant"], "tau");
+    assert_eq!(summary["terrain"], "flat");
+    assert!(summary["physics_steps_per_s"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn same_seed_and_flags_give_the_same_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str| {
+        let path = dir.path().join(name);
+        let out = sim_in(
+            dir.path(),
+            &[
+                "--terrain",
+                "random",
+                "--seed",
+                "7",
+                "--steps",
+                "3",
+                "--no-tau-adjust",
+                "--summary",
+                path.to_str().unwrap(),
+            ],
+        );
+        assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+        let mut summary = read_json(&path);
+        for timing in ["wall_time_s", "physics_steps_per_s"] {
+            assert!(summary.remove(timing).is_some());
+        }
+        summary
+    };
+    // Floats are written in their shortest round-trip form and read back exactly, so equal
+    // JSON values are equal bits.
+    assert_eq!(run("a.json"), run("b.json"));
+}
+
+#[test]
+fn mcap_log_has_one_tf_and_state_per_cycle_and_is_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary_path = dir.path().join("summary.json");
+    let args = [
+        "--terrain",
+        "random",
+        "--seed",
+        "3",
+        "--steps",
+        "2",
+        "--mcap",
+        "--summary",
+        summary_path.to_str().unwrap(),
+    ];
+    let out = sim_in(dir.path(), &args);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    // The default name: runs/<terrain>-seed<N>-a<amplitude mm>-<variant>.mcap.
+    let log = dir.path().join("runs/random-seed3-a30-tau.mcap");
+    let bytes = std::fs::read(&log).expect("default log file");
+    let topics = complete_mcap(&bytes);
+    let summary = read_json(&summary_path);
+
+    let tf = &topics["/tf"];
+    let state = &topics["/state"];
+    let markers = &topics["/markers"];
+    assert_eq!(tf.len(), state.len());
+    assert_eq!(markers.len(), state.len());
+    // One record per control cycle: simulation time advances by one period from message to
+    // message, and the last cycle is the one the run ended on.
+    let times: Vec<f64> = state
+        .iter()
+        .map(|(_, v)| v["t"].as_f64().unwrap())
+        .collect();
+    for pair in times.windows(2) {
+        assert!((pair[1] - pair[0] - DT).abs() < 1e-9, "{pair:?}");
+    }
+    assert_eq!(times.last().copied(), summary["sim_time"].as_f64());
+    let cycles = ((times[times.len() - 1] - times[0]) / DT).round() as usize + 1;
+    assert_eq!(state.len(), cycles);
+    for ((tf_time, _), (state_time, _)) in tf.iter().zip(state) {
+        assert_eq!(tf_time, state_time);
+    }
+    // Every cycle has a support polygon while the robot stands or walks.
+    let first = &state[0].1;
+    assert_eq!(first["phase"], 0.0);
+    assert_eq!(
+        state.last().unwrap().1["resets"].as_f64(),
+        summary["resets"].as_f64()
+    );
+    let polygon = &markers[0].1["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "support_polygon")
+        .unwrap()["lines"][0]["points"];
+    // Both soles on the ground, side by side: a rectangle.
+    assert_eq!(polygon.as_array().unwrap().len(), 4, "{polygon}");
+    // Phase changes were logged as events.
+    assert!(topics["/events"]
+        .iter()
+        .any(|(_, e)| e["message"].as_str().unwrap().starts_with("phase 0 -> ")));
+
+    // The same run again gives the same bytes.
+    let again = dir.path().join("again.mcap");
+    let mut args2: Vec<&str> = args[..6].to_vec();
+    args2.extend(["--mcap", again.to_str().unwrap()]);
+    let out = sim_in(dir.path(), &args2);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
+    assert!(std::fs::read(&again).unwrap() == bytes, "logs differ");
+}
+
+#[test]
+fn ctrl_c_stops_the_walk_and_finishes_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let summary = dir.path().join("summary.json");
+    // A long walk on flat ground (open loop, which stands and walks there), interrupted once
+    // its log exists (the Ctrl-C handler is installed before the log is created).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["--steps", "60", "--no-feedback", "--mcap"])
+        .arg(&log)
+        .arg("--summary")
+        .arg(&summary)
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !log.exists() {
+        assert!(start.elapsed() < Duration::from_secs(30), "no log created");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    assert_eq!(read_json(&summary)["outcome"], "interrupted");
+    let topics = complete_mcap(&std::fs::read(&log).unwrap());
+    assert!(!topics["/state"].is_empty());
+}
+
+/// Forwards to a [`WalkLog`] and fails at cycle `fail_at`.
+struct FailingObserver {
+    log: WalkLog,
+    cycles: usize,
+    fail_at: usize,
+}
+
+impl WalkObserver for FailingObserver {
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
+        if self.cycles == self.fail_at {
+            return Err(SimError::Failed("injected failure".into()));
+        }
+        self.cycles += 1;
+        self.log.cycle(data, record)
+    }
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+        self.log.event(t, event)
+    }
+}
+
+#[test]
+fn error_mid_run_leaves_a_complete_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("failed.mcap");
+    let cli = Cli::try_parse_from(["sim", "--steps", "2"]).unwrap();
+    let setup = sim::walk_cmd::setup(&cli.walk).unwrap();
+    let mut observer = FailingObserver {
+        log: WalkLog::create(&path, &setup.model, &setup.terrain).unwrap(),
+        cycles: 0,
+        fail_at: 50,
+    };
+    let stop = AtomicBool::new(false);
+    let err = run_walk(&setup.model, setup.config, &mut observer, &stop).unwrap_err();
+    assert!(err.to_string().contains("injected failure"), "{err}");
+    drop(observer);
+    let topics = complete_mcap(&std::fs::read(&path).unwrap());
+    assert_eq!(topics["/state"].len(), 50);
+    assert_eq!(topics["/tf"].len(), 50);
+}
