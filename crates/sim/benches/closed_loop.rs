@@ -2,38 +2,99 @@
 //! all reported as physics steps per second:
 //! - `bare`: the robot from the `half_sitting` keyframe with its servo targets held, stepped
 //!   with `Data::step` for as many steps as the walk below takes;
+//! - `replay`: the servo targets the walk below commanded, recorded once and replayed through
+//!   `Data::step` (the same physics as the walk, without controller, IK and sensing);
 //! - `closed_loop`: a whole 2-step walk through `run_walk` (controller, IK and physics every
 //!   5 ms, setup and settling included) without an observer;
 //! - `closed_loop_mcap`: the same walk writing its MCAP run log to a temporary file.
 //!
+//! Times are the benchmark thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), not wall time, so
+//! that other processes on a shared machine distort the comparison less; the preparation of
+//! each iteration (a fresh `Data`) is not timed. Everything here runs on that one thread
+//! (the MCAP compressor too); the time the log waits for the disk is not counted.
+//!
 //! `cargo bench -p sim --bench closed_loop`; the ratio closed_loop / bare is the speed
-//! requirement (at least 85 %), closed_loop_mcap / closed_loop the logging overhead.
+//! requirement (at least 85 %), closed_loop / replay the share of the controller alone (bare
+//! stepping of a robot standing still is cheaper physics than a walk), closed_loop_mcap /
+//! closed_loop the logging overhead.
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use clap::Parser;
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mujoco::Data;
+use nix::time::{clock_gettime, ClockId};
 use sim::cli::Cli;
 use sim::robot::RobotIndex;
-use sim::walk::{run_walk, NoObserver};
+use sim::walk::{run_walk, CycleRecord, NoObserver, WalkEvent, WalkObserver};
 use sim::walk_cmd::{setup, WalkSetup};
 use sim::walk_log::WalkLog;
+use sim::SimError;
+
+/// Records the servo targets of every control cycle.
+#[derive(Default)]
+struct CtrlRecorder(Vec<Vec<f64>>);
+
+impl WalkObserver for CtrlRecorder {
+    fn cycle(&mut self, data: &Data, _: &CycleRecord) -> Result<(), SimError> {
+        self.0.push(data.ctrl().to_vec());
+        Ok(())
+    }
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+        Ok(())
+    }
+}
 
 fn walk_setup() -> WalkSetup {
     let cli = Cli::try_parse_from(["sim", "--terrain", "flat", "--steps", "2"]).unwrap();
     setup(&cli.walk).unwrap()
 }
 
+/// The robot in the `half_sitting` keyframe with its servo targets.
+fn half_sitting(s: &WalkSetup, robot: &RobotIndex) -> Data {
+    let mut data = Data::new(&s.model);
+    data.reset_keyframe(robot.half_sitting_key).unwrap();
+    for (i, act) in robot.actuator.iter().enumerate() {
+        data.ctrl_mut()[*act] = robot.half_sitting[i];
+    }
+    data
+}
+
+/// CPU time of the calling thread.
+fn cpu_now() -> Duration {
+    Duration::from(clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID).unwrap())
+}
+
+/// Total CPU time of `iters` runs of `routine`, each on a fresh, untimed `prepare()`.
+fn cpu_time<T, R>(
+    iters: u64,
+    mut prepare: impl FnMut() -> T,
+    mut routine: impl FnMut(T) -> R,
+) -> Duration {
+    let mut total = Duration::ZERO;
+    for _ in 0..iters {
+        let input = prepare();
+        let start = cpu_now();
+        black_box(routine(input));
+        total += cpu_now() - start;
+    }
+    total
+}
+
 fn closed_loop(c: &mut Criterion) {
     let s = walk_setup();
     let stop = AtomicBool::new(false);
-    let steps = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop)
+    let mut recorder = CtrlRecorder::default();
+    let steps = run_walk(&s.model, s.config.clone(), &mut recorder, &stop)
         .unwrap()
         .physics_steps;
+    let ctrl = recorder.0;
     let robot = RobotIndex::new(&s.model).unwrap();
+    let substeps = (s.config.preview.dt / s.model.timestep()).round() as u64;
+    // The walk settles, then steps after every cycle but the last.
+    let settle = steps - substeps * (ctrl.len() as u64 - 1);
     let dir = tempfile::tempdir().unwrap();
     let log_path = dir.path().join("bench.mcap");
 
@@ -41,41 +102,70 @@ fn closed_loop(c: &mut Criterion) {
     group
         .sample_size(10)
         .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(5))
+        .measurement_time(Duration::from_secs(6))
         .throughput(Throughput::Elements(steps));
     group.bench_function("bare", |b| {
-        b.iter_batched_ref(
-            || {
-                let mut data = Data::new(&s.model);
-                data.reset_keyframe(robot.half_sitting_key).unwrap();
-                for (i, act) in robot.actuator.iter().enumerate() {
-                    data.ctrl_mut()[*act] = robot.half_sitting[i];
-                }
-                data
-            },
-            |data| {
-                for _ in 0..steps {
-                    data.step();
-                }
-                black_box(data.time())
-            },
-            BatchSize::PerIteration,
-        )
+        b.iter_custom(|iters| {
+            cpu_time(
+                iters,
+                || half_sitting(&s, &robot),
+                |mut data| {
+                    for _ in 0..steps {
+                        data.step();
+                    }
+                    data.time()
+                },
+            )
+        })
+    });
+    group.bench_function("replay", |b| {
+        b.iter_custom(|iters| {
+            cpu_time(
+                iters,
+                || half_sitting(&s, &robot),
+                |mut data| {
+                    for _ in 0..settle {
+                        data.step();
+                    }
+                    for (k, c) in ctrl.iter().enumerate() {
+                        data.ctrl_mut().copy_from_slice(c);
+                        if k + 1 < ctrl.len() {
+                            for _ in 0..substeps {
+                                data.step();
+                            }
+                        }
+                    }
+                    data.time()
+                },
+            )
+        })
     });
     group.bench_function("closed_loop", |b| {
-        b.iter(|| {
-            let r = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop).unwrap();
-            assert_eq!(r.physics_steps, steps);
-            black_box(r)
+        b.iter_custom(|iters| {
+            cpu_time(
+                iters,
+                || (),
+                |()| {
+                    let r = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop).unwrap();
+                    assert_eq!(r.physics_steps, steps);
+                    r
+                },
+            )
         })
     });
     group.bench_function("closed_loop_mcap", |b| {
-        b.iter(|| {
-            let mut log = WalkLog::create(&log_path, &s.model, &s.terrain).unwrap();
-            let r = run_walk(&s.model, s.config.clone(), &mut log, &stop).unwrap();
-            log.finish().unwrap();
-            assert_eq!(r.physics_steps, steps);
-            black_box(r)
+        b.iter_custom(|iters| {
+            cpu_time(
+                iters,
+                || (),
+                |()| {
+                    let mut log = WalkLog::create(&log_path, &s.model, &s.terrain).unwrap();
+                    let r = run_walk(&s.model, s.config.clone(), &mut log, &stop).unwrap();
+                    log.finish().unwrap();
+                    assert_eq!(r.physics_steps, steps);
+                    r
+                },
+            )
         })
     });
     group.finish();
