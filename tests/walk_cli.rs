@@ -160,6 +160,7 @@ fn walk_summary_has_every_key() {
     assert_eq!(summary["fall_time"].is_null(), expected_code == 0);
     assert_eq!(summary["variant"], "tau");
     assert_eq!(summary["terrain"], "flat");
+    assert_eq!(summary["amplitude"], 0.0);
     assert!(summary["physics_steps_per_s"].as_f64().unwrap() > 0.0);
 }
 

@@ -41,6 +41,7 @@ pub struct Summary {
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
+    /// Plate height amplitude of the terrain walked [m] (0 on flat ground).
     pub amplitude: f64,
     pub variant: &'static str,
     pub wall_time_s: f64,
@@ -48,7 +49,7 @@ pub struct Summary {
 }
 
 impl Summary {
-    fn new(args: &WalkArgs, variant: Variant, r: &WalkResult) -> Summary {
+    fn new(args: &WalkArgs, variant: Variant, terrain: &Terrain, r: &WalkResult) -> Summary {
         let (outcome, fall_time, fall_reason) = match r.outcome {
             Outcome::Walked => ("walked", None, None),
             Outcome::Fell { time, reason } => ("fell", Some(time), Some(reason)),
@@ -70,7 +71,7 @@ impl Summary {
                 TerrainKind::Random => "random",
             },
             seed: args.seed,
-            amplitude: args.amplitude,
+            amplitude: terrain.amplitude,
             variant: variant.name(),
             wall_time_s: r.wall_time_s,
             physics_steps_per_s: r.physics_steps as f64 / r.wall_time_s.max(1e-9),
@@ -185,7 +186,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         log.finish()?;
     }
     let variant = setup.variant;
-    let summary = Summary::new(args, variant, &result);
+    let summary = Summary::new(args, variant, &setup.terrain, &result);
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m): {} of {} steps, sim time {:.2} s, \
          time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, {:.0} physics steps/s",
