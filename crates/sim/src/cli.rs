@@ -23,6 +23,10 @@ pub struct Cli {
 pub enum Command {
     /// Run one axis of the pattern generator offline (no physics) from a scenario file.
     Pattern(PatternArgs),
+    /// Run many walks in parallel (amplitudes x seeds x variants) and tabulate success rates.
+    Sweep(SweepArgs),
+    /// Regenerate the paper's Figs. 5, 7, 9a, 9b, 10, 12, 13 and 15-18 as PNGs.
+    Figures(FiguresArgs),
 }
 
 #[derive(Debug, Args)]
@@ -32,6 +36,45 @@ pub struct PatternArgs {
     /// Output directory for series.csv, summary.json and plot.png.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Plate height amplitudes in metres, comma-separated (e.g. 0,0.01,0.03). Amplitude 0 is
+    /// random plates that are all at height 0.
+    #[arg(long)]
+    pub amplitudes: String,
+    /// Terrain seeds as a half-open range A..B (e.g. 0..100 is seeds 0 to 99).
+    #[arg(long)]
+    pub seeds: String,
+    /// Variants, comma-separated, from tau, no-tau, open-loop.
+    #[arg(long, default_value = "tau,no-tau,open-loop")]
+    pub variants: String,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Number of steps of each walk.
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Output directory for runs.csv, success.csv and success.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct FiguresArgs {
+    /// Output directory for the PNGs (fig05.png ... fig18.png).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed of the random plates of the closed-loop walks (Figs. 15-18).
+    #[arg(long, default_value_t = crate::figures::DEFAULT_SEED)]
+    pub seed: u64,
+    /// Number of steps of the closed-loop walks.
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Directory of the paper's scenario files (default: the workspace's scenarios/paper).
+    #[arg(long)]
+    pub scenarios: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

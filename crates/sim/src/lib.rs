@@ -13,11 +13,14 @@
 //!
 //! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
 //! status; [`pattern_cmd`] runs one axis offline (`sim pattern`) from a [`scenario`] file and
-//! draws it with [`plot`]; [`walk_cmd`] is the default command, a walk on flat or random terrain.
+//! draws it with [`plot`]; [`walk_cmd`] is the default command, a walk on flat or random terrain;
+//! [`sweep`] runs many walks in parallel and tabulates success rates (`sim sweep`); [`figures`]
+//! regenerates the paper's figures from this code (`sim figures`).
 
 pub mod cli;
 pub mod controller;
 pub mod error;
+pub mod figures;
 pub mod gait;
 pub mod kinematics;
 pub mod pattern_cmd;
@@ -27,6 +30,7 @@ pub mod run_log;
 pub mod scenario;
 pub mod scene;
 pub mod sensing;
+pub mod sweep;
 pub mod swing;
 pub mod terrain;
 pub mod walk;

@@ -17,6 +17,8 @@ fn main() -> ExitCode {
     };
     let result = match &cli.command {
         Some(Command::Pattern(args)) => sim::pattern_cmd::run(args).map(|()| ExitCode::SUCCESS),
+        Some(Command::Sweep(args)) => sim::sweep::run(args),
+        Some(Command::Figures(args)) => sim::figures::run(args).map(|()| ExitCode::SUCCESS),
         None => sim::walk_cmd::run(&cli.walk),
     };
     match result {

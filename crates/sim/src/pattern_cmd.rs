@@ -273,5 +273,6 @@ pub fn figure(scenario: &Scenario, run: &OfflineRun) -> Figure {
         x_label: "t [s]".into(),
         panels,
         size: PLOT_SIZE,
+        x_margin: 0.0,
     }
 }

@@ -1,10 +1,12 @@
-//! Time-series figures as PNG: several panels stacked vertically over a shared x axis.
+//! Figures as PNG: several panels stacked vertically over a shared x axis.
 //!
-//! Used by `sim pattern` for the offline runs of the paper's figures and meant for any other
-//! time-series output (closed-loop walks). A [`Figure`] is a title, an x-axis label and a list of
-//! [`Panel`]s; each panel has a y-axis label and [`Series`] of `(x, y)` points drawn as lines with
-//! a legend. [`render_png`] draws it with plotters' bitmap backend in memory and returns the
-//! encoded PNG, so a caller can validate everything before it writes a file.
+//! Used by `sim pattern`, `sim figures` and `sim sweep`. A [`Figure`] is a title, an x-axis label
+//! and a list of [`Panel`]s; each panel has a y-axis label and [`Series`] of `(x, y)` points with
+//! a legend. A series is drawn as a [`Mark`]: a line (time series, or an x-y path such as a
+//! ground projection), markers, both, or dotted vertical lines at its x values (events such as
+//! support-phase changes); it may carry interval bars (confidence intervals).
+//! [`render_png`] draws it with plotters' bitmap backend in memory and returns the encoded PNG, so
+//! a caller can validate everything before it writes a file.
 //!
 //! The y range of a panel covers the series that have `sets_range` set (all of them if none
 //! has). Other series are cut where they leave that range: a diverging signal (the CoM of the paper's
@@ -12,6 +14,7 @@
 //! are skipped.
 
 use image::{codecs::png::PngEncoder, ColorType, ImageEncoder};
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 /// Colours for series, in the order callers usually want them.
@@ -24,7 +27,21 @@ pub const PALETTE: [RGBColor; 6] = [
     RGBColor(255, 127, 14),
 ];
 
-/// One line of a panel.
+/// How a [`Series`] is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// A solid line through the points.
+    Line,
+    /// A filled circle at each point.
+    Points,
+    /// A solid line with a filled circle at each point.
+    LinePoints,
+    /// A dotted vertical line across the panel at the x of each point (the y values are ignored
+    /// and never set the range).
+    VerticalLines,
+}
+
+/// One line (or set of markers) of a panel.
 #[derive(Debug, Clone)]
 pub struct Series {
     /// Legend text.
@@ -37,6 +54,10 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Whether the panel's y range is chosen to show this series fully.
     pub sets_range: bool,
+    /// How the points are drawn.
+    pub mark: Mark,
+    /// Vertical interval bars `(x, low, high)` with caps, in the series colour.
+    pub intervals: Vec<(f64, f64, f64)>,
 }
 
 impl Series {
@@ -48,7 +69,31 @@ impl Series {
             width: 2,
             points,
             sets_range: true,
+            mark: Mark::Line,
+            intervals: Vec::new(),
         }
+    }
+
+    /// Dotted vertical lines of width 1 at `xs` (events along the x axis).
+    pub fn vertical_lines(label: impl Into<String>, color: RGBColor, xs: &[f64]) -> Self {
+        Self {
+            width: 1,
+            sets_range: false,
+            mark: Mark::VerticalLines,
+            ..Self::new(label, color, xs.iter().map(|&x| (x, 0.0)).collect())
+        }
+    }
+
+    /// The same series drawn as `mark`.
+    pub fn with_mark(mut self, mark: Mark) -> Self {
+        self.mark = mark;
+        self
+    }
+
+    /// The same series with interval bars `(x, low, high)`.
+    pub fn with_intervals(mut self, intervals: Vec<(f64, f64, f64)>) -> Self {
+        self.intervals = intervals;
+        self
     }
 
     /// The same series, clipped to the range of the others instead of setting it.
@@ -78,6 +123,9 @@ pub struct Figure {
     pub panels: Vec<Panel>,
     /// Image size in pixels (width, height).
     pub size: (u32, u32),
+    /// Margin added to both ends of the x range, as a fraction of its span (0 for time series
+    /// that fill the panel).
+    pub x_margin: f64,
 }
 
 /// Failure to draw or encode a figure.
@@ -123,14 +171,17 @@ pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
     if figure.panels.is_empty() {
         return Err(PlotError::Empty("the figure has no panels".into()));
     }
-    let all_points = || {
-        figure
-            .panels
-            .iter()
-            .flat_map(|p| p.series.iter())
-            .flat_map(|s| s.points.iter())
-    };
-    let (x0, x1) = padded_range(all_points().map(|p| p.0), 0.0)
+    let all_x = figure
+        .panels
+        .iter()
+        .flat_map(|p| p.series.iter())
+        .flat_map(|s| {
+            s.points
+                .iter()
+                .map(|p| p.0)
+                .chain(s.intervals.iter().map(|i| i.0))
+        });
+    let (x0, x1) = padded_range(all_x, figure.x_margin)
         .ok_or_else(|| PlotError::Empty("no finite x values".into()))?;
 
     let (w, h) = figure.size;
@@ -163,12 +214,19 @@ fn draw_panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let any_sets = panel.series.iter().any(|s| s.sets_range);
-    let ranged = panel
-        .series
-        .iter()
-        .filter(|s| s.sets_range || !any_sets)
-        .flat_map(|s| s.points.iter().map(|p| p.1));
+    let data = || {
+        panel
+            .series
+            .iter()
+            .filter(|s| s.mark != Mark::VerticalLines)
+    };
+    let any_sets = data().any(|s| s.sets_range);
+    let ranged = data().filter(|s| s.sets_range || !any_sets).flat_map(|s| {
+        s.points
+            .iter()
+            .map(|p| p.1)
+            .chain(s.intervals.iter().flat_map(|i| [i.1, i.2]))
+    });
     let (y0, y1) = padded_range(ranged, 0.08).unwrap_or((-1.0, 1.0));
 
     let mut chart = ChartBuilder::on(area)
@@ -187,29 +245,89 @@ where
         .draw()
         .map_err(draw_err)?;
     for series in &panel.series {
-        let style = series.color.stroke_width(series.width);
-        // Each run of finite points inside the y range is one line; points outside it end the
-        // run, so a clipped series leaves the panel instead of running along its border.
-        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-        for &(x, y) in &series.points {
-            let inside = x.is_finite() && y.is_finite() && (y0..=y1).contains(&y);
-            match (inside, runs.last_mut()) {
-                (true, Some(run)) => run.push((x, y)),
-                (false, Some(run)) if !run.is_empty() => runs.push(Vec::new()),
-                _ => {}
+        let color = series.color;
+        let style = color.stroke_width(series.width);
+        let finite = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite();
+        match series.mark {
+            Mark::VerticalLines => {
+                let lines = series
+                    .points
+                    .iter()
+                    .filter(|p| p.0.is_finite())
+                    .map(|p| DashedPathElement::new(vec![(p.0, y0), (p.0, y1)], 2, 4, style));
+                chart
+                    .draw_series(lines)
+                    .map_err(draw_err)?
+                    .label(series.label.as_str())
+                    .legend(move |(x, y)| {
+                        DashedPathElement::new(
+                            vec![(x, y), (x + 24, y)],
+                            2,
+                            4,
+                            color.stroke_width(2),
+                        )
+                    });
+                continue;
             }
+            Mark::Line | Mark::LinePoints => {
+                // Each run of finite points inside the y range is one line; points outside it
+                // end the run, so a clipped series leaves the panel instead of running along its
+                // border.
+                let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                for &(x, y) in &series.points {
+                    let inside = finite(&(x, y)) && (y0..=y1).contains(&y);
+                    match (inside, runs.last_mut()) {
+                        (true, Some(run)) => run.push((x, y)),
+                        (false, Some(run)) if !run.is_empty() => runs.push(Vec::new()),
+                        _ => {}
+                    }
+                }
+                for run in runs.into_iter().filter(|r| !r.is_empty()) {
+                    chart
+                        .draw_series(LineSeries::new(run, style))
+                        .map_err(draw_err)?;
+                }
+            }
+            Mark::Points => {}
         }
-        let legend_color = series.color;
-        for (i, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
-            let drawn = chart
-                .draw_series(LineSeries::new(run, style))
+        if series.mark != Mark::Line {
+            let inside = series
+                .points
+                .iter()
+                .filter(|p| finite(p) && (y0..=y1).contains(&p.1));
+            chart
+                .draw_series(inside.map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(draw_err)?;
-            if i == 0 {
-                drawn.label(series.label.as_str()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], legend_color.stroke_width(3))
-                });
-            }
         }
+        let cap = 0.006 * (x1 - x0);
+        for &(x, lo, hi) in series.intervals.iter().filter(|i| i.0.is_finite()) {
+            let (lo, hi) = (lo.clamp(y0, y1), hi.clamp(y0, y1));
+            let bar = [
+                vec![(x, lo), (x, hi)],
+                vec![(x - cap, lo), (x + cap, lo)],
+                vec![(x - cap, hi), (x + cap, hi)],
+            ];
+            chart
+                .draw_series(bar.into_iter().map(|p| PathElement::new(p, style)))
+                .map_err(draw_err)?;
+        }
+        // The legend entry: an empty series that only carries the label: a line, a marker, or
+        // both, like the series.
+        let (line_end, radius) = match series.mark {
+            Mark::Points => (12, 4),
+            Mark::LinePoints => (24, 4),
+            Mark::Line | Mark::VerticalLines => (24, 0),
+        };
+        let line_start = 24 - line_end;
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(draw_err)?
+            .label(series.label.as_str())
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(line_start, 0), (line_end, 0)], color.stroke_width(3))
+                    + Circle::new((12, 0), radius, color.filled())
+            });
     }
     chart
         .configure_series_labels()
@@ -245,6 +363,7 @@ mod tests {
                 ],
             }],
             size: (400, 300),
+            x_margin: 0.0,
         };
         let png = render_png(&figure).unwrap();
         assert_eq!(&png[1..4], b"PNG");

@@ -84,13 +84,14 @@ pub fn variant(args: &WalkArgs) -> Variant {
 pub fn terrain(args: &WalkArgs) -> Result<Terrain, SimError> {
     match args.terrain {
         TerrainKind::Flat => Ok(Terrain::flat()),
-        TerrainKind::Random => Terrain::random(
-            args.seed,
-            args.amplitude,
-            PLATE_LENGTH,
-            args.steps.max(1) + 2,
-        ),
+        TerrainKind::Random => random_plates(args.seed, args.amplitude, args.steps),
     }
+}
+
+/// The random plates of a walk of `steps` steps: one plate per footstep plus margin, of
+/// [`PLATE_LENGTH`], heights uniform in `[-amplitude, amplitude]` from `seed`.
+pub fn random_plates(seed: u64, amplitude: f64, steps: usize) -> Result<Terrain, SimError> {
+    Terrain::random(seed, amplitude, PLATE_LENGTH, steps.max(1) + 2)
 }
 
 pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
