@@ -42,10 +42,10 @@ pub struct PatternArgs {
 pub struct SweepArgs {
     /// Plate height amplitudes in metres, comma-separated (e.g. 0,0.01,0.03). Amplitude 0 is
     /// random plates that are all at height 0.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub amplitudes: String,
     /// Terrain seeds as a half-open range A..B (e.g. 0..100 is seeds 0 to 99).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub seeds: String,
     /// Variants, comma-separated, from tau, no-tau, open-loop.
     #[arg(long, default_value = "tau,no-tau,open-loop")]

@@ -34,7 +34,9 @@ use crate::pattern_cmd::{self, run_scenario};
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
 use crate::scenario;
 use crate::scene::{default_model_path, load_scene};
-use crate::walk::{run_walk, CycleRecord, Outcome, Variant, WalkEvent, WalkObserver, WalkResult};
+use crate::walk::{
+    run_walk, CycleRecord, FallReason, Outcome, Variant, WalkEvent, WalkObserver, WalkResult,
+};
 use crate::walk_cmd::random_plates;
 use crate::SimError;
 
@@ -152,8 +154,13 @@ impl RecordedWalk {
         match self.result.outcome {
             Outcome::Walked => format!("walked all {steps} steps"),
             Outcome::Fell { time, reason } => format!(
-                "fell at t = {:.2} s ({reason:?}) after {} of {steps} steps",
+                "fell at t = {:.2} s ({}) after {} of {steps} steps",
                 time - self.t0(),
+                match reason {
+                    FallReason::WaistDropped => "waist dropped",
+                    FallReason::BodyTilted => "body tilted",
+                    FallReason::BodyOnGround => "body on the ground",
+                },
                 self.result.steps_completed
             ),
             Outcome::Interrupted => "interrupted".into(),
@@ -162,7 +169,7 @@ impl RecordedWalk {
 
     fn describe(&self) -> String {
         format!(
-            "random plates ±{:.0} mm, seed {}, {}",
+            "plates ±{:.0} mm, seed {}, {}",
             AMPLITUDE * 1e3,
             self.seed,
             match self.variant {
@@ -205,7 +212,7 @@ pub fn time_profile_figure(walk: &RecordedWalk, title: &str) -> Figure {
         Outcome::Fell { time, .. } => Some(time - walk.t0()),
         _ => None,
     };
-    let panel = |axis: usize, name: &str| {
+    let panel = |axis: usize, name: &str, direction: &str| {
         let mut series = vec![
             Series::new(
                 format!("reference ZMP {name}"),
@@ -222,7 +229,7 @@ pub fn time_profile_figure(walk: &RecordedWalk, title: &str) -> Figure {
                 .clipped()
             },
             Series::new(
-                format!("CoM {name} (measured)"),
+                format!("measured CoM {name}"),
                 PALETTE[3],
                 walk.series(|c| c.com[axis]),
             ),
@@ -235,14 +242,14 @@ pub fn time_profile_figure(walk: &RecordedWalk, title: &str) -> Figure {
             });
         }
         Panel {
-            y_label: format!("{name} [m]"),
+            y_label: format!("{name} ({direction}) [m]"),
             series,
         }
     };
     Figure {
         title: title.into(),
         x_label: "controller time t [s]".into(),
-        panels: vec![panel(0, "x (sagittal)"), panel(1, "y (lateral)")],
+        panels: vec![panel(0, "x", "sagittal"), panel(1, "y", "lateral")],
         size: SIZE,
         x_margin: 0.0,
     }
@@ -317,7 +324,7 @@ pub fn ground_projection_figure(walk: &RecordedWalk, title: &str) -> Figure {
                     ..Series::new("measured ZMP", PALETTE[1], xy(&|c| c.measurement.zmp)).clipped()
                 },
                 Series::new(
-                    "CoM (measured)",
+                    "measured CoM",
                     PALETTE[3],
                     xy(&|c| Some([c.com[0], c.com[1]])),
                 ),

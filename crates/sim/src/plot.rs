@@ -189,8 +189,20 @@ pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(draw_err)?;
+        // The title at 24 px, or smaller (down to 12 px) so that it fits the width.
+        let mut title_size = 24.0;
+        while title_size > 12.0 {
+            let style = TextStyle::from(("sans-serif", title_size).into_font());
+            let (text_w, _) = root
+                .estimate_text_size(&figure.title, &style)
+                .map_err(draw_err)?;
+            if text_w + 20 <= w {
+                break;
+            }
+            title_size -= 1.0;
+        }
         let root = root
-            .titled(&figure.title, ("sans-serif", 24))
+            .titled(&figure.title, ("sans-serif", title_size))
             .map_err(draw_err)?;
         let areas = root.split_evenly((figure.panels.len(), 1));
         for (area, panel) in areas.iter().zip(&figure.panels) {

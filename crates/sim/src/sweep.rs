@@ -491,7 +491,8 @@ mod tests {
         assert!((hi - 0.277_533).abs() < 1e-5, "{hi}");
         // Symmetric: 10/10 mirrors 0/10.
         let (lo, hi) = wilson_interval(10, 10, Z_95).unwrap();
-        assert!((lo - 0.722_467).abs() < 1e-5 && hi == 1.0, "{lo} {hi}");
+        assert!((lo - 0.722_467).abs() < 1e-5, "{lo}");
+        assert!((hi - 1.0).abs() < 1e-15, "{hi}");
         // 5/10: centred on 0.5, half-width 1.96 sqrt(0.025 + 0.0096) / 1.38415 = 0.263407.
         let (lo, hi) = wilson_interval(5, 10, Z_95).unwrap();
         assert!((lo + hi - 1.0).abs() < 1e-12);
