@@ -1,4 +1,4 @@
-//! The hrp2c robot model (models/hrp2c/hrp2c.xml) checked against the robot contract (ROBOT.md)
+//! The hrp2c robot model (models/hrp2c/hrp2c.xml) checked against the robot contract (models/hrp2c/ROBOT.md)
 //! and the HRP-2 figures of SPEC section 5: mass, height, joints, actuators, sensors, leg
 //! geometry, standing on flat ground and on random plates, and clear errors for bad models.
 

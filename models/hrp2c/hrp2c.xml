@@ -1,7 +1,7 @@
 <!--
   hrp2c: a 30-DOF HRP-2-class humanoid for MuJoCo 2.2.2 (see README.md in this directory).
 
-  Geometry contract: /ROBOT.md of the project (hip centres at WAIST (0, -+0.06, 0), thigh 0.30 m,
+  Geometry contract: ROBOT.md beside this file (hip centres at WAIST (0, -+0.06, 0), thigh 0.30 m,
   shank 0.30 m, ankle-to-sole 0.105 m, sole 0.24 x 0.14 m centred under the ankle). Zero joint
   angles = upright, straight legs, feet flat, arms down; every axis positive by the right-hand rule.
   The joint order below is the qpos[7..37] order and the actuator order.

@@ -1,7 +1,7 @@
 //! Leg kinematics of the HRP-2-class model: forward kinematics of the 6-joint leg and the
 //! closed-form inverse kinematics that turns a waist pose and a sole pose into joint targets.
 //!
-//! The geometry is the contract of `ROBOT.md` (and `models/hrp2c/hrp2c.xml`): three hip axes
+//! The geometry is the contract of `models/hrp2c/ROBOT.md` (and `models/hrp2c/hrp2c.xml`): three hip axes
 //! (yaw z, roll x, pitch y) through the hip centre, a knee pitch axis `thigh` below it, the
 //! ankle centre `shank` below the knee with the ankle pitch (y) and roll (x) axes through it,
 //! and the sole `ankle_to_sole` below the ankle centre. Zero angles are the straight, upright
@@ -29,7 +29,7 @@ pub struct LegGeometry {
 }
 
 impl Default for LegGeometry {
-    /// The values of `ROBOT.md` (HRP-2: 0.30 m thigh and shank, 0.105 m ankle height).
+    /// The values of `models/hrp2c/ROBOT.md` (HRP-2: 0.30 m thigh and shank, 0.105 m ankle height).
     fn default() -> Self {
         Self {
             hip_offset_y: 0.06,

@@ -38,7 +38,7 @@ use serde_json::{json, Value};
 use crate::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 use crate::SimError;
 
-/// Sole size (length, width) of the robot (ROBOT.md: 0.24 m x 0.14 m), for the footstep boxes.
+/// Sole size (length, width) of the robot (models/hrp2c/ROBOT.md: 0.24 m x 0.14 m), for the footstep boxes.
 const SOLE_SIZE: [f64; 2] = [0.24, 0.14];
 
 /// Height of the ground markers above the ground, so they are not hidden inside it (m).
