@@ -12,38 +12,7 @@ use sim::SimError;
 const G: f64 = 9.81;
 
 /// The 30 actuated joints in the contract's order (= qpos[7..37] = actuator order).
-const JOINTS: [&str; 30] = [
-    "RLEG_JOINT0",
-    "RLEG_JOINT1",
-    "RLEG_JOINT2",
-    "RLEG_JOINT3",
-    "RLEG_JOINT4",
-    "RLEG_JOINT5",
-    "LLEG_JOINT0",
-    "LLEG_JOINT1",
-    "LLEG_JOINT2",
-    "LLEG_JOINT3",
-    "LLEG_JOINT4",
-    "LLEG_JOINT5",
-    "CHEST_JOINT0",
-    "CHEST_JOINT1",
-    "HEAD_JOINT0",
-    "HEAD_JOINT1",
-    "RARM_JOINT0",
-    "RARM_JOINT1",
-    "RARM_JOINT2",
-    "RARM_JOINT3",
-    "RARM_JOINT4",
-    "RARM_JOINT5",
-    "RARM_JOINT6",
-    "LARM_JOINT0",
-    "LARM_JOINT1",
-    "LARM_JOINT2",
-    "LARM_JOINT3",
-    "LARM_JOINT4",
-    "LARM_JOINT5",
-    "LARM_JOINT6",
-];
+use sim::robot::JOINT_NAMES as JOINTS;
 
 /// Half-sitting leg angles of the contract: hip pitch, knee, ankle pitch (rad).
 const HALF_SITTING: [f64; 3] = [-0.454, 0.873, -0.419];
