@@ -83,13 +83,13 @@ impl Default for ControllerConfig {
             preview: PreviewParams::default(),
             gait: GaitParams::default(),
             feedback: Some(FeedbackGains {
-                k1: -0.6,
-                k2: -0.06,
+                k1: -1.2,
+                k2: -0.12,
                 k3: 0.0,
             }),
             aux: AuxConfig {
                 poles: [0.95, 0.951, 0.0],
-                tau_adjust: Some(3.0),
+                tau_adjust: Some(6.0),
                 tau_window: 0.25,
                 tau_backward: 0.1,
             },
