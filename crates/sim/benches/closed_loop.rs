@@ -13,6 +13,9 @@
 //! each iteration (a fresh `Data`) is not timed. Everything here runs on that one thread
 //! (the MCAP compressor too); the time the log waits for the disk is not counted.
 //!
+//! After the group, a paired run alternates bare and closed-loop walks and prints the median of
+//! the per-pair speed ratios, which drifting machine speed distorts least.
+//!
 //! `cargo bench -p sim --bench closed_loop`; the ratio closed_loop / bare is the speed
 //! requirement (at least 85 %), closed_loop / replay the share of the controller alone (bare
 //! stepping of a robot standing still is cheaper physics than a walk), closed_loop_mcap /
@@ -171,5 +174,60 @@ fn closed_loop(c: &mut Criterion) {
     group.finish();
 }
 
+/// Bare stepping and the closed loop measured in alternation, pair after pair, so that a
+/// machine whose speed drifts (shared cores) affects both alike; prints the medians and the
+/// median of the per-pair ratios closed_loop / bare in physics steps per second.
+fn paired_ratio() {
+    const PAIRS: usize = 21;
+    let s = walk_setup();
+    let robot = RobotIndex::new(&s.model).unwrap();
+    let stop = AtomicBool::new(false);
+    let steps = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop)
+        .unwrap()
+        .physics_steps;
+    let mut bare = Vec::with_capacity(PAIRS);
+    let mut closed = Vec::with_capacity(PAIRS);
+    for _ in 0..PAIRS {
+        bare.push(cpu_time(
+            1,
+            || half_sitting(&s, &robot),
+            |mut data| {
+                for _ in 0..steps {
+                    data.step();
+                }
+                data.time()
+            },
+        ));
+        closed.push(cpu_time(
+            1,
+            || (),
+            |()| run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop).unwrap(),
+        ));
+    }
+    let mut ratios: Vec<f64> = bare
+        .iter()
+        .zip(&closed)
+        .map(|(b, c)| b.as_secs_f64() / c.as_secs_f64())
+        .collect();
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut bare_s: Vec<f64> = bare.iter().map(Duration::as_secs_f64).collect();
+    let mut closed_s: Vec<f64> = closed.iter().map(Duration::as_secs_f64).collect();
+    println!(
+        "paired ({PAIRS} pairs, {steps} physics steps each): bare median {:.1} ms, closed loop \
+         median {:.1} ms, closed-loop speed / bare speed: median of pair ratios {:.3}",
+        1e3 * median(&mut bare_s),
+        1e3 * median(&mut closed_s),
+        median(&mut ratios)
+    );
+}
+
 criterion_group!(benches, closed_loop);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    paired_ratio();
+    Criterion::default().configure_from_args().final_summary();
+}
