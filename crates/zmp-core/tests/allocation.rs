@@ -1,33 +1,13 @@
 //! The per-cycle calls allocate nothing (counted by a global allocator in this test binary).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use zmp_core::{
-    preview_input, AxisGenerator, CartState, InverseSystem, PreviewGains, PreviewParams,
-    ReferenceTrack, StepPlan, TauSearch,
+    preview_input, AxisGenerator, BipedPattern, CartState, InverseSystem, PreviewGains,
+    PreviewParams, ReferenceTrack, StepPlan, TauSearch,
 };
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// dhat's counting allocator (no `unsafe` of ours); one test per binary, as dhat requires.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: dhat::Alloc = dhat::Alloc;
 
 #[test]
 fn control_cycle_calls_do_not_allocate() {
@@ -40,14 +20,30 @@ fn control_cycle_calls_do_not_allocate() {
         window: 1.0,
         backward: 0.0,
     };
+    let y_track = ReferenceTrack::from_fn(0.005, 6.0, |t| 0.08 * (t * 4.0).sin()).unwrap();
+    let mut biped = BipedPattern::new(
+        gains.clone(),
+        [track.clone(), y_track],
+        [0.0, 0.0],
+        zmp_core::AuxConfig {
+            poles: [0.95, 0.951, 0.0],
+            tau_adjust: Some(2.0),
+            tau_window: 0.25,
+            tau_backward: 0.1,
+        },
+    )
+    .unwrap();
+    let _profiler = dhat::Profiler::builder().testing().build();
     let mut checksum = 0.0;
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = dhat::HeapStats::get().total_blocks;
     for k in 0..2000 {
         let tau = k as f64 * 0.005;
         let uref = preview_input(&gains, &track, tau);
         let uaux = inv.step(0.01 * (k as f64 * 0.05).sin());
         gen.step(uref + uaux);
         checksum += track.value(tau) + gen.state().x;
+        let cycle = biped.step([0.02 * (k as f64 * 0.1).sin(), 0.01]);
+        checksum += cycle.next[0].x + cycle.uaux[1];
         if k % 100 == 0 {
             inv.reset();
             if let zmp_core::TauOutcome::Found(t) = search.find(&gains, &track, tau, uref + uaux) {
@@ -55,7 +51,11 @@ fn control_cycle_calls_do_not_allocate() {
             }
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = dhat::HeapStats::get().total_blocks;
     assert!(checksum.is_finite());
+    assert!(
+        biped.resets() > 0,
+        "the two-axis pattern reset at least once"
+    );
     assert_eq!(after - before, 0, "allocations during the control cycle");
 }

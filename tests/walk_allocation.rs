@@ -1,0 +1,51 @@
+//! The closed loop allocates nothing per control cycle: measurement, eq. (29), the two-axis
+//! pattern with resets and tau adjust, foot targets, CoM solve, IK and the physics steps, over a
+//! whole walk on ±30 mm plates (allocations counted by dhat's global allocator; one test in
+//! this binary, as dhat requires).
+
+use std::sync::atomic::AtomicBool;
+
+use mujoco::Data;
+use sim::controller::ControllerConfig;
+use sim::scene::{default_model_path, load_scene};
+use sim::walk::{run_walk, CycleRecord, Outcome, Variant, WalkEvent, WalkObserver};
+use sim::walk_cmd::random_plates;
+use sim::SimError;
+
+#[global_allocator]
+static ALLOC: dhat::Alloc = dhat::Alloc;
+
+/// Records the number of heap blocks allocated so far at every cycle, into preallocated space.
+struct BlockCounter(Vec<u64>);
+
+impl WalkObserver for BlockCounter {
+    fn cycle(&mut self, _: &Data, _: &CycleRecord) -> Result<(), SimError> {
+        if self.0.len() < self.0.capacity() {
+            self.0.push(dhat::HeapStats::get().total_blocks);
+        }
+        Ok(())
+    }
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn the_control_loop_allocates_nothing_per_cycle() {
+    let terrain = random_plates(0, 0.03, 10).unwrap();
+    let model = load_scene(&default_model_path(), &terrain).unwrap();
+    let config = Variant::Tau.apply(ControllerConfig::default());
+    let _profiler = dhat::Profiler::builder().testing().build();
+    let mut counter = BlockCounter(Vec::with_capacity(10_000));
+    let stop = AtomicBool::new(false);
+    let result = run_walk(&model, config, &mut counter, &stop).unwrap();
+    assert_eq!(result.outcome, Outcome::Walked);
+    assert!(
+        result.resets > 0,
+        "the walk exercised resets and tau adjust"
+    );
+    let cycles = counter.0.len();
+    assert!(cycles > 1500, "{cycles} cycles recorded");
+    let during = counter.0[cycles - 1] - counter.0[0];
+    assert_eq!(during, 0, "heap allocations during {cycles} control cycles");
+}
