@@ -294,7 +294,7 @@ impl WalkController {
             }
         }
         let com_ref = [out.next[0].x, out.next[1].x];
-        let weight_left = self.left_support_weight(tau_next, &footholds);
+        let next_pref = self.plan.reference_zmp(tau_next);
         let mut tilts = [[0.0; 2]; 2];
         if let Some(gains) = &self.config.compliance {
             // Desired pressure: under the reference ZMP on a single stance foot (kept inside
@@ -302,7 +302,6 @@ impl WalkController {
             let mut cop_ref = [[0.0; 2]; 2];
             if let Phase::Single { swing, .. } = phase {
                 let stance = swing.other().index();
-                let next_pref = self.plan.reference_zmp(tau_next);
                 cop_ref[stance] = [
                     (next_pref.0 - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
                     (next_pref.1 - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
@@ -312,13 +311,13 @@ impl WalkController {
                 .update(gains, self.config.preview.dt, m, cop_ref);
             tilts = [0, 1].map(|foot| self.compliance.tilt(foot));
         }
-        let support_z = footholds[0][2] + weight_left * (footholds[1][2] - footholds[0][2]);
-        let support_z = if matches!(phase, Phase::Single { .. }) {
+        let support_z = match phase {
             // Only the stance foot's ground counts while the other foot swings.
-            let stance = if weight_left > 0.5 { 1 } else { 0 };
-            self.feet[stance].ground_z
-        } else {
-            support_z
+            Phase::Single { swing, .. } => self.feet[swing.other().index()].ground_z,
+            Phase::Double { .. } => {
+                let w = left_support_weight(next_pref.1, &footholds);
+                footholds[0][2] + w * (footholds[1][2] - footholds[0][2])
+            }
         };
         self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
         self.last_footholds = footholds;
@@ -351,17 +350,6 @@ impl WalkController {
         Some(out)
     }
 
-    /// Fraction of the support on the left foot implied by the reference ZMP at `tau`.
-    fn left_support_weight(&self, tau: f64, footholds: &[[f64; 3]; 2]) -> f64 {
-        let y = self.plan.reference_zmp(tau).1;
-        let span = footholds[1][1] - footholds[0][1];
-        if span.abs() < 1e-6 {
-            0.5
-        } else {
-            ((y - footholds[0][1]) / span).clamp(0.0, 1.0)
-        }
-    }
-
     /// Sole-centre targets `[right, left]` at the phase of virtual time, with touchdown
     /// handling.
     fn foot_targets(&mut self, phase: Phase, m: &Measurement) -> [[f64; 3]; 2] {
@@ -379,10 +367,7 @@ impl WalkController {
             }
         }
         self.last_swing = swing.map(|(step, side, _)| (step, side));
-        let done = match phase {
-            Phase::Single { step, .. } => step - 1,
-            Phase::Double { step } => step,
-        };
+        let done = phase.steps_done();
         let mut out = [[0.0; 3]; 2];
         for side in [Side::Right, Side::Left] {
             let i = side.index();
@@ -495,5 +480,16 @@ impl WalkController {
         }
         self.scratch.kinematics_and_com();
         self.scratch.subtree_com()[self.robot.waist_body]
+    }
+}
+
+/// Fraction of the support on the left foot implied by the reference ZMP's lateral position
+/// `pref_y` between the feet.
+fn left_support_weight(pref_y: f64, footholds: &[[f64; 3]; 2]) -> f64 {
+    let span = footholds[1][1] - footholds[0][1];
+    if span.abs() < 1e-6 {
+        0.5
+    } else {
+        ((pref_y - footholds[0][1]) / span).clamp(0.0, 1.0)
     }
 }

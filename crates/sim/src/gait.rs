@@ -59,6 +59,14 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// Number of swings completed in this phase.
+    pub fn steps_done(&self) -> usize {
+        match *self {
+            Phase::Single { step, .. } => step - 1,
+            Phase::Double { step } => step,
+        }
+    }
+
     /// A small integer code for logs: 0 double support, 1 right foot swinging, 2 left.
     pub fn code(&self) -> u8 {
         match self {

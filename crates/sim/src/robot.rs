@@ -4,6 +4,7 @@
 use mujoco::{Model, ObjType};
 
 use crate::kinematics::Side;
+use crate::scene::SOLE_GEOMS;
 use crate::SimError;
 
 /// The 30 actuated joints in model order (HRP-2 names; the actuators share them).
@@ -102,8 +103,8 @@ impl RobotIndex {
                 id(ObjType::Body, "LLEG_LINK5")?,
             ],
             sole_geom: [
-                id(ObjType::Geom, "RLEG_SOLE_BOX")?,
-                id(ObjType::Geom, "LLEG_SOLE_BOX")?,
+                id(ObjType::Geom, SOLE_GEOMS[0])?,
+                id(ObjType::Geom, SOLE_GEOMS[1])?,
             ],
             sole_site: [
                 id(ObjType::Site, "RLEG_SOLE")?,

@@ -176,7 +176,6 @@ pub fn run_walk(
     let waist_start = data.xpos()[robot.waist_body][2];
     let mut controller = WalkController::new(config, model, &data, robot.clone())?;
     let end = controller.plan().end_time() + STAND_AFTER;
-    let steps = controller.plan().params().steps;
     let t0 = data.time();
 
     let mut steps_completed = 0;
@@ -204,11 +203,10 @@ pub fn run_walk(
             resets: controller.pattern().resets(),
         };
         observer.cycle(&data, &record)?;
+        // Counted from the phase, so a jump of virtual time over a double support still counts.
+        steps_completed = steps_completed.max(report.phase.steps_done());
         if let Some(prev) = last_phase {
             if prev.code() != report.phase.code() {
-                if let (Phase::Single { step, .. }, Phase::Double { .. }) = (prev, report.phase) {
-                    steps_completed = steps_completed.max(step);
-                }
                 observer.event(
                     t,
                     &WalkEvent::PhaseChange {
@@ -232,14 +230,8 @@ pub fn run_walk(
             break Outcome::Fell { time: t, reason };
         }
         if report.tau_next >= end {
-            break if steps_completed >= steps {
-                Outcome::Walked
-            } else {
-                Outcome::Fell {
-                    time: t,
-                    reason: FallReason::BodyTilted,
-                }
-            };
+            // Past the plan's end every step is done: the phase is the final double support.
+            break Outcome::Walked;
         }
         for _ in 0..substeps {
             data.step();
