@@ -29,11 +29,11 @@ use clap::Parser;
 use criterion::{criterion_group, Criterion, Throughput};
 use mujoco::Data;
 use nix::time::{clock_gettime, ClockId};
-use sim::cli::Cli;
-use sim::robot::RobotIndex;
-use sim::walk::{run_walk, CycleRecord, NoObserver, WalkEvent, WalkObserver};
-use sim::walk_cmd::{setup, WalkSetup};
-use sim::walk_log::WalkLog;
+use sim::cmd::cli::Cli;
+use sim::cmd::walk::{setup, WalkSetup};
+use sim::log::walk_log::WalkLog;
+use sim::run::walk::{run_walk, CycleRecord, NoObserver, WalkEvent, WalkObserver};
+use sim::world::robot::RobotIndex;
 use sim::SimError;
 
 /// Records the servo targets of every control cycle.

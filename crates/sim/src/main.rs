@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use sim::cli::{Cli, Command};
+use sim::cmd::cli::{Cli, Command};
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -16,10 +16,10 @@ fn main() -> ExitCode {
         }
     };
     let result = match &cli.command {
-        Some(Command::Pattern(args)) => sim::pattern_cmd::run(args).map(|()| ExitCode::SUCCESS),
-        Some(Command::Sweep(args)) => sim::sweep::run(args),
-        Some(Command::Figures(args)) => sim::figures::run(args).map(|()| ExitCode::SUCCESS),
-        None => sim::walk_cmd::run(&cli.walk),
+        Some(Command::Pattern(args)) => sim::cmd::pattern::run(args).map(|()| ExitCode::SUCCESS),
+        Some(Command::Sweep(args)) => sim::cmd::sweep::run(args),
+        Some(Command::Figures(args)) => sim::cmd::figures::run(args).map(|()| ExitCode::SUCCESS),
+        None => sim::cmd::walk::run(&cli.walk),
     };
     match result {
         Ok(code) => code,

@@ -8,7 +8,7 @@
 //! that of the foot's centre of pressure about the sole centre, so the foot yields where the
 //! pressure goes too far towards an edge and stays flat on the ground.
 
-use crate::sensing::Measurement;
+use crate::world::sensing::Measurement;
 
 /// Gains of the foot compliance.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -15,10 +15,10 @@ use std::time::Instant;
 use mujoco::{Data, Model};
 use serde::Serialize;
 
-use crate::controller::{ControllerConfig, CycleReport, WalkController};
-use crate::gait::Phase;
-use crate::robot::RobotIndex;
-use crate::sensing::{measure, Measurement};
+use crate::control::controller::{ControllerConfig, CycleReport, WalkController};
+use crate::control::gait::Phase;
+use crate::world::robot::RobotIndex;
+use crate::world::sensing::{measure, Measurement};
 use crate::SimError;
 
 /// Time the robot stands under its servos before the controller starts [s].

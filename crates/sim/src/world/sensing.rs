@@ -4,7 +4,7 @@
 
 use mujoco::Data;
 
-use crate::robot::RobotIndex;
+use crate::world::robot::RobotIndex;
 
 /// Below this total vertical force [N] the centre of pressure is not defined (robot airborne).
 const MIN_SUPPORT_FORCE: f64 = 20.0;

@@ -16,7 +16,7 @@
 //! stance foot in single support; moving linearly to the next stance foot in double support;
 //! after the last step, to the midpoint of the final feet.
 
-use crate::kinematics::Side;
+use crate::world::kinematics::Side;
 use crate::SimError;
 
 /// Parameters of the walk (the defaults are the paper's timing, SPEC section 5).

@@ -68,7 +68,7 @@ pub struct FiguresArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the random plates of the closed-loop walks (Figs. 15-18).
-    #[arg(long, default_value_t = crate::figures::DEFAULT_SEED)]
+    #[arg(long, default_value_t = crate::cmd::figures::DEFAULT_SEED)]
     pub seed: u64,
     /// Number of steps of the closed-loop walks.
     #[arg(long, default_value_t = 10)]

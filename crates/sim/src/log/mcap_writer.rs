@@ -35,7 +35,7 @@ use serde::ser::SerializeMap;
 use serde::{Serialize, Serializer};
 use serde_json::{json, Value};
 
-use crate::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
+use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 use crate::SimError;
 
 /// Sole size (length, width) of the robot (models/hrp2c/ROBOT.md: 0.24 m x 0.14 m), for the footstep boxes.

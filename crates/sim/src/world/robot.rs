@@ -3,8 +3,8 @@
 
 use mujoco::{Model, ObjType};
 
-use crate::kinematics::Side;
-use crate::scene::SOLE_GEOMS;
+use crate::world::kinematics::Side;
+use crate::world::scene::SOLE_GEOMS;
 use crate::SimError;
 
 /// The 30 actuated joints in model order (HRP-2 names; the actuators share them).

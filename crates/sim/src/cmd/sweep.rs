@@ -2,7 +2,7 @@
 //! success rate of each variant against the plate height amplitude (SPEC section 5).
 //!
 //! Every run is the default walk of `sim --terrain random --amplitude A --seed S` with the
-//! variant's flags and `--steps K`: random plates of [`crate::walk_cmd::PLATE_LENGTH`] whose
+//! variant's flags and `--steps K`: random plates of [`crate::cmd::walk::PLATE_LENGTH`] whose
 //! heights are uniform in `[-A, A]`. Amplitude 0 is the same kind of scene with every plate at
 //! height 0 (not the flat-ground scene), so the only thing that changes along the amplitude axis
 //! is the plate heights.
@@ -34,13 +34,13 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::cli::SweepArgs;
-use crate::controller::ControllerConfig;
+use crate::cmd::cli::SweepArgs;
+use crate::cmd::walk::random_plates;
+use crate::control::controller::ControllerConfig;
+use crate::log::mcap_writer::install_interrupt_flag;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
-use crate::run_log::install_interrupt_flag;
-use crate::scene::{default_model_path, load_scene};
-use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkResult};
-use crate::walk_cmd::random_plates;
+use crate::run::walk::{run_walk, NoObserver, Outcome, Variant, WalkResult};
+use crate::world::scene::{default_model_path, load_scene};
 use crate::SimError;
 
 /// Header row of `runs.csv`.
@@ -476,7 +476,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::walk::FallReason;
+    use crate::run::walk::FallReason;
 
     #[test]
     fn wilson_interval_matches_hand_computed_values() {

@@ -16,7 +16,7 @@
 //!   with a red line at the fall if it fell; the title says how the run ended.
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
-//! (after the settling of [`crate::walk::SETTLE_TIME`]), so that `tau = t` until the first reset.
+//! (after the settling of [`crate::run::walk::SETTLE_TIME`]), so that `tau = t` until the first reset.
 //! Every figure is computed and rendered in memory before `DIR` is written.
 
 use std::path::{Path, PathBuf};
@@ -26,18 +26,18 @@ use mujoco::Data;
 use plotters::style::RGBColor;
 use zmp_core::offline::OfflineRun;
 
-use crate::cli::FiguresArgs;
-use crate::controller::ControllerConfig;
-use crate::gait::GaitPlan;
-use crate::kinematics::Side;
-use crate::pattern_cmd::{self, run_scenario};
+use crate::cmd::cli::FiguresArgs;
+use crate::cmd::pattern::{self, run_scenario};
+use crate::cmd::walk::random_plates;
+use crate::control::controller::ControllerConfig;
+use crate::control::gait::GaitPlan;
+use crate::offline::scenario;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
-use crate::scenario;
-use crate::scene::{default_model_path, load_scene};
-use crate::walk::{
+use crate::run::walk::{
     run_walk, CycleRecord, FallReason, Outcome, Variant, WalkEvent, WalkObserver, WalkResult,
 };
-use crate::walk_cmd::random_plates;
+use crate::world::kinematics::Side;
+use crate::world::scene::{default_model_path, load_scene};
 use crate::SimError;
 
 /// Default seed of the plates of Figs. 15-18.
@@ -386,7 +386,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     for (file, scenario_file, number, caption) in OFFLINE {
         let scenario = scenario::load(&dir.join(scenario_file))?;
         let run = run_scenario(&scenario)?;
-        let figure = pattern_cmd::figure(&scenario, &run);
+        let figure = pattern::figure(&scenario, &run);
         let title = format!("{number}: {caption} ({})", figure.title);
         pngs.push(render(file, &Figure { title, ..figure })?);
         if number == "Fig. 12" {

@@ -1,7 +1,7 @@
 //! `sim pattern SCENARIO.toml --out DIR`: one axis of the pattern generator run offline (no
 //! physics), for the paper's Figs. 5, 7, 9, 10, 12 and 13.
 //!
-//! The scenario ([`crate::scenario`]) is parsed and validated and the whole run computed, and
+//! The scenario ([`crate::offline::scenario`]) is parsed and validated and the whole run computed, and
 //! the three outputs are rendered in memory, before anything touches `DIR`; on any error `DIR`
 //! is neither created nor written. Then `DIR` is created if needed and receives:
 //! - `series.csv`: one row per sample, columns `t,tau,pref,paux,p,com,uref,uaux`
@@ -17,9 +17,9 @@ use std::path::Path;
 use serde::Serialize;
 use zmp_core::offline::{AuxSignal, InverseMode, OfflineRun};
 
-use crate::cli::PatternArgs;
+use crate::cmd::cli::PatternArgs;
+use crate::offline::scenario::{self, Scenario};
 use crate::plot::{self, Figure, Panel, Series, PALETTE};
-use crate::scenario::{self, Scenario};
 use crate::SimError;
 
 /// Header row of `series.csv`.

@@ -11,13 +11,13 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
-use crate::cli::{TerrainKind, WalkArgs};
-use crate::controller::ControllerConfig;
-use crate::run_log::install_interrupt_flag;
-use crate::scene::{default_model_path, load_scene};
-use crate::terrain::Terrain;
-use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkObserver, WalkResult};
-use crate::walk_log::WalkLog;
+use crate::cmd::cli::{TerrainKind, WalkArgs};
+use crate::control::controller::ControllerConfig;
+use crate::log::mcap_writer::install_interrupt_flag;
+use crate::log::walk_log::WalkLog;
+use crate::run::walk::{run_walk, NoObserver, Outcome, Variant, WalkObserver, WalkResult};
+use crate::world::scene::{default_model_path, load_scene};
+use crate::world::terrain::Terrain;
 use crate::SimError;
 
 /// Exit status of a walk stopped by Ctrl-C (128 + SIGINT, as shells report it).
@@ -31,7 +31,7 @@ pub const PLATE_LENGTH: f64 = 0.30;
 pub struct Summary {
     pub outcome: &'static str,
     pub fall_time: Option<f64>,
-    pub fall_reason: Option<crate::walk::FallReason>,
+    pub fall_reason: Option<crate::run::walk::FallReason>,
     pub steps_completed: usize,
     pub sim_time: f64,
     pub time_shift: f64,

@@ -15,7 +15,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
+use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 use crate::SimError;
 
 /// The marker in the robot file that the ground replaces.

@@ -1,5 +1,5 @@
 //! Writes a closed-loop walk to an MCAP run log: a [`WalkObserver`] that turns every
-//! [`CycleRecord`] of [`crate::walk::run_walk`] into a [`StateRecord`] for the [`RunLogger`]
+//! [`CycleRecord`] of [`crate::run::walk::run_walk`] into a [`StateRecord`] for the [`RunLogger`]
 //! and forwards the run's events.
 //!
 //! The body poses of `/tf` and the sole corners of the support polygon are read from the
@@ -11,10 +11,10 @@ use std::path::Path;
 
 use mujoco::{Data, Model};
 
-use crate::robot::RobotIndex;
-use crate::run_log::{LogEvent, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
-use crate::terrain::Terrain;
-use crate::walk::{CycleRecord, FallReason, WalkEvent, WalkObserver};
+use crate::log::mcap_writer::{LogEvent, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
+use crate::run::walk::{CycleRecord, FallReason, WalkEvent, WalkObserver};
+use crate::world::robot::RobotIndex;
+use crate::world::terrain::Terrain;
 use crate::SimError;
 
 /// Logs a walk to an MCAP file through a [`RunLogger`].

@@ -7,7 +7,7 @@
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
 //!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
 //!    adjusts virtual time (eq. 24, 28);
-//! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
+//! 3. the footstep plan ([`crate::control::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
 //!    whole-body CoM on it (solved on a scratch copy of the model's kinematics);
 //! 4. closed-form leg inverse kinematics turns waist and sole poses into joint targets for the
@@ -22,12 +22,12 @@ use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
 
-use crate::compliance::{ComplianceGains, FootCompliance};
-use crate::gait::{GaitParams, GaitPlan, Phase};
-use crate::kinematics::{leg_ik_limited, LegGeometry, Side};
-use crate::robot::RobotIndex;
-use crate::sensing::Measurement;
-use crate::swing::{swing_height, swing_horizontal};
+use crate::control::compliance::{ComplianceGains, FootCompliance};
+use crate::control::gait::{GaitParams, GaitPlan, Phase};
+use crate::control::swing::{swing_height, swing_horizontal};
+use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
+use crate::world::robot::RobotIndex;
+use crate::world::sensing::Measurement;
 use crate::SimError;
 
 /// Half-extent `[x, y]` of the region of the sole where the compliance puts the desired
@@ -161,7 +161,7 @@ pub struct WalkController {
     zmp_filtered: Option<[f64; 2]>,
     /// Swing count of the last cycle's phase, to detect lift-off.
     last_swing: Option<(usize, Side)>,
-    /// Joint targets in [`crate::robot::JOINT_NAMES`] order.
+    /// Joint targets in [`crate::world::robot::JOINT_NAMES`] order.
     targets: [f64; 30],
     ik_clamps: usize,
 }
@@ -231,7 +231,7 @@ impl WalkController {
         &self.pattern
     }
 
-    /// Joint targets for the servos, in [`crate::robot::JOINT_NAMES`] order.
+    /// Joint targets for the servos, in [`crate::world::robot::JOINT_NAMES`] order.
     pub fn targets(&self) -> &[f64; 30] {
         &self.targets
     }

@@ -1,0 +1,9 @@
+//! The walking controller of SPEC section 5: the footstep plan on virtual time, swing and
+//! touchdown, foot compliance, and the cycle that combines them with eq. (29) and the pattern
+//! generator. It reads the world through [`crate::world`] and is configured by
+//! [`crate::config::WalkConfig`].
+
+pub mod compliance;
+pub mod controller;
+pub mod gait;
+pub mod swing;

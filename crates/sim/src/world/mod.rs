@@ -1,0 +1,8 @@
+//! The world: the ground, the scene MuJoCo simulates, and the robot as the controller sees it
+//! (model index, leg kinematics, sensing). Nothing here knows about the controller.
+
+pub mod kinematics;
+pub mod robot;
+pub mod scene;
+pub mod sensing;
+pub mod terrain;
