@@ -2,23 +2,21 @@
 //! and the HRP-2 figures of SPEC section 5: mass, height, joints, actuators, sensors, leg
 //! geometry, standing on flat ground and on random plates, and clear errors for bad models.
 
-use std::path::Path;
-
 use mujoco::{Data, GeomType, MjError, Model, ObjType};
-use sim::scene::{default_model_path, load_scene, SOLE_GEOMS};
-use sim::terrain::Terrain;
+use sim::world::scene::{load_scene, RobotModel, SOLE_GEOMS};
+use sim::world::terrain::Terrain;
 use sim::SimError;
 
 const G: f64 = 9.81;
 
 /// The 30 actuated joints in the contract's order (= qpos[7..37] = actuator order).
-use sim::robot::JOINT_NAMES as JOINTS;
+use sim::world::robot::JOINT_NAMES as JOINTS;
 
 /// Half-sitting leg angles of the contract: hip pitch, knee, ankle pitch (rad).
 const HALF_SITTING: [f64; 3] = [-0.454, 0.873, -0.419];
 
 fn flat_model() -> Model {
-    load_scene(&default_model_path(), &Terrain::flat()).expect("the robot model loads")
+    load_scene(&RobotModel::Embedded, &Terrain::flat()).expect("the robot model loads")
 }
 
 /// A state in the keyframe `half_sitting` with the servo targets at its joint angles and the
@@ -333,7 +331,7 @@ fn stands_5_s_in_half_sitting_on_flat_ground() {
 #[test]
 fn stands_5_s_on_random_plates_seed_0() {
     let terrain = Terrain::random(0, 0.03, 0.30, 10).unwrap();
-    let model = load_scene(&default_model_path(), &terrain).unwrap();
+    let model = load_scene(&RobotModel::Embedded, &terrain).unwrap();
     let z0 = half_sitting(&model).qpos()[2];
     let (data, drift) = stand(&model, 5.0);
     assert!(
@@ -397,7 +395,11 @@ fn sole_sensors_measure_the_centre_of_pressure() {
 
 #[test]
 fn a_missing_model_file_is_an_io_error() {
-    let err = load_scene(Path::new("/nonexistent/hrp2c.xml"), &Terrain::flat()).unwrap_err();
+    let err = load_scene(
+        &RobotModel::File("/nonexistent/hrp2c.xml".into()),
+        &Terrain::flat(),
+    )
+    .unwrap_err();
     assert!(matches!(err, SimError::Io { .. }), "{err}");
     assert!(err.to_string().contains("/nonexistent/hrp2c.xml"));
     assert_eq!(err.exit_status(), 2);
@@ -412,7 +414,7 @@ fn a_malformed_model_file_is_a_model_error() {
         "<mujoco><worldbody><!-- TERRAIN --><body><geom type=\"box\"",
     )
     .unwrap();
-    let err = load_scene(&path, &Terrain::flat()).unwrap_err();
+    let err = load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err();
     assert!(
         matches!(err, SimError::Model(MjError::Load { .. })),
         "{err}"
@@ -421,8 +423,8 @@ fn a_malformed_model_file_is_a_model_error() {
 
     // Well-formed MJCF without the terrain marker is rejected before MuJoCo sees it.
     std::fs::write(&path, "<mujoco><worldbody/></mujoco>").unwrap();
-    let err = load_scene(&path, &Terrain::flat()).unwrap_err();
-    assert!(matches!(err, SimError::BadInput(_)), "{err}");
+    let err = load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err();
+    assert!(matches!(err, SimError::TerrainMarker { .. }), "{err}");
     assert!(err.to_string().contains("TERRAIN"));
 }
 

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
-use sim::scenario::{self, Scenario};
+use sim::offline::scenario::{self, Scenario};
 use zmp_core::offline::{AuxSignal, OfflineRun, Sample};
 use zmp_core::{preview_input, PreviewGains, ReferenceTrack};
 
@@ -20,7 +20,7 @@ fn load(name: &str) -> Scenario {
 }
 
 fn run(scenario: &Scenario) -> OfflineRun {
-    sim::pattern_cmd::run_scenario(scenario).unwrap_or_else(|e| panic!("{e}"))
+    sim::offline::pattern::run_scenario(scenario).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// `p[k] - pref(tau[k]) - paux[k-1]` for k >= 1: the error of eq. (14) with the one-sample delay

@@ -14,8 +14,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use clap::Parser;
-use sim::cli::Cli;
-use sim::walk::{run_walk, NoObserver, Outcome};
+use sim::cmd::cli::Cli;
+use sim::run::walk::{run, NoObserver};
 
 const HEADER: &str = "terrain,seed,amplitude,variant,outcome,steps_completed";
 const AMPLITUDE: &str = "0.03";
@@ -67,21 +67,11 @@ impl Case {
         let flags = VARIANTS.iter().find(|(v, _)| *v == self.variant).unwrap().1;
         args.extend_from_slice(flags);
         let cli = Cli::try_parse_from(&args).unwrap();
-        let setup = sim::walk_cmd::setup(&cli.walk).unwrap();
-        assert_eq!(setup.variant.name(), self.variant);
-        let result = run_walk(
-            &setup.model,
-            setup.config,
-            &mut NoObserver,
-            &AtomicBool::new(false),
-        )
-        .unwrap_or_else(|e| panic!("{}: {e}", self.describe()));
-        let outcome = match result.outcome {
-            Outcome::Walked => "walked",
-            Outcome::Fell { .. } => "fell",
-            Outcome::Interrupted => "interrupted",
-        };
-        (outcome.to_owned(), result.steps_completed)
+        let spec = sim::cmd::walk::spec(&cli.walk).unwrap();
+        assert_eq!(spec.variant.name(), self.variant);
+        let result = run(&spec, &mut NoObserver, &AtomicBool::new(false))
+            .unwrap_or_else(|e| panic!("{}: {e}", self.describe()));
+        (result.outcome.name().to_owned(), result.steps_completed)
     }
 }
 

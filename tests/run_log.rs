@@ -1,4 +1,4 @@
-//! The MCAP run logger (`sim::run_log`): files written from a stepped MuJoCo model read back with
+//! The MCAP run logger (`sim::log::mcap_writer`): files written from a stepped MuJoCo model read back with
 //! the `mcap` crate as the Foxglove data the logger promises (SPEC section 6).
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use mujoco::{Data, Model, ObjType};
 use serde_json::Value;
-use sim::run_log::{LogEvent, RunLogger, StateRecord};
-use sim::terrain::Terrain;
+use sim::log::mcap_writer::{LogEvent, RunLogger, StateRecord};
+use sim::world::terrain::Terrain;
 use sim::SimError;
 
 /// Physics steps per control cycle (1 ms physics, 200 cycles/s).
@@ -437,7 +437,7 @@ fn non_finite_state_is_an_error_and_the_file_stays_valid() {
     };
     assert!(matches!(
         logger.log_cycle(&data, &bad),
-        Err(SimError::BadInput(_))
+        Err(SimError::LogRecord(_))
     ));
     let negative_time = StateRecord { t: -1.0, ..good };
     assert!(logger.log_cycle(&data, &negative_time).is_err());
@@ -459,11 +459,9 @@ fn ten_second_run_fits_the_size_budget() {
 
 #[test]
 fn interrupt_flag_is_set_by_sigint() {
-    let flag = sim::run_log::install_interrupt_flag();
-    assert!(std::sync::Arc::ptr_eq(
-        &flag,
-        &sim::run_log::install_interrupt_flag()
-    ));
+    let signals = sim::cmd::signals::install();
+    assert!(std::ptr::eq(signals, sim::cmd::signals::install()));
+    let flag = signals.stop_flag();
     assert!(!flag.load(std::sync::atomic::Ordering::SeqCst));
     let status = std::process::Command::new("kill")
         .args(["-INT", &std::process::id().to_string()])
@@ -478,4 +476,5 @@ fn interrupt_flag_is_set_by_sigint() {
         );
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
+    assert_eq!(signals.exit_status(), Some(130));
 }

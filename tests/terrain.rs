@@ -2,8 +2,8 @@
 //! from a seeded portable generator, plate 0 at 0, and its MuJoCo ground geoms.
 
 use mujoco::{GeomType, ObjType};
-use sim::scene::{default_model_path, load_scene, GROUND_PLANE};
-use sim::terrain::{Terrain, PLATE_HALF_WIDTH};
+use sim::world::scene::{load_scene, RobotModel, GROUND_PLANE};
+use sim::world::terrain::{Terrain, MAX_AMPLITUDE, MAX_PLATES, PLATE_HALF_WIDTH};
 use sim::SimError;
 
 const STEP: f64 = 0.30;
@@ -82,21 +82,30 @@ fn plate_0_is_level_and_every_footstep_lands_mid_plate() {
 
 #[test]
 fn bad_parameters_are_errors() {
-    for a in [-0.01, f64::NAN, f64::INFINITY] {
-        let err = Terrain::random(0, a, STEP, 5).unwrap_err();
-        assert!(matches!(err, SimError::BadInput(_)), "amplitude {a}: {err}");
+    for a in [
+        -0.01,
+        f64::NAN,
+        f64::INFINITY,
+        f64::MAX,
+        1e20,
+        MAX_AMPLITUDE * 1.01,
+    ] {
+        let err = SimError::from(Terrain::random(0, a, STEP, 5).unwrap_err());
+        assert!(matches!(err, SimError::Terrain(_)), "amplitude {a}: {err}");
         assert_eq!(err.exit_status(), 2);
     }
     for l in [0.0, -0.3, f64::NAN, f64::INFINITY] {
         assert!(Terrain::random(0, 0.03, l, 5).is_err(), "plate length {l}");
     }
     assert!(Terrain::random(0, 0.03, STEP, 0).is_err());
+    assert!(Terrain::random(0, 0.03, STEP, MAX_PLATES + 1).is_err());
+    assert!(Terrain::random(0, MAX_AMPLITUDE, STEP, MAX_PLATES).is_ok());
 }
 
 #[test]
 fn the_scene_has_one_box_per_plate_with_its_top_at_the_plate_height() {
     let t = Terrain::random(5, 0.03, STEP, 8).unwrap();
-    let model = load_scene(&default_model_path(), &t).unwrap();
+    let model = load_scene(&RobotModel::Embedded, &t).unwrap();
     for (i, p) in t.plates.iter().enumerate() {
         let g = model.name2id(ObjType::Geom, &format!("plate_{i}")).unwrap();
         assert_eq!(model.geom_type_of(g), Some(GeomType::Box));
@@ -118,7 +127,7 @@ fn the_scene_has_one_box_per_plate_with_its_top_at_the_plate_height() {
         let top = model.geom_pos()[g][2] + model.geom_size()[g][2];
         assert!(top.abs() < 1e-9, "{name} top {top}");
     }
-    let flat = load_scene(&default_model_path(), &Terrain::flat()).unwrap();
+    let flat = load_scene(&RobotModel::Embedded, &Terrain::flat()).unwrap();
     let g = flat.name2id(ObjType::Geom, GROUND_PLANE).unwrap();
     assert_eq!(flat.geom_type_of(g), Some(GeomType::Plane));
     assert!(flat.name2id(ObjType::Geom, "plate_0").is_err());

@@ -6,10 +6,10 @@
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
-use sim::controller::ControllerConfig;
-use sim::scene::{default_model_path, load_scene};
-use sim::walk::{run_walk, CycleRecord, Outcome, Variant, WalkEvent, WalkObserver};
-use sim::walk_cmd::random_plates;
+use sim::config::{Variant, WalkConfig};
+use sim::run::outcome::Outcome;
+use sim::run::walk::{prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkSpec};
+use sim::world::scene::RobotModel;
 use sim::SimError;
 
 #[global_allocator]
@@ -32,13 +32,20 @@ impl WalkObserver for BlockCounter {
 
 #[test]
 fn the_control_loop_allocates_nothing_per_cycle() {
-    let terrain = random_plates(0, 0.03, 10).unwrap();
-    let model = load_scene(&default_model_path(), &terrain).unwrap();
-    let config = Variant::Tau.apply(ControllerConfig::default());
+    let walk = prepare(&WalkSpec {
+        terrain: TerrainSpec::Random {
+            seed: 0,
+            amplitude: 0.03,
+        },
+        config: WalkConfig::default(),
+        variant: Variant::Tau,
+        model: RobotModel::Embedded,
+    })
+    .unwrap();
     let _profiler = dhat::Profiler::builder().testing().build();
     let mut counter = BlockCounter(Vec::with_capacity(10_000));
     let stop = AtomicBool::new(false);
-    let result = run_walk(&model, config, &mut counter, &stop).unwrap();
+    let result = walk.run(&mut counter, &stop).unwrap();
     assert_eq!(result.outcome, Outcome::Walked);
     assert!(
         result.resets > 0,

@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use mujoco::Data;
 use serde_json::Value;
-use sim::cli::Cli;
-use sim::walk::{run_walk, CycleRecord, WalkEvent, WalkObserver};
-use sim::walk_log::WalkLog;
+use sim::cmd::cli::Cli;
+use sim::log::walk_log::WalkLog;
+use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
 use sim::SimError;
 
 /// The control period of the walk (s).
@@ -90,7 +90,7 @@ fn bad_amplitude_is_one_clear_line() {
     let dir = tempfile::tempdir().unwrap();
     for value in ["-0.01", "nan", "inf"] {
         let out = sim_in(dir.path(), &["--terrain", "random", "--amplitude", value]);
-        assert_bad_input(&out, "--amplitude must be a finite non-negative number");
+        assert_bad_input(&out, "--amplitude: plate height amplitude must be in [0, 0.2] m");
     }
 }
 
@@ -311,7 +311,7 @@ struct FailingObserver {
 impl WalkObserver for FailingObserver {
     fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
         if self.cycles == self.fail_at {
-            return Err(SimError::Failed("injected failure".into()));
+            return Err(SimError::Diverged { time: 0.25 });
         }
         self.cycles += 1;
         self.log.cycle(data, record)
@@ -326,15 +326,15 @@ fn error_mid_run_leaves_a_complete_log() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("failed.mcap");
     let cli = Cli::try_parse_from(["sim", "--steps", "2"]).unwrap();
-    let setup = sim::walk_cmd::setup(&cli.walk).unwrap();
+    let walk = prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap();
     let mut observer = FailingObserver {
-        log: WalkLog::create(&path, &setup.model, &setup.terrain).unwrap(),
+        log: WalkLog::create(&path, &walk.model, &walk.terrain).unwrap(),
         cycles: 0,
         fail_at: 50,
     };
     let stop = AtomicBool::new(false);
-    let err = run_walk(&setup.model, setup.config, &mut observer, &stop).unwrap_err();
-    assert!(err.to_string().contains("injected failure"), "{err}");
+    let err = walk.run(&mut observer, &stop).unwrap_err();
+    assert!(matches!(err, SimError::Diverged { .. }), "{err}");
     drop(observer);
     let topics = complete_mcap(&std::fs::read(&path).unwrap());
     assert_eq!(topics["/state"].len(), 50);

@@ -4,7 +4,7 @@
 //!   with `Data::step` for as many steps as the walk below takes;
 //! - `replay`: the servo targets the walk below commanded, recorded once and replayed through
 //!   `Data::step` (the same physics as the walk, without controller, IK and sensing);
-//! - `closed_loop`: a whole 2-step walk through `run_walk` (controller, IK and physics every
+//! - `closed_loop`: a whole 2-step walk through `PreparedWalk::run` (controller, IK and physics every
 //!   5 ms, setup and settling included) without an observer;
 //! - `closed_loop_mcap`: the same walk writing its MCAP run log to a temporary file.
 //!
@@ -30,9 +30,8 @@ use criterion::{criterion_group, Criterion, Throughput};
 use mujoco::Data;
 use nix::time::{clock_gettime, ClockId};
 use sim::cmd::cli::Cli;
-use sim::cmd::walk::{setup, WalkSetup};
 use sim::log::walk_log::WalkLog;
-use sim::run::walk::{run_walk, CycleRecord, NoObserver, WalkEvent, WalkObserver};
+use sim::run::walk::{prepare, CycleRecord, NoObserver, PreparedWalk, WalkEvent, WalkObserver};
 use sim::world::robot::RobotIndex;
 use sim::SimError;
 
@@ -50,13 +49,13 @@ impl WalkObserver for CtrlRecorder {
     }
 }
 
-fn walk_setup() -> WalkSetup {
+fn walk_setup() -> PreparedWalk {
     let cli = Cli::try_parse_from(["sim", "--terrain", "flat", "--steps", "2"]).unwrap();
-    setup(&cli.walk).unwrap()
+    prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap()
 }
 
 /// The robot in the `half_sitting` keyframe with its servo targets.
-fn half_sitting(s: &WalkSetup, robot: &RobotIndex) -> Data {
+fn half_sitting(s: &PreparedWalk, robot: &RobotIndex) -> Data {
     let mut data = Data::new(&s.model);
     data.reset_keyframe(robot.half_sitting_key).unwrap();
     for (i, act) in robot.actuator.iter().enumerate() {
@@ -90,9 +89,7 @@ fn closed_loop(c: &mut Criterion) {
     let s = walk_setup();
     let stop = AtomicBool::new(false);
     let mut recorder = CtrlRecorder::default();
-    let steps = run_walk(&s.model, s.config.clone(), &mut recorder, &stop)
-        .unwrap()
-        .physics_steps;
+    let steps = s.run(&mut recorder, &stop).unwrap().physics_steps;
     let ctrl = recorder.0;
     let robot = RobotIndex::new(&s.model).unwrap();
     let substeps = (s.config.preview.dt / s.model.timestep()).round() as u64;
@@ -149,7 +146,7 @@ fn closed_loop(c: &mut Criterion) {
                 iters,
                 || (),
                 |()| {
-                    let r = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop).unwrap();
+                    let r = s.run(&mut NoObserver, &stop).unwrap();
                     assert_eq!(r.physics_steps, steps);
                     r
                 },
@@ -163,7 +160,7 @@ fn closed_loop(c: &mut Criterion) {
                 || (),
                 |()| {
                     let mut log = WalkLog::create(&log_path, &s.model, &s.terrain).unwrap();
-                    let r = run_walk(&s.model, s.config.clone(), &mut log, &stop).unwrap();
+                    let r = s.run(&mut log, &stop).unwrap();
                     log.finish().unwrap();
                     assert_eq!(r.physics_steps, steps);
                     r
@@ -182,9 +179,7 @@ fn paired_ratio() {
     let s = walk_setup();
     let robot = RobotIndex::new(&s.model).unwrap();
     let stop = AtomicBool::new(false);
-    let steps = run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop)
-        .unwrap()
-        .physics_steps;
+    let steps = s.run(&mut NoObserver, &stop).unwrap().physics_steps;
     let mut bare = Vec::with_capacity(PAIRS);
     let mut closed = Vec::with_capacity(PAIRS);
     for _ in 0..PAIRS {
@@ -201,7 +196,7 @@ fn paired_ratio() {
         closed.push(cpu_time(
             1,
             || (),
-            |()| run_walk(&s.model, s.config.clone(), &mut NoObserver, &stop).unwrap(),
+            |()| s.run(&mut NoObserver, &stop).unwrap(),
         ));
     }
     let mut ratios: Vec<f64> = bare

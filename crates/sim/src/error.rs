@@ -1,20 +1,31 @@
-//! The error type of the `sim` crate and its mapping to exit status.
+//! The error type of the `sim` crate, one variant per cause. Only `main` maps them to exit
+//! status ([`SimError::exit_status`]): 2 for bad input, 3 for a run that could not complete.
 
 use std::path::PathBuf;
+
+use crate::world::kinematics::IkError;
+use crate::world::terrain::TerrainError;
 
 /// Everything that can go wrong in a `sim` command.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    /// Bad input from the user: arguments, scenario files, output paths.
-    #[error("{0}")]
-    BadInput(String),
-    /// A scenario file is invalid: `location` is `[section].key` (with the line when known).
+    /// A command-line flag has a value outside its documented range, or flags conflict.
+    #[error("{flag}: {reason}")]
+    Flag { flag: String, reason: String },
+    /// A TOML input file (scenario or walk configuration) is invalid: `location` is
+    /// `[section].key (line L)` when known, or `file`.
     #[error("{path}: {location}: {reason}")]
-    Scenario {
+    InputFile {
         path: PathBuf,
         location: String,
         reason: String,
     },
+    /// A `--set section.key=VALUE` override is invalid.
+    #[error("--set {key}: {reason}")]
+    Override { key: String, reason: String },
+    /// The built-in walk configuration is invalid (a programming error, not an input).
+    #[error("built-in configuration: {key}: {reason}")]
+    Config { key: String, reason: String },
     /// The pattern generator rejected the run a scenario file describes.
     #[error("{path}: {source}")]
     ScenarioRun {
@@ -35,22 +46,77 @@ pub enum SimError {
     /// MuJoCo rejected the model, or the model lacks an object the simulation needs.
     #[error(transparent)]
     Model(#[from] mujoco::MjError),
-    /// Anything else that stops a run.
-    #[error("{0}")]
-    Failed(String),
+    /// The terrain cannot be built (amplitude, plates out of range).
+    #[error("--amplitude: {0}")]
+    Terrain(#[from] TerrainError),
+    /// The robot model does not have exactly one terrain marker.
+    #[error("the robot model must contain the marker {marker} exactly once (found {found})")]
+    TerrainMarker { marker: &'static str, found: usize },
+    /// MuJoCo gave a negative or out-of-range address for an object of the model.
+    #[error("bad model address {0}")]
+    ModelAddress(i32),
+    /// The control period is not a whole number of physics steps.
+    #[error("control period {dt} s is not a multiple of the physics timestep {timestep} s")]
+    ControlPeriod { dt: f64, timestep: f64 },
+    /// A signal of the control loop became NaN or infinite.
+    #[error("non-finite {signal} at tau = {tau:.3} s")]
+    NonFinite { signal: &'static str, tau: f64 },
+    /// The leg inverse kinematics refused its input.
+    #[error("inverse kinematics: {0}")]
+    Ik(#[from] IkError),
+    /// The physics diverged.
+    #[error("the simulation diverged at t = {time:.3} s")]
+    Diverged { time: f64 },
+    /// The MCAP run log could not be written.
+    #[error("{path}: MCAP: {reason}")]
+    Mcap { path: PathBuf, reason: String },
+    /// A record given to the run log is invalid (non-finite, out of range).
+    #[error("run log: {0}")]
+    LogRecord(String),
+    /// A value could not be encoded (JSON, TOML, URDF).
+    #[error("encoding {what}: {reason}")]
+    Encode { what: &'static str, reason: String },
+    /// A plot could not be drawn.
+    #[error("plot {what}: {reason}")]
+    Plot { what: String, reason: String },
+    /// The worker threads could not be started.
+    #[error("cannot start the worker threads: {0}")]
+    Threads(String),
 }
 
 impl SimError {
-    /// Exit status of the command line: 2 for bad input (including a bad model), 3 for a run that could not complete.
+    /// A flag error.
+    pub fn flag(flag: impl Into<String>, reason: impl Into<String>) -> SimError {
+        SimError::Flag {
+            flag: flag.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Exit status of the command line: 2 for bad input (flags, files, model, output paths),
+    /// 3 for a run that could not complete.
     pub fn exit_status(&self) -> u8 {
         match self {
-            SimError::BadInput(_)
-            | SimError::Scenario { .. }
+            SimError::Flag { .. }
+            | SimError::InputFile { .. }
+            | SimError::Override { .. }
             | SimError::ScenarioRun { .. }
             | SimError::Io { .. }
             | SimError::Zmp(_)
-            | SimError::Model(_) => 2,
-            SimError::Failed(_) => 3,
+            | SimError::Model(_)
+            | SimError::Terrain(_)
+            | SimError::TerrainMarker { .. }
+            | SimError::ControlPeriod { .. } => 2,
+            SimError::Config { .. }
+            | SimError::ModelAddress(_)
+            | SimError::NonFinite { .. }
+            | SimError::Ik(_)
+            | SimError::Diverged { .. }
+            | SimError::Mcap { .. }
+            | SimError::LogRecord(_)
+            | SimError::Encode { .. }
+            | SimError::Plot { .. }
+            | SimError::Threads(_) => 3,
         }
     }
 }

@@ -13,6 +13,7 @@
 //! - [`cmd`]: the command line (walk, `pattern`, `sweep`, `figures`, `config`).
 
 pub mod cmd;
+pub mod config;
 
 pub mod control;
 pub mod error;
@@ -20,6 +21,7 @@ pub mod log;
 pub mod offline;
 pub mod plot;
 pub mod run;
+pub mod toml_input;
 pub mod world;
 
 pub use error::SimError;

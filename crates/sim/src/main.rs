@@ -19,6 +19,7 @@ fn main() -> ExitCode {
         Some(Command::Pattern(args)) => sim::cmd::pattern::run(args).map(|()| ExitCode::SUCCESS),
         Some(Command::Sweep(args)) => sim::cmd::sweep::run(args),
         Some(Command::Figures(args)) => sim::cmd::figures::run(args).map(|()| ExitCode::SUCCESS),
+        Some(Command::Config(args)) => sim::cmd::config::run(args),
         None => sim::cmd::walk::run(&cli.walk),
     };
     match result {

@@ -12,6 +12,8 @@ use crate::error::{invalid, non_negative, positive, ZmpError};
 /// pole do not depend on `R`. `R = 1e-10` stays the default because it tracks the reference ZMP
 /// to millimetres, whereas `R = 1e-3` leaves centimetres of error.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct PreviewParams {
     /// Gravity acceleration `g` [m/s^2] (eq. 2).
     pub g: f64,

@@ -1,16 +1,19 @@
-//! Command-line arguments (clap). The default command is a closed-loop walk; subcommands
-//! run offline tools.
+//! Command-line arguments (clap). The default command is a closed-loop walk; subcommands run
+//! offline tools. This module only defines arguments; the commands read them.
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+/// Default seed of the plates of the closed-loop figures (Figs. 15-18).
+pub const FIGURES_SEED: u64 = 0;
+
 /// Biped walking with auxiliary ZMP control (Kajita et al., IROS 2006) on a simulated
 /// HRP-2-class humanoid.
 ///
-/// Exit status: 0 success (the robot walked), 1 the robot fell, 2 bad input
-/// (arguments, files, model), 3 a run that could not complete, 130 a walk stopped by Ctrl-C
-/// (its summary and run log are still written).
+/// Exit status: 0 success (the robot walked), 1 the robot fell, 2 bad input (arguments, files,
+/// model), 3 a run that could not complete, 128 + N stopped by signal N (130 Ctrl-C, 143
+/// SIGTERM, 129 SIGHUP; the summary and run log are still written).
 #[derive(Debug, Parser)]
 #[command(name = "sim", version, args_conflicts_with_subcommands = true)]
 pub struct Cli {
@@ -24,10 +27,44 @@ pub struct Cli {
 pub enum Command {
     /// Run one axis of the pattern generator offline (no physics) from a scenario file.
     Pattern(PatternArgs),
-    /// Run many walks in parallel (amplitudes x seeds x variants) and tabulate success rates.
+    /// Run many walks in parallel (amplitudes x seeds x variants x configurations) and
+    /// tabulate success rates.
     Sweep(SweepArgs),
     /// Regenerate the paper's Figs. 5, 7, 9a, 9b, 10, 12, 13 and 15-18 as PNGs.
     Figures(FiguresArgs),
+    /// Print the effective walk configuration (file, overrides and variant applied) as TOML.
+    Config(ConfigArgs),
+}
+
+/// The walk configuration: a file, overrides and the model, shared by every walking command.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ConfigFlags {
+    /// Walk configuration file (TOML; see configs/walk/default.toml). Default: the built-in
+    /// configuration, identical to configs/walk/default.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one key of the configuration, e.g. `--set feedback.x.k3=0.1`; repeatable.
+    #[arg(
+        long = "set",
+        value_name = "SECTION.KEY=VALUE",
+        allow_hyphen_values = true
+    )]
+    pub set: Vec<String>,
+    /// Robot model file (MJCF with the terrain marker). Default: the built-in
+    /// models/hrp2c/hrp2c.xml.
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
+}
+
+/// The variant flags of a single walk.
+#[derive(Debug, Args, Clone, Copy, Default)]
+pub struct VariantFlags {
+    /// Keep everything but eq. (28): stabilised inverse system only, no reset.
+    #[arg(long, conflicts_with = "no_feedback")]
+    pub no_tau_adjust: bool,
+    /// Switch the eq. (29) feedback off (open-loop pattern).
+    #[arg(long)]
+    pub no_feedback: bool,
 }
 
 #[derive(Debug, Args)]
@@ -54,9 +91,23 @@ pub struct SweepArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Number of steps of each walk.
-    #[arg(long, default_value_t = 10)]
-    pub steps: usize,
+    /// Number of steps of each walk (default: `[plan].steps` of the configuration).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Walk configuration file (see `sim --help`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Sweep one key over values, e.g. `--set feedback.x.k3=0,0.05,0.1` (a single value just
+    /// overrides it); several --set make a grid.
+    #[arg(
+        long = "set",
+        value_name = "SECTION.KEY=V1,V2,...",
+        allow_hyphen_values = true
+    )]
+    pub set: Vec<String>,
+    /// Robot model file (see `sim --help`).
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
     /// Output directory for runs.csv, success.csv and success.png.
     #[arg(long)]
     pub out: PathBuf,
@@ -68,14 +119,25 @@ pub struct FiguresArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the random plates of the closed-loop walks (Figs. 15-18).
-    #[arg(long, default_value_t = crate::cmd::figures::DEFAULT_SEED)]
+    #[arg(long, default_value_t = FIGURES_SEED)]
     pub seed: u64,
-    /// Number of steps of the closed-loop walks.
-    #[arg(long, default_value_t = 10)]
-    pub steps: usize,
-    /// Directory of the paper's scenario files (default: the workspace's scenarios/paper).
+    /// Number of steps of the closed-loop walks (default: `[plan].steps`).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Directory of the paper's scenario files (default: the built-in copies of
+    /// scenarios/paper).
     #[arg(long)]
     pub scenarios: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigFlags,
+}
+
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    #[command(flatten)]
+    pub config: ConfigFlags,
+    #[command(flatten)]
+    pub variant: VariantFlags,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -92,18 +154,16 @@ pub struct WalkArgs {
     /// Seed of the plate heights (random terrain).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Plate height amplitude in metres (random terrain).
+    /// Plate height amplitude in metres, [0, 0.2] (random terrain).
     #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
     pub amplitude: f64,
-    /// Number of steps (swing phases, the closing step included).
-    #[arg(long, default_value_t = 10)]
-    pub steps: usize,
-    /// Keep everything but eq. (28): stabilised inverse system only, no reset.
+    /// Number of steps, the closing step included (default: `[plan].steps`).
     #[arg(long)]
-    pub no_tau_adjust: bool,
-    /// Switch the eq. (29) feedback off (open-loop pattern).
-    #[arg(long)]
-    pub no_feedback: bool,
+    pub steps: Option<usize>,
+    #[command(flatten)]
+    pub variant: VariantFlags,
+    #[command(flatten)]
+    pub config: ConfigFlags,
     /// Write the run's summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,

@@ -6,7 +6,7 @@
 //! and `fig13.png`, the virtual time `tau` of the Fig. 12 run against time.
 //!
 //! Closed loop (Section VI): one walk of `--steps` steps on random plates of ±30 mm
-//! ([`AMPLITUDE`]) from `--seed` ([`DEFAULT_SEED`] = 0 unless changed), with tau adjust:
+//! ([`AMPLITUDE`]) from `--seed` (0 unless changed), with tau adjust:
 //! - `fig15.png`: CoM, measured ZMP and reference ZMP against time, sagittal (x) and lateral (y)
 //!   panels, with dotted vertical lines where the support phase changes;
 //! - `fig16.png`: `tau` and `tau - t` against time;
@@ -16,10 +16,9 @@
 //!   with a red line at the fall if it fell; the title says how the run ended.
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
-//! (after the settling of [`crate::run::walk::SETTLE_TIME`]), so that `tau = t` until the first reset.
+//! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
 //! Every figure is computed and rendered in memory before `DIR` is written.
 
-use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
@@ -27,21 +26,18 @@ use plotters::style::RGBColor;
 use zmp_core::offline::OfflineRun;
 
 use crate::cmd::cli::FiguresArgs;
-use crate::cmd::pattern::{self, run_scenario};
-use crate::cmd::walk::random_plates;
-use crate::control::controller::ControllerConfig;
+use crate::config::{Variant, WalkConfig};
 use crate::control::gait::GaitPlan;
+use crate::offline::pattern::{self, run_scenario};
 use crate::offline::scenario;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
+use crate::run::outcome::Outcome;
 use crate::run::walk::{
-    run_walk, CycleRecord, FallReason, Outcome, Variant, WalkEvent, WalkObserver, WalkResult,
+    run as run_walk, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
 };
 use crate::world::kinematics::Side;
-use crate::world::scene::{default_model_path, load_scene};
+use crate::world::scene::RobotModel;
 use crate::SimError;
-
-/// Default seed of the plates of Figs. 15-18.
-pub const DEFAULT_SEED: u64 = 0;
 
 /// Plate height amplitude of Figs. 15-18 [m] (the paper's ±30 mm).
 pub const AMPLITUDE: f64 = 0.03;
@@ -88,11 +84,6 @@ const OFFLINE: [(&str, &str, &str, &str); 6] = [
         "Modified ZMP by shifting virtual time",
     ),
 ];
-
-/// `<workspace>/scenarios/paper`, located from this crate's source directory.
-pub fn default_scenario_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper")
-}
 
 /// Records every cycle and event of a walk (offline use: it allocates).
 #[derive(Debug, Default)]
@@ -156,11 +147,7 @@ impl RecordedWalk {
             Outcome::Fell { time, reason } => format!(
                 "fell at t = {:.2} s ({}) after {} of {steps} steps",
                 time - self.t0(),
-                match reason {
-                    FallReason::WaistDropped => "waist dropped",
-                    FallReason::BodyTilted => "body tilted",
-                    FallReason::BodyOnGround => "body on the ground",
-                },
+                reason.describe(),
                 self.result.steps_completed
             ),
             Outcome::Interrupted => "interrupted".into(),
@@ -181,24 +168,28 @@ impl RecordedWalk {
     }
 }
 
-/// Runs and records one walk of `steps` steps on the plates of `seed` ([`AMPLITUDE`]).
-pub fn record_walk(seed: u64, steps: usize, variant: Variant) -> Result<RecordedWalk, SimError> {
-    let terrain = random_plates(seed, AMPLITUDE, steps)?;
-    let model = load_scene(&default_model_path(), &terrain)?;
-    let mut config = ControllerConfig::default();
-    config.gait.steps = steps;
-    let plan = GaitPlan::new(config.gait)?;
+/// Runs and records one walk of `config` on the plates of `seed` ([`AMPLITUDE`]).
+pub fn record_walk(
+    seed: u64,
+    config: &WalkConfig,
+    variant: Variant,
+    model: &RobotModel,
+) -> Result<RecordedWalk, SimError> {
+    let spec = WalkSpec {
+        terrain: TerrainSpec::Random {
+            seed,
+            amplitude: AMPLITUDE,
+        },
+        config: config.clone(),
+        variant,
+        model: model.clone(),
+    };
     let mut record = Recorder::default();
-    let result = run_walk(
-        &model,
-        variant.apply(config),
-        &mut record,
-        &AtomicBool::new(false),
-    )?;
+    let result = run_walk(&spec, &mut record, &AtomicBool::new(false))?;
     Ok(RecordedWalk {
         variant,
         seed,
-        plan,
+        plan: GaitPlan::new(config.plan),
         record,
         result,
     })
@@ -372,19 +363,20 @@ pub fn offline_virtual_time_figure(run: &OfflineRun) -> Figure {
 }
 
 fn render(name: &str, figure: &Figure) -> Result<(String, Vec<u8>), SimError> {
-    let png = plot::render_png(figure).map_err(|e| SimError::Failed(format!("{name}: {e}")))?;
+    let png = plot::render_png(figure).map_err(|e| SimError::Plot {
+        what: name.to_owned(),
+        reason: e.to_string(),
+    })?;
     Ok((name.to_owned(), png))
 }
 
 /// Runs the command.
 pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
-    if args.steps == 0 {
-        return Err(SimError::BadInput("--steps must be at least 1".into()));
-    }
-    let dir = args.scenarios.clone().unwrap_or_else(default_scenario_dir);
+    let config = args.config.load(args.steps)?;
+    let model = args.config.model();
     let mut pngs = Vec::new();
     for (file, scenario_file, number, caption) in OFFLINE {
-        let scenario = scenario::load(&dir.join(scenario_file))?;
+        let scenario = scenario::load_paper(scenario_file, args.scenarios.as_deref())?;
         let run = run_scenario(&scenario)?;
         let figure = pattern::figure(&scenario, &run);
         let title = format!("{number}: {caption} ({})", figure.title);
@@ -394,8 +386,8 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         }
     }
 
-    let tau = record_walk(args.seed, args.steps, Variant::Tau)?;
-    let no_tau = record_walk(args.seed, args.steps, Variant::NoTau)?;
+    let tau = record_walk(args.seed, &config, Variant::Tau, &model)?;
+    let no_tau = record_walk(args.seed, &config, Variant::NoTau, &model)?;
     let fig15 = format!(
         "Fig. 15: Time profile of CoM and ZMP on uneven floor ({}): {}",
         tau.describe(),

@@ -1,27 +1,34 @@
-//! `sim sweep`: many closed-loop walks in parallel, one per (amplitude, seed, variant), and the
-//! success rate of each variant against the plate height amplitude (SPEC section 5).
+//! `sim sweep`: many closed-loop walks in parallel, one per (amplitude, configuration, seed,
+//! variant), and the success rate of each variant and configuration against the plate height
+//! amplitude (SPEC section 5).
 //!
-//! Every run is the default walk of `sim --terrain random --amplitude A --seed S` with the
-//! variant's flags and `--steps K`: random plates of [`crate::cmd::walk::PLATE_LENGTH`] whose
-//! heights are uniform in `[-A, A]`. Amplitude 0 is the same kind of scene with every plate at
-//! height 0 (not the flat-ground scene), so the only thing that changes along the amplitude axis
-//! is the plate heights.
+//! Every run is the walk of `sim --terrain random --amplitude A --seed S` with the variant's
+//! preset over the configuration (`--config FILE`, then the `--set` values of this run): random
+//! plates of the step length whose heights are uniform in `[-A, A]`. Amplitude 0 is the same
+//! kind of scene with every plate at height 0 (not the flat-ground scene), so the only thing that
+//! changes along the amplitude axis is the plate heights.
+//!
+//! `--set section.key=V1,V2,...` sweeps a key over values (commas inside `[...]` belong to one
+//! value); several `--set` make a grid, in the order given. Every value is checked before any
+//! run starts.
 //!
 //! The runs go to a local rayon thread pool of `--jobs` threads (all cores by default). The
-//! output is ordered by amplitude (ascending), seed (ascending) and variant (tau, no-tau,
-//! open-loop), whatever the order in which runs finish, and every run is deterministic, so the
-//! files do not depend on `--jobs`. `DIR` receives:
-//! - `runs.csv` ([`RUNS_HEADER`]): one row per finished run. `outcome` is `walked`, `fell` or
-//!   `error`; `fall_time` (simulation time [s]) is empty unless the robot fell; for `error` the
-//!   numbers are empty and `error` holds the message (a run that fails does not stop the sweep).
-//! - `success.csv` ([`SUCCESS_HEADER`]): per amplitude and variant, `runs` (finished runs without
-//!   errors), `walked`, `rate = walked / runs` and its 95 % Wilson score interval
-//!   ([`wilson_interval`]); the last three are empty when `runs` is 0.
-//! - `success.png`: the rates against the amplitude, one line per variant, with the intervals.
+//! output is ordered by amplitude (ascending), configuration (grid order), seed (ascending) and
+//! variant (tau, no-tau, open-loop), whatever the order in which runs finish, and every run is
+//! deterministic, so the files do not depend on `--jobs`. `DIR` receives:
+//! - `runs.csv` ([`runs_header`]): one row per finished run, with a column per swept key.
+//!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time [s]) is empty unless
+//!   the robot fell; for `error` the numbers are empty and `error` holds the message (a run that
+//!   fails does not stop the sweep).
+//! - `success.csv` ([`success_header`]): per amplitude, configuration and variant, `runs`
+//!   (finished runs without errors), `walked`, `rate = walked / runs` and its 95 % Wilson score
+//!   interval ([`wilson_interval`]); the last three are empty when `runs` is 0.
+//! - `success.png`: the rates against the amplitude, one line per variant and configuration,
+//!   with the intervals.
 //!
-//! Ctrl-C stops starting runs; the running ones are stopped through their `stop` flag and, being
-//! unfinished, left out of the files, which hold every run that finished. The exit status is then
-//! 1 (0 for a complete sweep); bad arguments give 2 before anything runs.
+//! A signal stops starting runs; the running ones are stopped through their `stop` flag and,
+//! being unfinished, left out of the files, which hold every run that finished. Bad arguments
+//! give exit status 2 before anything runs.
 
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -34,21 +41,22 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::cmd::cli::SweepArgs;
-use crate::cmd::walk::random_plates;
-use crate::control::controller::ControllerConfig;
-use crate::log::mcap_writer::install_interrupt_flag;
+use crate::cmd::cli::{ConfigFlags, SweepArgs};
+use crate::cmd::signals;
+use crate::config::{file, Variant, WalkConfig};
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
-use crate::run::walk::{run_walk, NoObserver, Outcome, Variant, WalkResult};
-use crate::world::scene::{default_model_path, load_scene};
+use crate::run::outcome::Outcome;
+use crate::run::walk::{run as run_walk, NoObserver, TerrainSpec, WalkResult, WalkSpec};
+use crate::world::scene::RobotModel;
+use crate::world::terrain::MAX_AMPLITUDE;
 use crate::SimError;
 
-/// Header row of `runs.csv`.
-pub const RUNS_HEADER: &str = "amplitude,seed,variant,outcome,fall_time,steps_completed,\
-                               time_shift,resets,max_zmp_error,error";
+/// Columns of `runs.csv` after the amplitude and the swept keys.
+pub const RUNS_COLUMNS: &str = "seed,variant,outcome,fall_time,steps_completed,time_shift,\
+                                resets,max_zmp_error,error";
 
-/// Header row of `success.csv`.
-pub const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
+/// Columns of `success.csv` after the amplitude and the swept keys.
+pub const SUCCESS_COLUMNS: &str = "variant,runs,walked,rate,ci_low,ci_high";
 
 /// The standard normal quantile of 97.5 %: the `z` of a two-sided 95 % interval.
 pub const Z_95: f64 = 1.959_963_984_540_054;
@@ -60,14 +68,129 @@ pub const PLOT_SIZE: (u32, u32) = (1100, 700);
 const WORKER_STACK: usize = 8 << 20;
 
 /// The variants in output order.
-const VARIANTS: [Variant; 3] = [Variant::Tau, Variant::NoTau, Variant::OpenLoop];
+const VARIANTS: [Variant; 3] = Variant::ALL;
 
 /// One run of the sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSpec {
     pub amplitude: f64,
+    /// Index of the configuration in the grid ([`Grid::configs`]).
+    pub config: usize,
     pub seed: u64,
     pub variant: Variant,
+}
+
+/// The configurations of a sweep: the base configuration with every combination of the swept
+/// values, in grid order (the last `--set` varies fastest).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// The swept keys, in `--set` order.
+    pub keys: Vec<String>,
+    /// Per configuration: the values of the keys (as given) and the configuration.
+    pub configs: Vec<(Vec<String>, WalkConfig)>,
+}
+
+/// Largest number of configurations of a grid.
+pub const MAX_CONFIGS: usize = 10_000;
+
+/// Splits `V1,V2,...` at the commas outside brackets.
+pub fn split_values(text: &str) -> Vec<String> {
+    let mut values = vec![String::new()];
+    let mut depth = 0i32;
+    for c in text.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            _ => {}
+        }
+        if c == ',' && depth <= 0 {
+            values.push(String::new());
+        } else if let Some(last) = values.last_mut() {
+            last.push(c);
+        }
+    }
+    values.into_iter().map(|v| v.trim().to_owned()).collect()
+}
+
+impl Grid {
+    /// The grid of `base` and the `--set key=V1,V2,...` flags; every configuration is
+    /// validated, so a bad value fails before any run.
+    pub fn new(base: &WalkConfig, sets: &[String]) -> Result<Grid, SimError> {
+        let mut keys = Vec::new();
+        let mut configs = vec![(Vec::new(), base.clone())];
+        for set in sets {
+            let (key, values) = file::split_override(set)?;
+            if keys.contains(&key) {
+                return Err(SimError::Override {
+                    key: set.clone(),
+                    reason: "this key is already swept by an earlier --set".into(),
+                });
+            }
+            let values = split_values(&values);
+            if values.len().saturating_mul(configs.len()) > MAX_CONFIGS {
+                return Err(SimError::Override {
+                    key: set.clone(),
+                    reason: format!("the grid would exceed {MAX_CONFIGS} configurations"),
+                });
+            }
+            let mut next = Vec::new();
+            for (given, config) in &configs {
+                for value in &values {
+                    let changed = file::apply_override(config, &key, value)?;
+                    changed.validate().map_err(|e| SimError::Override {
+                        key: format!("{key}={value}"),
+                        reason: format!("{}: {}", e.key, e.reason),
+                    })?;
+                    let mut given = given.clone();
+                    given.push(value.clone());
+                    next.push((given, changed));
+                }
+            }
+            keys.push(key);
+            configs = next;
+        }
+        Ok(Grid { keys, configs })
+    }
+
+    /// `key=value` of configuration `i`, for labels (empty without swept keys).
+    pub fn label(&self, i: usize) -> String {
+        self.keys
+            .iter()
+            .zip(&self.configs[i].0)
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// The swept keys as CSV columns followed by `rest`.
+    fn header(&self, rest: &str) -> String {
+        let mut h = String::from("amplitude,");
+        for k in &self.keys {
+            h.push_str(&csv_field(k));
+            h.push(',');
+        }
+        h.push_str(rest);
+        h
+    }
+
+    /// The values of configuration `i` as CSV fields, each followed by a comma.
+    fn fields(&self, i: usize) -> String {
+        self.configs[i]
+            .0
+            .iter()
+            .map(|v| format!("{},", csv_field(v)))
+            .collect()
+    }
+}
+
+/// Header row of `runs.csv`.
+pub fn runs_header(grid: &Grid) -> String {
+    grid.header(RUNS_COLUMNS)
+}
+
+/// Header row of `success.csv`.
+pub fn success_header(grid: &Grid) -> String {
+    grid.header(SUCCESS_COLUMNS)
 }
 
 /// A finished run: its spec and its result, or the message of the error that stopped it.
@@ -97,18 +220,20 @@ pub fn wilson_interval(successes: usize, n: usize, z: f64) -> Option<(f64, f64)>
     Some(((centre - half).max(0.0), (centre + half).min(1.0)))
 }
 
-/// Parses `--amplitudes`: comma-separated finite, non-negative metres. The result is sorted
-/// ascending without duplicates.
+/// Parses `--amplitudes`: comma-separated metres in `[0, MAX_AMPLITUDE]`. The result is
+/// sorted ascending without duplicates.
 pub fn parse_amplitudes(text: &str) -> Result<Vec<f64>, SimError> {
     let mut amplitudes = text
         .split(',')
         .map(|item| {
             let item = item.trim();
             match item.parse::<f64>() {
-                Ok(a) if a.is_finite() && a >= 0.0 => Ok(a),
-                _ => Err(SimError::BadInput(format!(
-                    "--amplitudes: {item:?} is not a finite non-negative number of metres"
-                ))),
+                // `+ 0.0` turns -0 into 0, so that it prints as 0.
+                Ok(a) if (0.0..=MAX_AMPLITUDE).contains(&a) => Ok(a + 0.0),
+                _ => Err(SimError::flag(
+                    "--amplitudes",
+                    format!("{item:?} is not a number of metres in [0, {MAX_AMPLITUDE}]"),
+                )),
             }
         })
         .collect::<Result<Vec<f64>, SimError>>()?;
@@ -119,7 +244,7 @@ pub fn parse_amplitudes(text: &str) -> Result<Vec<f64>, SimError> {
 
 /// Parses `--seeds`: a non-empty half-open range `A..B` of unsigned integers.
 pub fn parse_seeds(text: &str) -> Result<Range<u64>, SimError> {
-    let bad = |why: &str| SimError::BadInput(format!("--seeds: {text:?} {why}"));
+    let bad = |why: &str| SimError::flag("--seeds", format!("{text:?} {why}"));
     let (a, b) = text
         .split_once("..")
         .ok_or_else(|| bad("is not a range A..B (e.g. 0..100)"))?;
@@ -145,9 +270,10 @@ pub fn parse_variants(text: &str) -> Result<Vec<Variant>, SimError> {
             .iter()
             .position(|v| v.name() == item)
             .ok_or_else(|| {
-                SimError::BadInput(format!(
-                    "--variants: unknown variant {item:?} (expected tau, no-tau or open-loop)"
-                ))
+                SimError::flag(
+                    "--variants",
+                    format!("unknown variant {item:?} (expected tau, no-tau or open-loop)"),
+                )
             })?;
         chosen[i] = true;
     }
@@ -158,31 +284,49 @@ pub fn parse_variants(text: &str) -> Result<Vec<Variant>, SimError> {
         .collect())
 }
 
-/// Every (amplitude, seed, variant) in output order.
-pub fn specs(amplitudes: &[f64], seeds: Range<u64>, variants: &[Variant]) -> Vec<RunSpec> {
+/// Every (amplitude, configuration, seed, variant) in output order.
+pub fn specs(
+    amplitudes: &[f64],
+    configs: usize,
+    seeds: Range<u64>,
+    variants: &[Variant],
+) -> Vec<RunSpec> {
     let mut specs = Vec::new();
     for &amplitude in amplitudes {
-        for seed in seeds.clone() {
-            for &variant in variants {
-                specs.push(RunSpec {
-                    amplitude,
-                    seed,
-                    variant,
-                });
+        for config in 0..configs {
+            for seed in seeds.clone() {
+                for &variant in variants {
+                    specs.push(RunSpec {
+                        amplitude,
+                        config,
+                        seed,
+                        variant,
+                    });
+                }
             }
         }
     }
     specs
 }
 
-/// One walk of the sweep: the scene of `spec`, the default controller with `steps` steps and
-/// the variant applied.
-pub fn run_one(spec: &RunSpec, steps: usize, stop: &AtomicBool) -> Result<WalkResult, SimError> {
-    let terrain = random_plates(spec.seed, spec.amplitude, steps)?;
-    let model = load_scene(&default_model_path(), &terrain)?;
-    let mut config = ControllerConfig::default();
-    config.gait.steps = steps;
-    run_walk(&model, spec.variant.apply(config), &mut NoObserver, stop)
+/// One walk of the sweep: the plates of `spec` and its configuration of `grid`, with the
+/// variant applied.
+pub fn run_one(
+    spec: &RunSpec,
+    grid: &Grid,
+    model: &RobotModel,
+    stop: &AtomicBool,
+) -> Result<WalkResult, SimError> {
+    let walk = WalkSpec {
+        terrain: TerrainSpec::Random {
+            seed: spec.seed,
+            amplitude: spec.amplitude,
+        },
+        config: grid.configs[spec.config].1.clone(),
+        variant: spec.variant,
+        model: model.clone(),
+    };
+    run_walk(&walk, &mut NoObserver, stop)
 }
 
 /// Runs `run` for every spec on `pool`, in parallel; returns the finished runs in the order of
@@ -253,14 +397,21 @@ fn csv_field(text: &str) -> String {
     }
 }
 
-/// `runs.csv`: [`RUNS_HEADER`] and one line per row. Numbers in Rust's shortest round-trip form.
-pub fn runs_csv(rows: &[RunRow]) -> String {
-    let mut csv = String::from(RUNS_HEADER);
+/// `runs.csv`: [`runs_header`] and one line per row. Numbers in Rust's shortest round-trip form.
+pub fn runs_csv(grid: &Grid, rows: &[RunRow]) -> String {
+    let mut csv = runs_header(grid);
     csv.push('\n');
     for row in rows {
         let s = &row.spec;
         // Writing to a String cannot fail.
-        let _ = write!(csv, "{},{},{},", s.amplitude, s.seed, s.variant.name());
+        let _ = write!(
+            csv,
+            "{},{}{},{},",
+            s.amplitude,
+            grid.fields(s.config),
+            s.seed,
+            s.variant.name()
+        );
         let _ = match &row.result {
             Ok(r) => {
                 let (outcome, fall_time) = match r.outcome {
@@ -283,6 +434,8 @@ pub fn runs_csv(rows: &[RunRow]) -> String {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SuccessRate {
     pub amplitude: f64,
+    /// Index of the configuration in the grid.
+    pub config: usize,
     pub variant: Variant,
     /// Finished runs without errors.
     pub runs: usize,
@@ -291,45 +444,54 @@ pub struct SuccessRate {
     pub rate: Option<(f64, (f64, f64))>,
 }
 
-/// The success rate of every (amplitude, variant), in that order.
+/// The success rate of every (amplitude, configuration, variant), in that order.
 pub fn success_rates(
     amplitudes: &[f64],
+    configs: usize,
     variants: &[Variant],
     rows: &[RunRow],
 ) -> Vec<SuccessRate> {
     let mut rates = Vec::new();
     for &amplitude in amplitudes {
-        for &variant in variants {
-            let results = rows
-                .iter()
-                .filter(|r| r.spec.amplitude == amplitude && r.spec.variant == variant)
-                .filter_map(|r| r.result.as_ref().ok());
-            let (runs, walked) = results.fold((0, 0), |(n, w), r| {
-                (n + 1, w + usize::from(r.outcome == Outcome::Walked))
-            });
-            let rate =
-                wilson_interval(walked, runs, Z_95).map(|ci| (walked as f64 / runs as f64, ci));
-            rates.push(SuccessRate {
-                amplitude,
-                variant,
-                runs,
-                walked,
-                rate,
-            });
+        for config in 0..configs {
+            for &variant in variants {
+                let results = rows
+                    .iter()
+                    .filter(|r| {
+                        r.spec.amplitude == amplitude
+                            && r.spec.config == config
+                            && r.spec.variant == variant
+                    })
+                    .filter_map(|r| r.result.as_ref().ok());
+                let (runs, walked) = results.fold((0, 0), |(n, w), r| {
+                    (n + 1, w + usize::from(r.outcome == Outcome::Walked))
+                });
+                let rate =
+                    wilson_interval(walked, runs, Z_95).map(|ci| (walked as f64 / runs as f64, ci));
+                rates.push(SuccessRate {
+                    amplitude,
+                    config,
+                    variant,
+                    runs,
+                    walked,
+                    rate,
+                });
+            }
         }
     }
     rates
 }
 
-/// `success.csv`: [`SUCCESS_HEADER`] and one line per rate.
-pub fn success_csv(rates: &[SuccessRate]) -> String {
-    let mut csv = String::from(SUCCESS_HEADER);
+/// `success.csv`: [`success_header`] and one line per rate.
+pub fn success_csv(grid: &Grid, rates: &[SuccessRate]) -> String {
+    let mut csv = success_header(grid);
     csv.push('\n');
     for r in rates {
         let _ = write!(
             csv,
-            "{},{},{},{},",
+            "{},{}{},{},{},",
             r.amplitude,
+            grid.fields(r.config),
             r.variant.name(),
             r.runs,
             r.walked
@@ -342,35 +504,50 @@ pub fn success_csv(rates: &[SuccessRate]) -> String {
     csv
 }
 
-/// The figure of `success.png`: rate against amplitude in mm, one line per variant, with the
-/// intervals. The variants are drawn side by side, offset by a small fraction of the amplitude
-/// range, so that their bars do not hide each other.
-pub fn success_figure(rates: &[SuccessRate], variants: &[Variant], subtitle: &str) -> Figure {
+/// The figure of `success.png`: rate against amplitude in mm, one line per variant and
+/// configuration, with the intervals. The lines are drawn side by side, offset by a small
+/// fraction of the amplitude range, so that their bars do not hide each other.
+pub fn success_figure(
+    grid: &Grid,
+    rates: &[SuccessRate],
+    variants: &[Variant],
+    subtitle: &str,
+) -> Figure {
     let amplitudes_mm: Vec<f64> = rates.iter().map(|r| 1e3 * r.amplitude).collect();
     let span = amplitudes_mm.iter().copied().fold(0.0, f64::max)
         - amplitudes_mm.iter().copied().fold(f64::INFINITY, f64::min);
     let offset_unit = if span > 0.0 { 0.006 * span } else { 0.02 };
-    let series = variants
+    let lines: Vec<(usize, Variant)> = (0..grid.configs.len())
+        .flat_map(|c| variants.iter().map(move |&v| (c, v)))
+        .collect();
+    let series = lines
         .iter()
         .enumerate()
-        .map(|(i, &variant)| {
-            let offset = (i as f64 - (variants.len() as f64 - 1.0) / 2.0) * offset_unit;
-            let of_variant = || {
+        .map(|(i, &(config, variant))| {
+            let offset = (i as f64 - (lines.len() as f64 - 1.0) / 2.0) * offset_unit;
+            let of_line = || {
                 rates
                     .iter()
-                    .filter(move |r| r.variant == variant)
+                    .filter(move |r| r.variant == variant && r.config == config)
                     .filter_map(|r| {
                         r.rate
                             .map(|(rate, ci)| (1e3 * r.amplitude + offset, rate, ci))
                     })
             };
+            let label = grid.label(config);
+            let name = if label.is_empty() {
+                format!("{} (walked / runs, 95 % Wilson interval)", variant.name())
+            } else {
+                format!("{} {label}", variant.name())
+            };
+            let colour = [1, 2, 0][VARIANTS.iter().position(|v| *v == variant).unwrap_or(0) % 3];
             Series::new(
-                format!("{} (walked / runs, 95 % Wilson interval)", variant.name()),
-                PALETTE[[1, 2, 0][i % 3]],
-                of_variant().map(|(x, rate, _)| (x, rate)).collect(),
+                name,
+                PALETTE[(colour + 3 * config) % PALETTE.len()],
+                of_line().map(|(x, rate, _)| (x, rate)).collect(),
             )
             .with_mark(Mark::LinePoints)
-            .with_intervals(of_variant().map(|(x, _, (lo, hi))| (x, lo, hi)).collect())
+            .with_intervals(of_line().map(|(x, _, (lo, hi))| (x, lo, hi)).collect())
         })
         .collect();
     Figure {
@@ -394,15 +571,22 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
 
 /// Runs the command.
 pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
+    let signals = signals::install();
     let amplitudes = parse_amplitudes(&args.amplitudes)?;
     let seeds = parse_seeds(&args.seeds)?;
     let variants = parse_variants(&args.variants)?;
-    if args.steps == 0 {
-        return Err(SimError::BadInput("--steps must be at least 1".into()));
-    }
     if args.jobs == Some(0) {
-        return Err(SimError::BadInput("--jobs must be at least 1".into()));
+        return Err(SimError::flag("--jobs", "must be at least 1"));
     }
+    let flags = ConfigFlags {
+        config: args.config.clone(),
+        set: Vec::new(),
+        model: args.model.clone(),
+    };
+    let base = flags.load(args.steps)?;
+    let grid = Grid::new(&base, &args.set)?;
+    let model = flags.model();
+    let steps = base.plan.steps;
     let out = &args.out;
     std::fs::create_dir_all(out).map_err(|source| SimError::Io {
         path: out.clone(),
@@ -412,9 +596,9 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
         .num_threads(args.jobs.unwrap_or(0))
         .stack_size(WORKER_STACK)
         .build()
-        .map_err(|e| SimError::Failed(format!("cannot start the worker threads: {e}")))?;
+        .map_err(|e| SimError::Threads(e.to_string()))?;
 
-    let specs = specs(&amplitudes, seeds.clone(), &variants);
+    let specs = specs(&amplitudes, grid.configs.len(), seeds.clone(), &variants);
     let progress =
         ProgressBar::with_draw_target(Some(specs.len() as u64), ProgressDrawTarget::stderr());
     if let Ok(style) =
@@ -422,25 +606,27 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
     {
         progress.set_style(style);
     }
-    let stop = install_interrupt_flag();
+    let stop = signals.stop_flag();
     let wall = Instant::now();
-    let rows = run_all(&pool, &specs, &stop, &progress, |spec, stop| {
-        run_one(spec, args.steps, stop)
+    let rows = run_all(&pool, &specs, stop, &progress, |spec, stop| {
+        run_one(spec, &grid, &model, stop)
     });
     progress.finish_and_clear();
     let interrupted = stop.load(Ordering::Relaxed) || rows.len() < specs.len();
 
-    let rates = success_rates(&amplitudes, &variants, &rows);
+    let rates = success_rates(&amplitudes, grid.configs.len(), &variants, &rows);
     let subtitle = format!(
-        "seeds {}..{}, {} steps{}",
+        "seeds {}..{}, {steps} steps{}",
         seeds.start,
         seeds.end,
-        args.steps,
         if interrupted { ", interrupted" } else { "" }
     );
-    write(&out.join("runs.csv"), runs_csv(&rows).as_bytes())?;
-    write(&out.join("success.csv"), success_csv(&rates).as_bytes())?;
-    match plot::render_png(&success_figure(&rates, &variants, &subtitle)) {
+    write(&out.join("runs.csv"), runs_csv(&grid, &rows).as_bytes())?;
+    write(
+        &out.join("success.csv"),
+        success_csv(&grid, &rates).as_bytes(),
+    )?;
+    match plot::render_png(&success_figure(&grid, &rates, &variants, &subtitle)) {
         Ok(png) => write(&out.join("success.png"), &png)?,
         Err(e) => eprintln!("success.png not written: {e}"),
     }
@@ -450,10 +636,13 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
         let rate = r.rate.map_or("-".to_owned(), |(rate, (lo, hi))| {
             format!("{rate:.3} [{lo:.3}, {hi:.3}]")
         });
+        let label = grid.label(r.config);
         println!(
-            "amplitude {} m, {}: {}/{} walked, rate {rate}",
+            "amplitude {} m, {}{}{}: {}/{} walked, rate {rate}",
             r.amplitude,
             r.variant.name(),
+            if label.is_empty() { "" } else { ", " },
+            label,
             r.walked,
             r.runs
         );
@@ -467,7 +656,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
     );
     Ok(if interrupted {
         eprintln!("interrupted: the files hold the runs that finished");
-        ExitCode::from(1)
+        ExitCode::from(signals.exit_status().unwrap_or(130))
     } else {
         ExitCode::SUCCESS
     })
@@ -476,7 +665,11 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run::walk::FallReason;
+    use crate::run::outcome::FallReason;
+
+    fn plain() -> Grid {
+        Grid::new(&WalkConfig::default(), &[]).unwrap()
+    }
 
     #[test]
     fn wilson_interval_matches_hand_computed_values() {
@@ -509,7 +702,7 @@ mod tests {
         );
         for bad in ["", "-0.01", "nan", "inf", "0.01,x"] {
             assert!(
-                matches!(parse_amplitudes(bad), Err(SimError::BadInput(_))),
+                matches!(parse_amplitudes(bad), Err(SimError::Flag { .. })),
                 "{bad}"
             );
         }
@@ -517,7 +710,7 @@ mod tests {
         assert_eq!(parse_seeds(" 3 .. 4").unwrap(), 3..4);
         for bad in ["5", "2..2", "5..2", "-1..3", "a..b", "0..=3"] {
             assert!(
-                matches!(parse_seeds(bad), Err(SimError::BadInput(_))),
+                matches!(parse_seeds(bad), Err(SimError::Flag { .. })),
                 "{bad}"
             );
         }
@@ -527,7 +720,7 @@ mod tests {
         );
         assert!(matches!(
             parse_variants("tau,fast"),
-            Err(SimError::BadInput(_))
+            Err(SimError::Flag { .. })
         ));
     }
 
@@ -554,7 +747,10 @@ mod tests {
                 std::thread::sleep(std::time::Duration::from_millis(50));
                 Ok(result(Outcome::Walked))
             }
-            1 => Err(SimError::Failed("boom, \"diverged\"".into())),
+            1 => Err(SimError::Encode {
+                what: "boom",
+                reason: "\"diverged\"".into(),
+            }),
             2 => panic!("fake panic"),
             3 => Ok(result(Outcome::Fell {
                 time: 1.5,
@@ -570,28 +766,37 @@ mod tests {
             .num_threads(3)
             .build()
             .unwrap();
-        let specs = specs(&[0.0], 0..5, &[Variant::Tau]);
+        let specs = specs(&[0.0], 1, 0..5, &[Variant::Tau]);
+        let grid = plain();
         let stop = AtomicBool::new(false);
         let rows = run_all(&pool, &specs, &stop, &ProgressBar::hidden(), fake);
         assert_eq!(rows.len(), 5);
         assert!(rows.iter().zip(0..).all(|(r, s)| r.spec.seed == s));
-        let csv = runs_csv(&rows);
+        let csv = runs_csv(&grid, &rows);
         let lines: Vec<&str> = csv.lines().collect();
-        assert_eq!(lines[0], RUNS_HEADER);
+        assert_eq!(lines[0], runs_header(&grid));
+        assert_eq!(lines[0], format!("amplitude,{RUNS_COLUMNS}"));
         assert_eq!(lines[1], "0,0,tau,walked,,2,-0.25,4,0.125,");
-        assert_eq!(lines[2], "0,1,tau,error,,,,,,\"boom, \"\"diverged\"\"\"");
+        assert_eq!(
+            lines[2],
+            "0,1,tau,error,,,,,,\"encoding boom: \"\"diverged\"\"\""
+        );
         assert_eq!(lines[3], "0,2,tau,error,,,,,,panicked: fake panic");
         assert_eq!(lines[4], "0,3,tau,fell,1.5,2,-0.25,4,0.125,");
 
         // 3 runs without error, 2 walked.
-        let rates = success_rates(&[0.0], &[Variant::Tau], &rows);
+        let rates = success_rates(&[0.0], 1, &[Variant::Tau], &rows);
         assert_eq!((rates[0].runs, rates[0].walked), (3, 2));
         let (lo, hi) = wilson_interval(2, 3, Z_95).unwrap();
         assert_eq!(
-            success_csv(&rates),
-            format!("{SUCCESS_HEADER}\n0,tau,3,2,{},{lo},{hi}\n", 2.0 / 3.0)
+            success_csv(&grid, &rates),
+            format!(
+                "amplitude,{SUCCESS_COLUMNS}\n0,tau,3,2,{},{lo},{hi}\n",
+                2.0 / 3.0
+            )
         );
-        let png = plot::render_png(&success_figure(&rates, &[Variant::Tau], "test")).unwrap();
+        let png =
+            plot::render_png(&success_figure(&grid, &rates, &[Variant::Tau], "test")).unwrap();
         assert_eq!(&png[1..4], b"PNG");
     }
 
@@ -601,16 +806,47 @@ mod tests {
             .num_threads(2)
             .build()
             .unwrap();
-        let specs = specs(&[0.0, 0.01], 0..3, &VARIANTS);
+        let specs = specs(&[0.0, 0.01], 1, 0..3, &VARIANTS);
         let stop = AtomicBool::new(true);
         let rows = run_all(&pool, &specs, &stop, &ProgressBar::hidden(), fake);
         assert!(rows.is_empty());
-        let rates = success_rates(&[0.0, 0.01], &VARIANTS, &rows);
+        let rates = success_rates(&[0.0, 0.01], 1, &VARIANTS, &rows);
         assert_eq!(rates.len(), 6);
         assert!(rates.iter().all(|r| r.runs == 0 && r.rate.is_none()));
-        assert!(success_csv(&rates)
+        assert!(success_csv(&plain(), &rates)
             .lines()
             .skip(1)
             .all(|l| l.ends_with(",0,0,,,")));
+    }
+
+    #[test]
+    fn a_grid_is_the_product_of_the_swept_values_in_order() {
+        let base = WalkConfig::default();
+        let grid = Grid::new(
+            &base,
+            &[
+                "feedback.x.k3=0,0.1".into(),
+                "inverse.poles=[0.9, 0.9, 0],[0.95,0.951,0]".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(grid.keys, ["feedback.x.k3", "inverse.poles"]);
+        assert_eq!(grid.configs.len(), 4);
+        assert_eq!(
+            grid.label(1),
+            "feedback.x.k3=0 inverse.poles=[0.95,0.951,0]"
+        );
+        assert_eq!(grid.configs[2].1.feedback.x.k3, 0.1);
+        assert_eq!(grid.configs[2].1.inverse.poles, [0.9, 0.9, 0.0]);
+        assert_eq!(
+            runs_header(&grid),
+            format!("amplitude,feedback.x.k3,inverse.poles,{RUNS_COLUMNS}")
+        );
+        assert_eq!(grid.fields(1), "0,\"[0.95,0.951,0]\",");
+        // A bad value fails before anything runs, naming the key.
+        let e = Grid::new(&base, &["feedback.x.k3=0,99".into()]).unwrap_err();
+        assert!(e.to_string().starts_with("--set feedback.x.k3=99: "), "{e}");
+        let e = Grid::new(&base, &["plan.steps=1".into(), "plan.steps=2".into()]).unwrap_err();
+        assert!(e.to_string().contains("already swept"), "{e}");
     }
 }

@@ -1,9 +1,9 @@
 //! The default command: one closed-loop walk on flat or random terrain, a short human summary
 //! on stdout, optionally the summary as JSON and the run as an MCAP log. Exit status 0 walked,
-//! 1 fell, 2 bad input, 130 stopped by Ctrl-C.
+//! 1 fell, 2 bad input, 128 + N stopped by signal N.
 //!
 //! Every output file is opened before the simulation starts, so a path that cannot be written
-//! fails at once (exit status 2). Ctrl-C stops the walk at the next control cycle; the summary
+//! fails at once (exit status 2). A signal stops the walk at the next control cycle; the summary
 //! (outcome `interrupted`) and the MCAP file are still written completely.
 
 use std::path::{Path, PathBuf};
@@ -12,27 +12,21 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
-use crate::control::controller::ControllerConfig;
-use crate::log::mcap_writer::install_interrupt_flag;
+use crate::cmd::signals;
+use crate::config::{file, WalkConfig};
 use crate::log::walk_log::WalkLog;
-use crate::run::walk::{run_walk, NoObserver, Outcome, Variant, WalkObserver, WalkResult};
-use crate::world::scene::{default_model_path, load_scene};
-use crate::world::terrain::Terrain;
+use crate::run::outcome::{FallReason, Outcome};
+use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
 use crate::SimError;
-
-/// Exit status of a walk stopped by Ctrl-C (128 + SIGINT, as shells report it).
-pub const EXIT_INTERRUPTED: u8 = 130;
-
-/// Plate length of the random terrain: one footstep per plate (SPEC section 5).
-pub const PLATE_LENGTH: f64 = 0.30;
 
 /// The JSON summary of a walk (`--summary`).
 #[derive(Debug, Serialize)]
 pub struct Summary {
     pub outcome: &'static str,
     pub fall_time: Option<f64>,
-    pub fall_reason: Option<crate::run::walk::FallReason>,
+    pub fall_reason: Option<FallReason>,
     pub steps_completed: usize,
+    pub steps: usize,
     pub sim_time: f64,
     pub time_shift: f64,
     pub resets: usize,
@@ -44,117 +38,82 @@ pub struct Summary {
     /// Plate height amplitude of the terrain walked [m] (0 on flat ground).
     pub amplitude: f64,
     pub variant: &'static str,
+    /// Short hash of the effective configuration ([`file::short_hash`]).
+    pub config_hash: String,
+    /// The effective configuration (file, overrides and variant applied).
+    pub config: WalkConfig,
     pub wall_time_s: f64,
     pub physics_steps_per_s: f64,
 }
 
 impl Summary {
-    fn new(args: &WalkArgs, variant: Variant, terrain: &Terrain, r: &WalkResult) -> Summary {
-        let (outcome, fall_time, fall_reason) = match r.outcome {
-            Outcome::Walked => ("walked", None, None),
-            Outcome::Fell { time, reason } => ("fell", Some(time), Some(reason)),
-            Outcome::Interrupted => ("interrupted", None, None),
+    /// The summary of `result`, a run of `spec`.
+    pub fn new(spec: &WalkSpec, result: &WalkResult) -> Result<Summary, SimError> {
+        let (fall_time, fall_reason) = match result.outcome {
+            Outcome::Fell { time, reason } => (Some(time), Some(reason)),
+            _ => (None, None),
         };
-        Summary {
-            outcome,
+        let config = spec.effective_config();
+        Ok(Summary {
+            outcome: result.outcome.name(),
             fall_time,
             fall_reason,
-            steps_completed: r.steps_completed,
-            sim_time: r.sim_time,
-            time_shift: r.time_shift,
-            resets: r.resets,
-            tau_adjust_failures: r.tau_adjust_failures,
-            max_zmp_error: r.max_zmp_error,
-            ik_clamps: r.ik_clamps,
-            terrain: match args.terrain {
-                TerrainKind::Flat => "flat",
-                TerrainKind::Random => "random",
-            },
+            steps_completed: result.steps_completed,
+            steps: config.plan.steps,
+            sim_time: result.sim_time,
+            time_shift: result.time_shift,
+            resets: result.resets,
+            tau_adjust_failures: result.tau_adjust_failures,
+            max_zmp_error: result.max_zmp_error,
+            ik_clamps: result.ik_clamps,
+            terrain: spec.terrain.name(),
+            seed: spec.terrain.seed().unwrap_or(0),
+            amplitude: spec.terrain.amplitude(),
+            variant: spec.variant.name(),
+            config_hash: file::short_hash(&config)?,
+            config,
+            wall_time_s: result.wall_time_s,
+            physics_steps_per_s: result.physics_steps as f64 / result.wall_time_s.max(1e-9),
+        })
+    }
+}
+
+/// The walk the flags describe.
+pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
+    let config = args.config.load(args.steps)?;
+    let terrain = match args.terrain {
+        TerrainKind::Flat => TerrainSpec::Flat,
+        TerrainKind::Random => TerrainSpec::Random {
             seed: args.seed,
-            amplitude: terrain.amplitude,
-            variant: variant.name(),
-            wall_time_s: r.wall_time_s,
-            physics_steps_per_s: r.physics_steps as f64 / r.wall_time_s.max(1e-9),
-        }
-    }
-}
-
-/// The variant the flags select.
-pub fn variant(args: &WalkArgs) -> Variant {
-    if args.no_feedback {
-        Variant::OpenLoop
-    } else if args.no_tau_adjust {
-        Variant::NoTau
-    } else {
-        Variant::Tau
-    }
-}
-
-/// The terrain the flags select.
-pub fn terrain(args: &WalkArgs) -> Result<Terrain, SimError> {
-    match args.terrain {
-        TerrainKind::Flat => Ok(Terrain::flat()),
-        TerrainKind::Random => random_plates(args.seed, args.amplitude, args.steps),
-    }
-}
-
-/// The random plates of a walk of `steps` steps: one plate per footstep plus margin, of
-/// [`PLATE_LENGTH`], heights uniform in `[-amplitude, amplitude]` from `seed`.
-pub fn random_plates(seed: u64, amplitude: f64, steps: usize) -> Result<Terrain, SimError> {
-    Terrain::random(seed, amplitude, PLATE_LENGTH, steps.max(1) + 2)
-}
-
-/// Everything a walk of the flags needs, before any simulation.
-pub struct WalkSetup {
-    pub variant: Variant,
-    pub terrain: Terrain,
-    pub model: mujoco::Model,
-    pub config: ControllerConfig,
-}
-
-/// Checks the flags and builds the terrain, the scene and the controller configuration.
-///
-/// Errors: [`SimError::BadInput`] for a negative or non-finite amplitude; model errors.
-pub fn setup(args: &WalkArgs) -> Result<WalkSetup, SimError> {
-    if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
-        return Err(SimError::BadInput(format!(
-            "--amplitude must be a finite non-negative number of metres, got {}",
-            args.amplitude
-        )));
-    }
-    let variant = variant(args);
-    let terrain = terrain(args)?;
-    let model = load_scene(&default_model_path(), &terrain)?;
-    let mut config = ControllerConfig::default();
-    config.gait.steps = args.steps;
-    Ok(WalkSetup {
-        variant,
-        config: variant.apply(config),
+            amplitude: args.amplitude,
+        },
+    };
+    Ok(WalkSpec {
         terrain,
-        model,
+        config,
+        variant: args.variant.variant(),
+        model: args.config.model(),
     })
 }
 
 /// The default `--mcap` file of a walk, relative to the current directory:
 /// `runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap` (amplitude 0 on flat ground).
-pub fn default_mcap_path(args: &WalkArgs, terrain: &Terrain) -> PathBuf {
-    let name = match args.terrain {
-        TerrainKind::Flat => "flat",
-        TerrainKind::Random => "random",
-    };
+pub fn default_mcap_path(spec: &WalkSpec) -> PathBuf {
     // Millimetres, rounded to a micrometre so that 0.03 m is written as 30.
-    let mm = (terrain.amplitude * 1e6).round() / 1e3;
+    let mm = (spec.terrain.amplitude() * 1e6).round() / 1e3;
     PathBuf::from("runs").join(format!(
-        "{name}-seed{}-a{mm}-{}.mcap",
-        args.seed,
-        variant(args).name()
+        "{}-seed{}-a{mm}-{}.mcap",
+        spec.terrain.name(),
+        spec.terrain.seed().unwrap_or(0),
+        spec.variant.name()
     ))
 }
 
 pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
-    // Installed first, so a Ctrl-C once the outputs exist always stops the walk cleanly.
-    let stop = install_interrupt_flag();
-    let setup = setup(args)?;
+    // Installed first, so a signal once the outputs exist always stops the walk cleanly.
+    let signals = signals::install();
+    let spec = spec(args)?;
+    let walk = prepare(&spec)?;
     if let Some(path) = &args.summary {
         check_writable(path)?;
     }
@@ -164,7 +123,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
             let path = match path {
                 Some(p) => p.clone(),
                 None => {
-                    let p = default_mcap_path(args, &setup.terrain);
+                    let p = default_mcap_path(&spec);
                     if let Some(dir) = p.parent() {
                         std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
                             path: dir.to_path_buf(),
@@ -174,7 +133,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
                     p
                 }
             };
-            Some(WalkLog::create(&path, &setup.model, &setup.terrain)?)
+            Some(WalkLog::create(&path, &walk.model, &walk.terrain)?)
         }
     };
     let observer: &mut dyn WalkObserver = match &mut log {
@@ -182,22 +141,23 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         None => &mut NoObserver,
     };
     // On an error the log is dropped, which still finalises the file.
-    let result = run_walk(&setup.model, setup.config, observer, &stop)?;
+    let result = walk.run(observer, signals.stop_flag())?;
     if let Some(log) = log {
         log.finish()?;
     }
-    let variant = setup.variant;
-    let summary = Summary::new(args, variant, &setup.terrain, &result);
+    let summary = Summary::new(&spec, &result)?;
     println!(
-        "{} ({} variant, {} terrain, seed {}, amplitude {} m): {} of {} steps, sim time {:.2} s, \
-         time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, {:.0} physics steps/s",
+        "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \
+         time {:.2} s, time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, \
+         {:.0} physics steps/s",
         summary.outcome,
         summary.variant,
         summary.terrain,
         summary.seed,
         summary.amplitude,
+        summary.config_hash,
         summary.steps_completed,
-        args.steps,
+        summary.steps,
         summary.sim_time,
         summary.time_shift,
         summary.resets,
@@ -205,12 +165,14 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );
-    if let Some(t) = summary.fall_time {
-        println!("fell at t = {t:.3} s ({:?})", summary.fall_reason);
+    if let (Some(t), Some(reason)) = (summary.fall_time, summary.fall_reason) {
+        println!("fell at t = {t:.3} s ({})", reason.describe());
     }
     if let Some(path) = &args.summary {
-        let json = serde_json::to_string_pretty(&summary)
-            .map_err(|e| SimError::Failed(format!("summary: {e}")))?;
+        let json = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Encode {
+            what: "summary",
+            reason: e.to_string(),
+        })?;
         std::fs::write(path, json + "\n").map_err(|source| SimError::Io {
             path: path.clone(),
             source,
@@ -219,7 +181,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     Ok(match result.outcome {
         Outcome::Walked => ExitCode::SUCCESS,
         Outcome::Fell { .. } => ExitCode::from(1),
-        Outcome::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
+        Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
     })
 }
 

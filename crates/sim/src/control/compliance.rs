@@ -8,28 +8,8 @@
 //! that of the foot's centre of pressure about the sole centre, so the foot yields where the
 //! pressure goes too far towards an edge and stays flat on the ground.
 
+use crate::config::ComplianceConfig;
 use crate::world::sensing::Measurement;
-
-/// Gains of the foot compliance.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ComplianceGains {
-    /// Ankle torque damping `D` [N m s/rad].
-    pub ankle_damping: f64,
-    /// Time constant of the ankle angles' return to zero [s].
-    pub ankle_return: f64,
-    /// Largest ankle correction [rad].
-    pub ankle_limit: f64,
-}
-
-impl Default for ComplianceGains {
-    fn default() -> Self {
-        ComplianceGains {
-            ankle_damping: 200.0,
-            ankle_return: 0.1,
-            ankle_limit: 0.2,
-        }
-    }
-}
 
 /// Below this vertical force [N] a foot does not count as in contact.
 const CONTACT_FORCE: f64 = 30.0;
@@ -46,7 +26,7 @@ impl FootCompliance {
     /// sole centre `[x, y]`.
     pub fn update(
         &mut self,
-        gains: &ComplianceGains,
+        gains: &ComplianceConfig,
         dt: f64,
         m: &Measurement,
         cop_ref: [[f64; 2]; 2],
@@ -95,7 +75,7 @@ mod tests {
         let mut c = FootCompliance::default();
         let m = measurement([0.0, 500.0], [[0.0; 2], [0.1, 0.0]]);
         for _ in 0..10 {
-            c.update(&ComplianceGains::default(), 0.005, &m, [[0.0; 2]; 2]);
+            c.update(&ComplianceConfig::default(), 0.005, &m, [[0.0; 2]; 2]);
         }
         // Negative pitch about +y raises the toe, which moves the pressure back.
         assert!(c.tilt(1)[0] < 0.0);
@@ -104,7 +84,7 @@ mod tests {
 
     #[test]
     fn corrections_relax_without_load() {
-        let gains = ComplianceGains::default();
+        let gains = ComplianceConfig::default();
         let mut c = FootCompliance::default();
         let loaded = measurement([300.0, 300.0], [[0.1, 0.05]; 2]);
         c.update(&gains, 0.005, &loaded, [[0.0; 2]; 2]);

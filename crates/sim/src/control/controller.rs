@@ -20,89 +20,16 @@
 
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
+use zmp_core::{BipedPattern, PreviewGains, ReferenceTrack};
 
-use crate::control::compliance::{ComplianceGains, FootCompliance};
-use crate::control::gait::{GaitParams, GaitPlan, Phase};
+use crate::config::WalkConfig;
+use crate::control::compliance::FootCompliance;
+use crate::control::gait::{GaitPlan, Phase};
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::SimError;
-
-/// Half-extent `[x, y]` of the region of the sole where the compliance puts the desired
-/// pressure [m] (the sole is 0.24 by 0.14 m).
-const COP_MARGIN: [f64; 2] = [0.08, 0.045];
-
-/// Time constant [s] with which the commanded feet rejoin the plan after a jump of virtual
-/// time.
-const FOOT_OFFSET_DECAY: f64 = 0.05;
-
-/// Feedback gains of eq. (29), the same for both axes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FeedbackGains {
-    /// On the body lean [m/rad].
-    pub k1: f64,
-    /// On the body lean rate [m s/rad].
-    pub k2: f64,
-    /// On the ZMP error `pref - p` [-].
-    pub k3: f64,
-}
-
-/// Everything that configures the controller.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControllerConfig {
-    /// Preview control parameters (the paper's table by default).
-    pub preview: PreviewParams,
-    /// Footstep plan and timing.
-    pub gait: GaitParams,
-    /// eq. (29) gains; `None` switches the feedback off (open-loop pattern).
-    pub feedback: Option<FeedbackGains>,
-    /// Stabilised inverse system and tau adjust (eq. 23, 28).
-    pub aux: AuxConfig,
-    /// Time constant of the first-order low-pass filter on the measured ZMP used in eq. (29)
-    /// [s] (0: unfiltered). Contact impacts make the raw centre of pressure jump.
-    pub zmp_filter: f64,
-    /// Swing-foot clearance above the higher of lift-off and nominal ground [m].
-    pub swing_clearance: f64,
-    /// Touchdown handling (see the module doc).
-    pub touchdown: bool,
-    /// Foot compliance (ankle damping control); `None` switches it off.
-    pub compliance: Option<ComplianceGains>,
-    /// Vertical force [N] above which a descending swing foot counts as landed.
-    pub touchdown_force: f64,
-    /// Speed [m/s] at which a foot that has not landed keeps descending.
-    pub search_speed: f64,
-    /// Lowest sole height [m] the touchdown search goes to.
-    pub search_depth: f64,
-}
-
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        ControllerConfig {
-            preview: PreviewParams::default(),
-            gait: GaitParams::default(),
-            feedback: Some(FeedbackGains {
-                k1: -1.2,
-                k2: -0.12,
-                k3: 0.0,
-            }),
-            aux: AuxConfig {
-                poles: [0.95, 0.951, 0.0],
-                tau_adjust: Some(6.0),
-                tau_window: 0.25,
-                tau_backward: 0.1,
-            },
-            zmp_filter: 0.03,
-            swing_clearance: 0.07,
-            touchdown: true,
-            compliance: Some(ComplianceGains::default()),
-            touchdown_force: 60.0,
-            search_speed: 0.3,
-            search_depth: 0.06,
-        }
-    }
-}
 
 /// What one cycle decided, for logs and summaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,7 +67,7 @@ struct FootState {
 
 /// The closed-loop walking controller.
 pub struct WalkController {
-    config: ControllerConfig,
+    config: WalkConfig,
     robot: RobotIndex,
     legs: LegGeometry,
     plan: GaitPlan,
@@ -170,19 +97,19 @@ impl WalkController {
     /// A controller for the robot standing in `data` (half-sitting, settled): the pattern
     /// starts at its measured CoM.
     pub fn new(
-        config: ControllerConfig,
+        config: WalkConfig,
         model: &Model,
         data: &Data,
         robot: RobotIndex,
     ) -> Result<WalkController, SimError> {
-        let plan = GaitPlan::new(config.gait)?;
+        let plan = GaitPlan::new(config.plan);
         let gains = PreviewGains::new(&config.preview)?;
         let dt = config.preview.dt;
         let span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
         let track_x = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).0)?;
         let track_y = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).1)?;
         let com = data.subtree_com()[robot.waist_body];
-        let pattern = BipedPattern::new(gains, [track_x, track_y], [com[0], com[1]], config.aux)?;
+        let pattern = BipedPattern::new(gains, [track_x, track_y], [com[0], com[1]], config.aux())?;
         let waist = data.xpos()[robot.waist_body];
         let soles = robot.sole_site.map(|s| data.site_xpos()[s]);
         let waist_height = waist[2] - 0.5 * (soles[0][2] + soles[1][2]);
@@ -246,9 +173,14 @@ impl WalkController {
         let tau = self.pattern.tau();
         let pref = self.plan.reference_zmp(tau);
         let pref = [pref.0, pref.1];
+        let filter = self.config.zmp_filter;
         let zmp = self.zmp_in_plan(m).map(|p| {
             let dt = self.config.preview.dt;
-            let alpha = dt / (dt + self.config.zmp_filter);
+            let alpha = if filter.enabled {
+                dt / (dt + filter.time_constant)
+            } else {
+                1.0
+            };
             let filtered = match self.zmp_filtered {
                 Some(f) => [0, 1].map(|a| f[a] + alpha * (p[a] - f[a])),
                 None => p,
@@ -256,18 +188,22 @@ impl WalkController {
             self.zmp_filtered = Some(filtered);
             filtered
         });
-        let paux = match (self.config.feedback, zmp) {
-            (Some(g), Some(p)) => {
-                [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * (pref[a] - p[a]))
-            }
-            (Some(g), None) => [0, 1].map(|a| g.k1 * m.lean[a] + g.k2 * m.lean_rate[a]),
-            (None, _) => [0.0; 2],
+        let feedback = &self.config.feedback;
+        let paux = if feedback.enabled {
+            [0, 1].map(|a| {
+                let g = feedback.axis(a);
+                // Without support there is no measured ZMP, and no k3 term.
+                let zmp_error = zmp.map_or(0.0, |p| pref[a] - p[a]);
+                g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * zmp_error
+            })
+        } else {
+            [0.0; 2]
         };
         if paux.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::Failed(format!(
-                "non-finite auxiliary ZMP at tau = {tau:.3} s (lean {:?}, zmp {:?})",
-                m.lean, m.zmp
-            )));
+            return Err(SimError::NonFinite {
+                signal: "auxiliary ZMP",
+                tau,
+            });
         }
         let out = self.pattern.step(paux);
         let tau_next = self.pattern.tau();
@@ -286,7 +222,7 @@ impl WalkController {
                 }
             }
         }
-        let decay = (-self.config.preview.dt / FOOT_OFFSET_DECAY).exp();
+        let decay = (-self.config.preview.dt / self.config.tau_adjust.feet_rejoin).exp();
         for (offset, hold) in self.foot_offset.iter_mut().zip(footholds.iter_mut()) {
             for axis in 0..3 {
                 hold[axis] += offset[axis];
@@ -296,15 +232,17 @@ impl WalkController {
         let com_ref = [out.next[0].x, out.next[1].x];
         let next_pref = self.plan.reference_zmp(tau_next);
         let mut tilts = [[0.0; 2]; 2];
-        if let Some(gains) = &self.config.compliance {
+        let gains = &self.config.compliance;
+        if gains.enabled {
+            let margin = gains.cop_margin;
             // Desired pressure: under the reference ZMP on a single stance foot (kept inside
             // the sole), at the sole centres in double support.
             let mut cop_ref = [[0.0; 2]; 2];
             if let Phase::Single { swing, .. } = phase {
                 let stance = swing.other().index();
                 cop_ref[stance] = [
-                    (next_pref.0 - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
-                    (next_pref.1 - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
+                    (next_pref.0 - footholds[stance][0]).clamp(-margin[0], margin[0]),
+                    (next_pref.1 - footholds[stance][1]).clamp(-margin[1], margin[1]),
                 ];
             }
             self.compliance
@@ -373,16 +311,16 @@ impl WalkController {
             let i = side.index();
             let cfg = &self.config;
             let foot = &mut self.feet[i];
-            let touching = m.foot_fz[i] > cfg.touchdown_force;
+            let touching = m.foot_fz[i] > cfg.touchdown.force;
             let contact_z = m.foot_ground_z[i].unwrap_or(foot.ground_z);
             match swing {
                 Some((step, s_side, s)) if s_side == side => {
                     let from = self.plan.foothold(side, step - 1);
                     let to = self.plan.foothold(side, step);
                     let h = swing_horizontal(s);
-                    let peak = foot.ground_z.max(0.0) + cfg.swing_clearance;
+                    let peak = foot.ground_z.max(0.0) + cfg.swing.clearance;
                     let mut z = swing_height(s, foot.ground_z, peak, 0.0);
-                    if cfg.touchdown && s > 0.6 && (foot.landed || touching) {
+                    if cfg.touchdown.enabled && s > 0.6 && (foot.landed || touching) {
                         if !foot.landed {
                             foot.landed = true;
                             foot.ground_z = contact_z;
@@ -397,16 +335,16 @@ impl WalkController {
                 }
                 _ => {
                     let hold = self.plan.foothold(side, done);
-                    if cfg.touchdown && !foot.landed {
+                    if cfg.touchdown.enabled && !foot.landed {
                         if touching {
                             foot.landed = true;
                             foot.ground_z = contact_z;
                         } else {
-                            foot.search_z =
-                                (foot.search_z - cfg.search_speed * dt).max(-cfg.search_depth);
+                            foot.search_z = (foot.search_z - cfg.touchdown.search_speed * dt)
+                                .max(-cfg.touchdown.search_depth);
                             foot.ground_z = foot.search_z;
                         }
-                    } else if !cfg.touchdown {
+                    } else if !cfg.touchdown.enabled {
                         foot.ground_z = 0.0;
                         foot.landed = true;
                     }
@@ -426,12 +364,12 @@ impl WalkController {
         footholds: &[[f64; 3]; 2],
         tilts: &[[f64; 2]; 2],
     ) -> Result<(), SimError> {
-        const ITERATIONS: usize = 2;
+        let iterations = self.config.whole_body.com_iterations;
         let mut waist = [
             com_ref[0] + self.waist_offset[0],
             com_ref[1] + self.waist_offset[1],
         ];
-        for iteration in 0..=ITERATIONS {
+        for iteration in 0..=iterations {
             let pose = Isometry3::from_parts(
                 Translation3::new(waist[0], waist[1], waist_z),
                 UnitQuaternion::identity(),
@@ -446,12 +384,11 @@ impl WalkController {
                         * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
-                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)
-                    .map_err(|e| SimError::Failed(format!("inverse kinematics: {e}")))?;
+                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)?;
                 clamped |= ik.clamped;
                 self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
-            if iteration == ITERATIONS {
+            if iteration == iterations {
                 self.ik_clamps += usize::from(clamped);
                 break;
             }

@@ -16,38 +16,8 @@
 //! stance foot in single support; moving linearly to the next stance foot in double support;
 //! after the last step, to the midpoint of the final feet.
 
+use crate::config::PlanConfig;
 use crate::world::kinematics::Side;
-use crate::SimError;
-
-/// Parameters of the walk (the defaults are the paper's timing, SPEC section 5).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GaitParams {
-    /// Number of swing phases, the closing step included.
-    pub steps: usize,
-    /// Distance between successive footprints along `x` [m].
-    pub step_length: f64,
-    /// Duration of each single-support phase [s].
-    pub single_support: f64,
-    /// Duration of each double-support phase [s].
-    pub double_support: f64,
-    /// Virtual time of the first lift-off [s]; the walk stands in double support before it.
-    pub start: f64,
-    /// Lateral distance of each footprint centre from the walking line [m].
-    pub foot_y: f64,
-}
-
-impl Default for GaitParams {
-    fn default() -> Self {
-        GaitParams {
-            steps: 10,
-            step_length: 0.30,
-            single_support: 0.7,
-            double_support: 0.1,
-            start: 1.0,
-            foot_y: 0.08,
-        }
-    }
-}
 
 /// Support phase at some virtual time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,39 +61,17 @@ pub struct Foothold {
 /// The footstep plan: validated parameters and the derived timing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaitPlan {
-    params: GaitParams,
+    params: PlanConfig,
 }
 
 impl GaitPlan {
-    /// Validates the parameters: positive finite durations and lengths, at least one step.
-    pub fn new(params: GaitParams) -> Result<GaitPlan, SimError> {
-        let checks = [
-            ("step_length", params.step_length, false),
-            ("single_support", params.single_support, true),
-            ("double_support", params.double_support, true),
-            ("start", params.start, true),
-            ("foot_y", params.foot_y, true),
-        ];
-        for (name, value, positive) in checks {
-            if !value.is_finite() || value < 0.0 || (positive && value == 0.0) {
-                return Err(SimError::BadInput(format!(
-                    "gait: {name} must be a finite {} number, got {value}",
-                    if positive { "positive" } else { "non-negative" }
-                )));
-            }
-        }
-        if params.steps == 0 {
-            return Err(SimError::BadInput("gait: steps must be at least 1".into()));
-        }
-        if params.start < params.double_support {
-            return Err(SimError::BadInput(
-                "gait: start must be at least one double support long".into(),
-            ));
-        }
-        Ok(GaitPlan { params })
+    /// The plan of `params`. Precondition: `params` passed [`crate::config::WalkConfig::validate`]
+    /// (positive durations, `start >= double_support`, at least one step).
+    pub fn new(params: PlanConfig) -> GaitPlan {
+        GaitPlan { params }
     }
 
-    pub fn params(&self) -> &GaitParams {
+    pub fn params(&self) -> &PlanConfig {
         &self.params
     }
 
@@ -159,7 +107,7 @@ impl GaitPlan {
         };
         Foothold {
             x,
-            y: foot.lateral_sign() * p.foot_y,
+            y: foot.lateral_sign() * 0.5 * p.step_width,
         }
     }
 
@@ -234,7 +182,7 @@ mod tests {
     use super::*;
 
     fn plan() -> GaitPlan {
-        GaitPlan::new(GaitParams::default()).unwrap()
+        GaitPlan::new(PlanConfig::default())
     }
 
     #[test]
@@ -284,26 +232,6 @@ mod tests {
             assert!((now.0 - prev.0).abs() <= 0.0151 && (now.1 - prev.1).abs() <= 0.0081);
             prev = now;
             t += 0.005;
-        }
-    }
-
-    #[test]
-    fn bad_parameters_are_rejected() {
-        for bad in [
-            GaitParams {
-                steps: 0,
-                ..Default::default()
-            },
-            GaitParams {
-                single_support: f64::NAN,
-                ..Default::default()
-            },
-            GaitParams {
-                start: 0.05,
-                ..Default::default()
-            },
-        ] {
-            assert!(matches!(GaitPlan::new(bad), Err(SimError::BadInput(_))));
         }
     }
 }

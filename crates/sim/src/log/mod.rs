@@ -1,4 +1,12 @@
-//! Run logs: an MCAP writer for Foxglove and the observer that feeds it from a walk.
+//! Run logs: an MCAP writer for Foxglove ([`mcap_writer`]) and the observer that feeds it from
+//! a walk ([`walk_log`]). The writer's parts: the message types ([`foxglove`]) and their JSON
+//! schemas ([`schemas`]), the scene entities ([`scene`]), the URDF export ([`urdf`]) and frame
+//! poses ([`frames`]).
 
+mod foxglove;
+mod frames;
 pub mod mcap_writer;
+mod scene;
+mod schemas;
+mod urdf;
 pub mod walk_log;

@@ -12,7 +12,8 @@ use std::path::Path;
 use mujoco::{Data, Model};
 
 use crate::log::mcap_writer::{LogEvent, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
-use crate::run::walk::{CycleRecord, FallReason, WalkEvent, WalkObserver};
+use crate::run::outcome::FallReason;
+use crate::run::walk::{CycleRecord, WalkEvent, WalkObserver};
 use crate::world::robot::RobotIndex;
 use crate::world::terrain::Terrain;
 use crate::SimError;

@@ -43,13 +43,13 @@
 //!   ([`zmp_core::PreviewParams::validate`] and the checks of [`zmp_core::offline::run`]) runs
 //!   afterwards as a second line of defence.
 
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use zmp_core::offline::{AuxSignal, InverseMode, OfflineConfig};
 use zmp_core::{PreviewParams, StepPlan};
 
+use crate::toml_input;
 use crate::SimError;
 
 /// Default width of the forward search window for `tau*` (eq. 28), in seconds.
@@ -58,6 +58,50 @@ pub const DEFAULT_TAU_WINDOW: f64 = 1.0;
 /// Largest number of samples a scenario may ask for (`duration / dt`), to keep a typo from
 /// exhausting memory.
 pub const MAX_SAMPLES: f64 = 1e7;
+
+/// The paper's scenarios (`scenarios/paper/`), built into the binary: (file name, text).
+pub const PAPER: [(&str, &str); 6] = [
+    (
+        "fig5.toml",
+        include_str!("../../../../scenarios/paper/fig5.toml"),
+    ),
+    (
+        "fig7.toml",
+        include_str!("../../../../scenarios/paper/fig7.toml"),
+    ),
+    (
+        "fig9a.toml",
+        include_str!("../../../../scenarios/paper/fig9a.toml"),
+    ),
+    (
+        "fig9b.toml",
+        include_str!("../../../../scenarios/paper/fig9b.toml"),
+    ),
+    (
+        "fig10.toml",
+        include_str!("../../../../scenarios/paper/fig10.toml"),
+    ),
+    (
+        "fig12.toml",
+        include_str!("../../../../scenarios/paper/fig12.toml"),
+    ),
+];
+
+/// The paper's scenario `name` (e.g. `fig12.toml`): from `dir` when given, else the built-in
+/// copy (named `scenarios/paper/NAME` in errors).
+pub fn load_paper(name: &str, dir: Option<&Path>) -> Result<Scenario, SimError> {
+    if let Some(dir) = dir {
+        return load(&dir.join(name));
+    }
+    let path = Path::new("scenarios/paper").join(name);
+    match PAPER.iter().find(|(file, _)| *file == name) {
+        Some((_, text)) => parse(&path, text),
+        None => Err(SimError::Io {
+            path,
+            source: std::io::ErrorKind::NotFound.into(),
+        }),
+    }
+}
 
 /// A parsed and validated scenario: where it came from and the offline run it describes.
 #[derive(Debug, Clone)]
@@ -70,24 +114,21 @@ pub struct Scenario {
 
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, SimError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    parse(path, &text)
+    parse(path, &toml_input::read(path)?)
 }
 
 /// Parses and validates scenario text; `path` is only used to name the file in errors.
 pub fn parse(path: &Path, text: &str) -> Result<Scenario, SimError> {
-    let file: ScenarioFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let file: ScenarioFile =
+        toml::from_str(text).map_err(|e| toml_input::syntax_error(path, text, &e))?;
     let config = file
         .into_config()
-        .map_err(|(location, reason)| SimError::Scenario {
+        .map_err(|(location, reason)| SimError::InputFile {
             path: path.to_owned(),
             location,
             reason,
         })?;
-    config.params.validate().map_err(|e| SimError::Scenario {
+    config.params.validate().map_err(|e| SimError::InputFile {
         path: path.to_owned(),
         location: "[preview]".into(),
         reason: e.to_string(),
@@ -414,58 +455,6 @@ impl InverseSection {
             }
         }
     }
-}
-
-/// Turns a TOML (syntax or type) error into `path: [section].key: reason`, finding the key from
-/// the error's span in the source text.
-fn toml_error(path: &Path, text: &str, error: &toml::de::Error) -> SimError {
-    let reason = error.message().trim().to_owned();
-    let location = match error.span() {
-        Some(span) => locate(text, span, &reason),
-        None => "scenario".to_owned(),
-    };
-    SimError::Scenario {
-        path: path.to_owned(),
-        location,
-        reason,
-    }
-}
-
-/// The `[section].key` at a byte span of the TOML text, with the line number.
-///
-/// The scenario format is flat (one `key = value` per line under `[section]` headers), so the
-/// key is the text before `=` on the span's line and the section is the last header above it.
-/// A span on a header line (a missing field or an unknown section) names the section, with the
-/// field taken from a "missing field `x`" message when there is one.
-fn locate(text: &str, span: Range<usize>, reason: &str) -> String {
-    let offset = span.start.min(text.len());
-    let line_no = text[..offset].matches('\n').count();
-    let mut section: Option<String> = None;
-    let mut key: Option<String> = None;
-    for (i, line) in text.lines().enumerate().take(line_no + 1) {
-        let content = line.split('#').next().unwrap_or("").trim();
-        if let Some(header) = content.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
-            section = Some(header.trim().to_owned());
-            key = None;
-        } else if i == line_no {
-            key = content
-                .split_once('=')
-                .map(|(k, _)| k.trim().trim_matches('"').to_owned());
-        }
-    }
-    if key.is_none() {
-        key = reason
-            .strip_prefix("missing field `")
-            .and_then(|r| r.split('`').next())
-            .map(str::to_owned);
-    }
-    let place = match (section, key) {
-        (Some(s), Some(k)) => format!("[{s}].{k}"),
-        (Some(s), None) => format!("[{s}]"),
-        (None, Some(k)) => k,
-        (None, None) => "top level".to_owned(),
-    };
-    format!("{place} (line {})", line_no + 1)
 }
 
 #[cfg(test)]

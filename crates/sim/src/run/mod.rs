@@ -1,5 +1,7 @@
-//! One closed-loop walk as a value and a function: [`walk::WalkSpec`] says what to walk,
-//! [`walk::run`] builds the scene, runs the controller with physics in between, tests for
-//! falls and sums the run up, reporting every cycle to a [`walk::WalkObserver`].
+//! One closed-loop walk as a value and a function: [`walk::WalkSpec`] says what to walk
+//! (terrain, configuration, variant, model), [`walk::prepare`] checks it and builds the scene,
+//! [`walk::PreparedWalk::run`] runs the controller with physics in between, reporting every
+//! cycle to a [`walk::WalkObserver`], and sums the run up; [`outcome`] tells how it ended.
 
+pub mod outcome;
 pub mod walk;

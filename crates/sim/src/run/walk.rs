@@ -1,90 +1,131 @@
-//! One closed-loop walk: the scene, the controller every 5 ms, physics in between, fall
-//! detection (SPEC section 5) and the summary.
+//! One closed-loop walk: the value that describes it ([`WalkSpec`]), its preparation (checks,
+//! terrain, scene) and the run: the controller every control period, physics in between, fall
+//! detection (SPEC section 5) and the summary numbers. Every command, test and bench runs walks
+//! through here.
 //!
 //! The robot starts in the `half_sitting` keyframe and settles under its servos for
-//! [`SETTLE_TIME`] before the controller takes over with virtual time 0. The run ends when the
-//! robot falls, or when virtual time has passed the end of the plan by [`STAND_AFTER`]
-//! (then it "walked" if every planned step was completed).
-//!
-//! A fall is: the waist more than [`FALL_DROP`] below its starting height above the ground,
-//! the body leaning more than [`FALL_LEAN`], or a robot geom other than a sole on the ground.
+//! `[fall].settle_time` before the controller takes over with virtual time 0. The run ends
+//! when the robot falls ([`crate::run::outcome::fall`]), or when virtual time has passed the
+//! end of the plan by `[fall].stand_after` (then it "walked" if every planned step was
+//! completed).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use mujoco::{Data, Model};
-use serde::Serialize;
 
-use crate::control::controller::{ControllerConfig, CycleReport, WalkController};
+use crate::config::{Variant, WalkConfig};
+use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::Phase;
+use crate::run::outcome::{fall, FallReason, Outcome};
 use crate::world::robot::RobotIndex;
+use crate::world::scene::{load_scene, RobotModel};
 use crate::world::sensing::{measure, Measurement};
+use crate::world::terrain::Terrain;
 use crate::SimError;
 
-/// Time the robot stands under its servos before the controller starts [s].
-pub const SETTLE_TIME: f64 = 0.3;
-/// Standing time after the end of the plan that counts as having walked [s].
-pub const STAND_AFTER: f64 = 1.0;
-/// Waist drop that counts as a fall [m].
-pub const FALL_DROP: f64 = 0.25;
-/// Body lean that counts as a fall [rad].
-pub const FALL_LEAN: f64 = 0.6;
-
-/// The variants compared in SPEC section 5, with identical gains.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Variant {
-    /// eq. (29) feedback, stabilised inverse, reset and tau adjust (eq. 28).
-    Tau,
-    /// eq. (29) feedback through the stabilised inverse only (no reset, no eq. 28).
-    NoTau,
-    /// No feedback: the open-loop pattern.
-    OpenLoop,
-}
-
-impl Variant {
-    /// The controller configuration of this variant, derived from the full one.
-    pub fn apply(self, mut config: ControllerConfig) -> ControllerConfig {
-        match self {
-            Variant::Tau => {}
-            Variant::NoTau => config.aux.tau_adjust = None,
-            Variant::OpenLoop => {
-                config.feedback = None;
-                config.aux.tau_adjust = None;
-            }
-        }
-        config
-    }
-
-    /// Name used in summaries and files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::Tau => "tau",
-            Variant::NoTau => "no-tau",
-            Variant::OpenLoop => "open-loop",
-        }
-    }
-}
-
-/// Why a run counts as a fall.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FallReason {
-    WaistDropped,
-    BodyTilted,
-    BodyOnGround,
-}
-
-/// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub enum Outcome {
-    Walked,
-    Fell {
-        time: f64,
-        reason: FallReason,
+/// The ground of a walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TerrainSpec {
+    Flat,
+    /// Random plates of the walk's step length, heights uniform in `[-amplitude, amplitude]`
+    /// from `seed` (see [`crate::world::terrain`]).
+    Random {
+        seed: u64,
+        amplitude: f64,
     },
-    /// Stopped early by the user (Ctrl-C).
-    Interrupted,
+}
+
+impl TerrainSpec {
+    /// `flat` or `random`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            TerrainSpec::Flat => "flat",
+            TerrainSpec::Random { .. } => "random",
+        }
+    }
+
+    /// The plate height amplitude (0 on flat ground).
+    pub fn amplitude(&self) -> f64 {
+        match self {
+            TerrainSpec::Flat => 0.0,
+            TerrainSpec::Random { amplitude, .. } => *amplitude,
+        }
+    }
+
+    /// The seed of the plates (`None` on flat ground).
+    pub fn seed(&self) -> Option<u64> {
+        match self {
+            TerrainSpec::Flat => None,
+            TerrainSpec::Random { seed, .. } => Some(*seed),
+        }
+    }
+
+    /// The terrain of a walk of `config`: one plate per footstep plus margin, of the step
+    /// length. Errors: see [`Terrain::random`].
+    pub fn build(&self, config: &WalkConfig) -> Result<Terrain, SimError> {
+        match *self {
+            TerrainSpec::Flat => Ok(Terrain::flat()),
+            TerrainSpec::Random { seed, amplitude } => Ok(Terrain::random(
+                seed,
+                amplitude,
+                config.plan.step_length,
+                config.plan.steps + 2,
+            )?),
+        }
+    }
+}
+
+/// Everything that describes one walk.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WalkSpec {
+    pub terrain: TerrainSpec,
+    /// The configuration before the variant's preset.
+    pub config: WalkConfig,
+    pub variant: Variant,
+    pub model: RobotModel,
+}
+
+impl WalkSpec {
+    /// The configuration the controller runs with: the variant's preset over `config`.
+    pub fn effective_config(&self) -> WalkConfig {
+        self.variant.apply(self.config.clone())
+    }
+}
+
+/// A checked walk with its terrain and compiled scene, ready to run.
+pub struct PreparedWalk {
+    pub spec: WalkSpec,
+    /// [`WalkSpec::effective_config`].
+    pub config: WalkConfig,
+    pub terrain: Terrain,
+    pub model: Model,
+}
+
+/// Checks `spec` (configuration ranges, amplitude) and builds its terrain and scene.
+pub fn prepare(spec: &WalkSpec) -> Result<PreparedWalk, SimError> {
+    let config = spec.effective_config();
+    config.validate().map_err(|e| SimError::Config {
+        key: e.key,
+        reason: e.reason,
+    })?;
+    let terrain = spec.terrain.build(&config)?;
+    let model = load_scene(&spec.model, &terrain)?;
+    Ok(PreparedWalk {
+        spec: spec.clone(),
+        config,
+        terrain,
+        model,
+    })
+}
+
+/// Prepares and runs `spec` (see [`PreparedWalk::run`]).
+pub fn run(
+    spec: &WalkSpec,
+    observer: &mut dyn WalkObserver,
+    stop: &AtomicBool,
+) -> Result<WalkResult, SimError> {
+    prepare(spec)?.run(observer, stop)
 }
 
 /// One control cycle, as observers see it.
@@ -144,10 +185,21 @@ pub struct WalkResult {
     pub wall_time_s: f64,
 }
 
-/// Runs one walk of `config` on the compiled scene `model`.
-pub fn run_walk(
+impl PreparedWalk {
+    /// Runs the walk, reporting every cycle and event to `observer`; stops at the next cycle
+    /// once `stop` is set (outcome [`Outcome::Interrupted`]).
+    pub fn run(
+        &self,
+        observer: &mut dyn WalkObserver,
+        stop: &AtomicBool,
+    ) -> Result<WalkResult, SimError> {
+        run_loop(&self.model, &self.config, observer, stop)
+    }
+}
+
+fn run_loop(
     model: &Model,
-    config: ControllerConfig,
+    config: &WalkConfig,
     observer: &mut dyn WalkObserver,
     stop: &AtomicBool,
 ) -> Result<WalkResult, SimError> {
@@ -156,10 +208,10 @@ pub fn run_walk(
     let dt = config.preview.dt;
     let substeps = (dt / model.timestep()).round();
     if substeps < 1.0 || (substeps * model.timestep() - dt).abs() > 1e-9 {
-        return Err(SimError::BadInput(format!(
-            "control period {dt} s is not a multiple of the physics timestep {} s",
-            model.timestep()
-        )));
+        return Err(SimError::ControlPeriod {
+            dt,
+            timestep: model.timestep(),
+        });
     }
     let substeps = substeps as usize;
     let mut data = Data::new(model);
@@ -168,14 +220,14 @@ pub fn run_walk(
         data.ctrl_mut()[*act] = robot.half_sitting[i];
     }
     let mut physics_steps = 0u64;
-    while data.time() < SETTLE_TIME {
+    while data.time() < config.fall.settle_time {
         data.step();
         physics_steps += 1;
     }
     data.forward();
     let waist_start = data.xpos()[robot.waist_body][2];
-    let mut controller = WalkController::new(config, model, &data, robot.clone())?;
-    let end = controller.plan().end_time() + STAND_AFTER;
+    let mut controller = WalkController::new(config.clone(), model, &data, robot.clone())?;
+    let end = controller.plan().end_time() + config.fall.stand_after;
     let t0 = data.time();
 
     let mut steps_completed = 0;
@@ -225,7 +277,7 @@ pub fn run_walk(
                 },
             )?;
         }
-        if let Some(reason) = fall(&data, &robot, &m, waist_start) {
+        if let Some(reason) = fall(&config.fall, &data, &robot, &m, waist_start) {
             observer.event(t, &WalkEvent::Fall { reason })?;
             break Outcome::Fell { time: t, reason };
         }
@@ -238,10 +290,7 @@ pub fn run_walk(
         }
         physics_steps += substeps as u64;
         if data.diverged() {
-            return Err(SimError::Failed(format!(
-                "the simulation diverged at t = {:.3} s",
-                data.time()
-            )));
+            return Err(SimError::Diverged { time: data.time() });
         }
     };
     Ok(WalkResult {
@@ -256,19 +305,4 @@ pub fn run_walk(
         physics_steps,
         wall_time_s: wall.elapsed().as_secs_f64(),
     })
-}
-
-/// The fall test of SPEC section 5 on the current state.
-fn fall(data: &Data, robot: &RobotIndex, m: &Measurement, waist_start: f64) -> Option<FallReason> {
-    let waist_z = data.xpos()[robot.waist_body][2];
-    let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
-    if waist_z - ground < waist_start - FALL_DROP {
-        Some(FallReason::WaistDropped)
-    } else if m.lean[0].abs() > FALL_LEAN || m.lean[1].abs() > FALL_LEAN {
-        Some(FallReason::BodyTilted)
-    } else if m.body_on_ground {
-        Some(FallReason::BodyOnGround)
-    } else {
-        None
-    }
 }

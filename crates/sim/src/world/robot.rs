@@ -133,5 +133,5 @@ impl RobotIndex {
 }
 
 fn to_index(adr: i32) -> Result<usize, SimError> {
-    usize::try_from(adr).map_err(|_| SimError::Failed(format!("bad model address {adr}")))
+    usize::try_from(adr).map_err(|_| SimError::ModelAddress(adr))
 }

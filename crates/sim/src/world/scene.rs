@@ -12,8 +12,9 @@
 //! [`GROUND_DEPTH`] below the lowest plate: stepping off the side of the plates is a fall onto
 //! that plane, not a fall into the void.
 
+use std::borrow::Cow;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 use crate::SimError;
@@ -37,9 +38,45 @@ const PLANE_HALF_SIZE: f64 = 50.0;
 /// Contact attributes every ground geom carries.
 const GROUND_CONTACT: &str = r#"contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001""#;
 
-/// `<workspace>/models/hrp2c/hrp2c.xml`, located from this crate's source directory.
-pub fn default_model_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/hrp2c/hrp2c.xml")
+/// The robot model `models/hrp2c/hrp2c.xml`, built into the binary so that it runs without the
+/// source tree.
+pub const ROBOT_XML: &str = include_str!("../../../../models/hrp2c/hrp2c.xml");
+
+/// Largest robot model file read [bytes].
+pub const MAX_MODEL_BYTES: u64 = 16 << 20;
+
+/// Which robot model a scene is built from.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum RobotModel {
+    /// The built-in [`ROBOT_XML`].
+    #[default]
+    Embedded,
+    /// A model file (`--model PATH`) with the same names and terrain marker.
+    File(PathBuf),
+}
+
+impl RobotModel {
+    /// The MJCF text of the model.
+    pub fn xml(&self) -> Result<Cow<'static, str>, SimError> {
+        match self {
+            RobotModel::Embedded => Ok(Cow::Borrowed(ROBOT_XML)),
+            RobotModel::File(path) => {
+                let io = |source| SimError::Io {
+                    path: path.clone(),
+                    source,
+                };
+                let len = std::fs::metadata(path).map_err(io)?.len();
+                if len > MAX_MODEL_BYTES {
+                    return Err(SimError::InputFile {
+                        path: path.clone(),
+                        location: "file".into(),
+                        reason: format!("longer than the limit of {MAX_MODEL_BYTES} bytes"),
+                    });
+                }
+                Ok(Cow::Owned(std::fs::read_to_string(path).map_err(io)?))
+            }
+        }
+    }
 }
 
 /// The ground geoms of `terrain` as MJCF `<geom>` elements (one per line).
@@ -121,21 +158,18 @@ fn push_box(
 pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError> {
     match robot_xml.matches(TERRAIN_MARKER).count() {
         1 => Ok(robot_xml.replacen(TERRAIN_MARKER, &ground_xml(terrain), 1)),
-        n => Err(SimError::BadInput(format!(
-            "the robot model must contain the marker {TERRAIN_MARKER} exactly once (found {n})"
-        ))),
+        found => Err(SimError::TerrainMarker {
+            marker: TERRAIN_MARKER,
+            found,
+        }),
     }
 }
 
-/// Reads the robot file at `model_path`, puts in the ground of `terrain` and compiles the scene.
-/// Errors: the file cannot be read ([`SimError::Io`]), has no terrain marker
-/// ([`SimError::BadInput`]), or MuJoCo rejects it ([`SimError::Model`]).
-pub fn load_scene(model_path: &Path, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
-    let robot_xml = std::fs::read_to_string(model_path).map_err(|source| SimError::Io {
-        path: model_path.to_owned(),
-        source,
-    })?;
-    let xml = scene_xml(&robot_xml, terrain)?;
+/// The scene of `robot` on `terrain`, compiled by MuJoCo. Errors: the model file cannot be
+/// read ([`SimError::Io`]), has no terrain marker ([`SimError::TerrainMarker`]), or MuJoCo
+/// rejects it ([`SimError::Model`]).
+pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
+    let xml = scene_xml(&robot.xml()?, terrain)?;
     Ok(mujoco::Model::from_xml_str(&xml)?)
 }
 

@@ -14,7 +14,25 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::SimError;
+/// Largest plate height amplitude [m].
+pub const MAX_AMPLITUDE: f64 = 0.2;
+
+/// Largest plate length [m].
+pub const MAX_PLATE_LENGTH: f64 = 1.0;
+
+/// Largest number of plates.
+pub const MAX_PLATES: usize = 10_000;
+
+/// A terrain that cannot be built.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum TerrainError {
+    #[error("plate height amplitude must be in [0, {MAX_AMPLITUDE}] m, got {0}")]
+    Amplitude(f64),
+    #[error("plate length must be in (0, {MAX_PLATE_LENGTH}] m, got {0}")]
+    PlateLength(f64),
+    #[error("plate count must be in [1, {MAX_PLATES}], got {0}")]
+    PlateCount(usize),
+}
 
 /// Half of the plate width across the walking direction (m).
 pub const PLATE_HALF_WIDTH: f64 = 0.5;
@@ -55,26 +73,22 @@ impl Terrain {
     /// height drawn independently and uniformly in `[-amplitude, +amplitude]` (one draw per plate,
     /// in order, from `ChaCha8Rng::seed_from_u64(seed)`).
     ///
-    /// Errors: `amplitude` negative or not finite, `plate_length` not positive and finite,
-    /// `plate_count` zero.
+    /// Errors: `amplitude` outside `[0, MAX_AMPLITUDE]`, `plate_length` outside
+    /// `(0, MAX_PLATE_LENGTH]`, `plate_count` outside `[1, MAX_PLATES]`.
     pub fn random(
         seed: u64,
         amplitude: f64,
         plate_length: f64,
         plate_count: usize,
-    ) -> Result<Terrain, SimError> {
-        if !amplitude.is_finite() || amplitude < 0.0 {
-            return Err(SimError::BadInput(format!(
-                "terrain amplitude must be finite and >= 0, got {amplitude}"
-            )));
+    ) -> Result<Terrain, TerrainError> {
+        if !(amplitude.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&amplitude)) {
+            return Err(TerrainError::Amplitude(amplitude));
         }
-        if !plate_length.is_finite() || plate_length <= 0.0 {
-            return Err(SimError::BadInput(format!(
-                "plate length must be finite and > 0, got {plate_length}"
-            )));
+        if !(plate_length.is_finite() && plate_length > 0.0 && plate_length <= MAX_PLATE_LENGTH) {
+            return Err(TerrainError::PlateLength(plate_length));
         }
-        if plate_count == 0 {
-            return Err(SimError::BadInput("plate count must be at least 1".into()));
+        if !(1..=MAX_PLATES).contains(&plate_count) {
+            return Err(TerrainError::PlateCount(plate_count));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let plates = (0..plate_count)

@@ -1,0 +1,502 @@
+//! The walk configuration: every parameter of a closed-loop walk in one value, [`WalkConfig`],
+//! read from a TOML file (`configs/walk/default.toml` holds the defaults) and validated before
+//! any work starts.
+//!
+//! Sections (the file's tables) and what they configure:
+//! - `[preview]`: the pattern generator (eq. 2-9; the paper's table by default);
+//! - `[plan]`: the footstep plan and its timing (SPEC section 4);
+//! - `[feedback]`: eq. (29), `paux = k1 theta + k2 theta' + k3 (pref - p)`, gains per axis;
+//! - `[inverse]`: the poles of the stabilised inverse system (eq. 23);
+//! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28) when `|uaux|` passes a
+//!   threshold, the search window for `tau*`, and how fast the feet rejoin the plan after a jump;
+//! - `[zmp_filter]`, `[touchdown]`, `[compliance]`: additions beyond eq. (29), each with its own
+//!   `enabled` switch, applied to every variant alike (SPEC section 5);
+//! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
+//! - `[fall]`: when a run counts as a fall or as walked.
+//!
+//! The three variants of SPEC section 5 are presets over one configuration ([`Variant::apply`]):
+//! `tau` leaves it as it is, `no-tau` switches `[tau_adjust]` off, `open-loop` switches
+//! `[feedback]` and `[tau_adjust]` off.
+//!
+//! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`]
+//! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
+
+pub mod file;
+
+use serde::{Deserialize, Serialize};
+use zmp_core::{AuxConfig, PreviewParams};
+
+/// Largest number of steps of a walk.
+pub const MAX_STEPS: usize = 1000;
+/// Largest preview horizon `N` [samples].
+pub const MAX_HORIZON: usize = 4000;
+/// Largest tau search window, forward or backward [s].
+pub const MAX_TAU_WINDOW: f64 = 5.0;
+
+/// Every parameter of a walk. See the module doc for the sections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct WalkConfig {
+    pub preview: PreviewParams,
+    pub plan: PlanConfig,
+    pub feedback: FeedbackConfig,
+    pub inverse: InverseConfig,
+    pub tau_adjust: TauAdjustConfig,
+    pub zmp_filter: ZmpFilterConfig,
+    pub swing: SwingConfig,
+    pub touchdown: TouchdownConfig,
+    pub compliance: ComplianceConfig,
+    pub whole_body: WholeBodyConfig,
+    pub fall: FallConfig,
+}
+
+/// `[plan]`: a straight walk (see [`crate::control::gait`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanConfig {
+    /// Number of swing phases, the closing step included; 1 to [`MAX_STEPS`].
+    pub steps: usize,
+    /// Distance between successive footprints along `x` [m], (0, 1]. The random plates have
+    /// this length, so every footstep lands in the middle of a plate.
+    pub step_length: f64,
+    /// Lateral distance between the two footprint centres [m], [0.1, 0.5].
+    pub step_width: f64,
+    /// Duration of each single-support phase [s], [0.1, 10].
+    pub single_support: f64,
+    /// Duration of each double-support phase [s], [0.01, 10].
+    pub double_support: f64,
+    /// Virtual time of the first lift-off [s], [double_support, 10]; the robot stands in
+    /// double support before it.
+    pub start: f64,
+}
+
+impl Default for PlanConfig {
+    fn default() -> Self {
+        PlanConfig {
+            steps: 10,
+            step_length: 0.30,
+            step_width: 0.16,
+            single_support: 0.7,
+            double_support: 0.1,
+            start: 1.0,
+        }
+    }
+}
+
+/// Gains of eq. (29) for one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisGains {
+    /// On the body lean `theta` [m/rad], [-10, 10].
+    pub k1: f64,
+    /// On the body lean rate `theta'` [m s/rad], [-10, 10].
+    pub k2: f64,
+    /// On the ZMP error `pref - p` [-], [-10, 10].
+    pub k3: f64,
+}
+
+/// `[feedback]`: eq. (29). `x` uses the forward lean (pitch), `y` the sideways lean (roll).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeedbackConfig {
+    /// Off: the open-loop pattern (`paux = 0`).
+    pub enabled: bool,
+    pub x: AxisGains,
+    pub y: AxisGains,
+}
+
+impl Default for FeedbackConfig {
+    fn default() -> Self {
+        let gains = AxisGains {
+            k1: -1.2,
+            k2: -0.12,
+            k3: 0.0,
+        };
+        FeedbackConfig {
+            enabled: true,
+            x: gains,
+            y: gains,
+        }
+    }
+}
+
+impl FeedbackConfig {
+    /// The gains of axis `a` (0 = x, 1 = y).
+    pub fn axis(&self, a: usize) -> &AxisGains {
+        if a == 0 {
+            &self.x
+        } else {
+            &self.y
+        }
+    }
+}
+
+/// `[inverse]`: the stabilised inverse system of eq. (23).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InverseConfig {
+    /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three).
+    pub poles: [f64; 3],
+}
+
+impl Default for InverseConfig {
+    fn default() -> Self {
+        InverseConfig {
+            poles: [0.95, 0.951, 0.0],
+        }
+    }
+}
+
+/// `[tau_adjust]`: reset and virtual-time shift (eq. 24, 28).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TauAdjustConfig {
+    /// Off: the stabilised inverse only, never reset.
+    pub enabled: bool,
+    /// Reset an axis when its `|uaux|` rises past this value, (0, 1000].
+    pub threshold: f64,
+    /// How far after `tau` the search for `tau*` looks [s], [0, MAX_TAU_WINDOW].
+    pub window_forward: f64,
+    /// How far before `tau` it may go [s], [0, MAX_TAU_WINDOW]; 0 is SPEC section 3's default
+    /// (virtual time never runs backwards).
+    pub window_backward: f64,
+    /// Time constant with which the commanded feet rejoin the plan after a jump of virtual
+    /// time [s], (0, 10].
+    pub feet_rejoin: f64,
+}
+
+impl Default for TauAdjustConfig {
+    fn default() -> Self {
+        TauAdjustConfig {
+            enabled: true,
+            threshold: 6.0,
+            window_forward: 0.25,
+            window_backward: 0.1,
+            feet_rejoin: 0.05,
+        }
+    }
+}
+
+/// `[zmp_filter]`: first-order low-pass filter on the measured ZMP used in eq. (29) (contact
+/// impacts make the raw centre of pressure jump).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZmpFilterConfig {
+    pub enabled: bool,
+    /// Time constant [s], (0, 1].
+    pub time_constant: f64,
+}
+
+impl Default for ZmpFilterConfig {
+    fn default() -> Self {
+        ZmpFilterConfig {
+            enabled: true,
+            time_constant: 0.03,
+        }
+    }
+}
+
+/// `[swing]`: the swing-foot profile (see [`crate::control::swing`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SwingConfig {
+    /// Clearance above the higher of lift-off and nominal ground [m], [0, 0.3].
+    pub clearance: f64,
+}
+
+impl Default for SwingConfig {
+    fn default() -> Self {
+        SwingConfig { clearance: 0.07 }
+    }
+}
+
+/// `[touchdown]`: a descending swing foot stops where it meets the ground and stands there; a
+/// foot that has not met the ground at the planned touchdown keeps descending slowly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TouchdownConfig {
+    /// Off: every foot lands at the nominal height 0.
+    pub enabled: bool,
+    /// Vertical force above which a descending foot counts as landed [N], (0, 2000].
+    pub force: f64,
+    /// Speed of the search for the ground after the planned touchdown [m/s], (0, 2].
+    pub search_speed: f64,
+    /// Lowest sole height the search goes to [m], [0, 0.3].
+    pub search_depth: f64,
+}
+
+impl Default for TouchdownConfig {
+    fn default() -> Self {
+        TouchdownConfig {
+            enabled: true,
+            force: 60.0,
+            search_speed: 0.3,
+            search_depth: 0.06,
+        }
+    }
+}
+
+/// `[compliance]`: ankle damping control (see [`crate::control::compliance`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ComplianceConfig {
+    pub enabled: bool,
+    /// Ankle torque damping `D` [N m s/rad], (0, 1e6].
+    pub ankle_damping: f64,
+    /// Time constant of the ankle angles' return to zero [s], (0, 100].
+    pub ankle_return: f64,
+    /// Largest ankle correction [rad], [0, 1].
+    pub ankle_limit: f64,
+    /// Half-extent `[x, y]` of the sole region where the desired pressure is kept [m], each
+    /// in [0, 0.2] (the sole is 0.24 by 0.14 m).
+    pub cop_margin: [f64; 2],
+}
+
+impl Default for ComplianceConfig {
+    fn default() -> Self {
+        ComplianceConfig {
+            enabled: true,
+            ankle_damping: 200.0,
+            ankle_return: 0.1,
+            ankle_limit: 0.2,
+            cop_margin: [0.08, 0.045],
+        }
+    }
+}
+
+/// `[whole_body]`: the waist position that puts the whole-body CoM on the pattern's CoM.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WholeBodyConfig {
+    /// Fixed-point iterations of the CoM solve per cycle, [0, 10].
+    pub com_iterations: usize,
+}
+
+impl Default for WholeBodyConfig {
+    fn default() -> Self {
+        WholeBodyConfig { com_iterations: 2 }
+    }
+}
+
+/// `[fall]`: the outcome of a run (SPEC section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FallConfig {
+    /// Time the robot stands under its servos before the controller starts [s], [0, 10].
+    pub settle_time: f64,
+    /// Standing time after the end of the plan that counts as having walked [s], [0, 60].
+    pub stand_after: f64,
+    /// Waist drop below its starting height above the ground that counts as a fall [m],
+    /// (0, 1].
+    pub waist_drop: f64,
+    /// Body lean that counts as a fall [rad], (0, 1.5].
+    pub lean: f64,
+}
+
+impl Default for FallConfig {
+    fn default() -> Self {
+        FallConfig {
+            settle_time: 0.3,
+            stand_after: 1.0,
+            waist_drop: 0.25,
+            lean: 0.6,
+        }
+    }
+}
+
+/// The variants compared in SPEC section 5, with identical gains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// eq. (29) feedback, stabilised inverse, reset and tau adjust (eq. 28).
+    Tau,
+    /// eq. (29) feedback through the stabilised inverse only (no reset, no eq. 28).
+    NoTau,
+    /// No feedback: the open-loop pattern.
+    OpenLoop,
+}
+
+impl Variant {
+    /// Every variant, in output order.
+    pub const ALL: [Variant; 3] = [Variant::Tau, Variant::NoTau, Variant::OpenLoop];
+
+    /// This variant's preset over `config`.
+    pub fn apply(self, mut config: WalkConfig) -> WalkConfig {
+        match self {
+            Variant::Tau => {}
+            Variant::NoTau => config.tau_adjust.enabled = false,
+            Variant::OpenLoop => {
+                config.feedback.enabled = false;
+                config.tau_adjust.enabled = false;
+            }
+        }
+        config
+    }
+
+    /// Name used in summaries and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Tau => "tau",
+            Variant::NoTau => "no-tau",
+            Variant::OpenLoop => "open-loop",
+        }
+    }
+
+    /// The variant of a name (`tau`, `no-tau`, `open-loop`).
+    pub fn from_name(name: &str) -> Option<Variant> {
+        Variant::ALL.into_iter().find(|v| v.name() == name)
+    }
+}
+
+/// A key of the configuration out of its range: `section.key` and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyError {
+    /// Dotted path of the key, e.g. `feedback.x.k1`.
+    pub key: String,
+    pub reason: String,
+}
+
+fn in_range(key: &str, value: f64, lo: f64, hi: f64, open_lo: bool) -> Result<(), KeyError> {
+    let ok = value.is_finite() && (if open_lo { value > lo } else { value >= lo }) && value <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let lo_bracket = if open_lo { '(' } else { '[' };
+        Err(KeyError {
+            key: key.to_owned(),
+            reason: format!("must be in {lo_bracket}{lo}, {hi}], got {value}"),
+        })
+    }
+}
+
+fn count_in_range(key: &str, value: usize, lo: usize, hi: usize) -> Result<(), KeyError> {
+    if (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(KeyError {
+            key: key.to_owned(),
+            reason: format!("must be in [{lo}, {hi}], got {value}"),
+        })
+    }
+}
+
+impl WalkConfig {
+    /// Checks every key against its documented range; the error names the first offending key.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let p = &self.preview;
+        in_range("preview.g", p.g, 0.0, 100.0, true)?;
+        in_range("preview.zc", p.zc, 0.0, 10.0, true)?;
+        in_range("preview.dt", p.dt, 1e-4, 0.1, false)?;
+        in_range("preview.q", p.q, 0.0, 1e12, true)?;
+        in_range("preview.r", p.r, 0.0, 1e12, true)?;
+        count_in_range("preview.horizon", p.horizon, 1, MAX_HORIZON)?;
+        let g = &self.plan;
+        count_in_range("plan.steps", g.steps, 1, MAX_STEPS)?;
+        in_range("plan.step_length", g.step_length, 0.0, 1.0, true)?;
+        in_range("plan.step_width", g.step_width, 0.1, 0.5, false)?;
+        in_range("plan.single_support", g.single_support, 0.1, 10.0, false)?;
+        in_range("plan.double_support", g.double_support, 0.01, 10.0, false)?;
+        in_range("plan.start", g.start, g.double_support, 10.0, false)?;
+        for (axis, gains) in [("x", &self.feedback.x), ("y", &self.feedback.y)] {
+            for (name, k) in [("k1", gains.k1), ("k2", gains.k2), ("k3", gains.k3)] {
+                in_range(&format!("feedback.{axis}.{name}"), k, -10.0, 10.0, false)?;
+            }
+        }
+        for (i, pole) in self.inverse.poles.iter().enumerate() {
+            if !(pole.is_finite() && pole.abs() < 1.0) {
+                return Err(KeyError {
+                    key: "inverse.poles".into(),
+                    reason: format!("pole {i} must lie inside the unit circle, got {pole}"),
+                });
+            }
+        }
+        let t = &self.tau_adjust;
+        in_range("tau_adjust.threshold", t.threshold, 0.0, 1000.0, true)?;
+        in_range(
+            "tau_adjust.window_forward",
+            t.window_forward,
+            0.0,
+            MAX_TAU_WINDOW,
+            false,
+        )?;
+        in_range(
+            "tau_adjust.window_backward",
+            t.window_backward,
+            0.0,
+            MAX_TAU_WINDOW,
+            false,
+        )?;
+        in_range("tau_adjust.feet_rejoin", t.feet_rejoin, 0.0, 10.0, true)?;
+        let f = &self.zmp_filter;
+        in_range("zmp_filter.time_constant", f.time_constant, 0.0, 1.0, true)?;
+        in_range("swing.clearance", self.swing.clearance, 0.0, 0.3, false)?;
+        let d = &self.touchdown;
+        in_range("touchdown.force", d.force, 0.0, 2000.0, true)?;
+        in_range("touchdown.search_speed", d.search_speed, 0.0, 2.0, true)?;
+        in_range("touchdown.search_depth", d.search_depth, 0.0, 0.3, false)?;
+        let c = &self.compliance;
+        in_range("compliance.ankle_damping", c.ankle_damping, 0.0, 1e6, true)?;
+        in_range("compliance.ankle_return", c.ankle_return, 0.0, 100.0, true)?;
+        in_range("compliance.ankle_limit", c.ankle_limit, 0.0, 1.0, false)?;
+        for m in c.cop_margin {
+            in_range("compliance.cop_margin", m, 0.0, 0.2, false)?;
+        }
+        count_in_range(
+            "whole_body.com_iterations",
+            self.whole_body.com_iterations,
+            0,
+            10,
+        )?;
+        let fall = &self.fall;
+        in_range("fall.settle_time", fall.settle_time, 0.0, 10.0, false)?;
+        in_range("fall.stand_after", fall.stand_after, 0.0, 60.0, false)?;
+        in_range("fall.waist_drop", fall.waist_drop, 0.0, 1.0, true)?;
+        in_range("fall.lean", fall.lean, 0.0, 1.5, true)?;
+        Ok(())
+    }
+
+    /// The inverse-system and tau-adjust settings of `zmp-core` (eq. 23, 28).
+    pub fn aux(&self) -> AuxConfig {
+        let t = &self.tau_adjust;
+        AuxConfig {
+            poles: self.inverse.poles,
+            tau_adjust: t.enabled.then_some(t.threshold),
+            tau_window: t.window_forward,
+            tau_backward: t.window_backward,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_variants_switch_only_their_sections() {
+        let c = WalkConfig::default();
+        c.validate().unwrap();
+        assert_eq!(Variant::Tau.apply(c.clone()), c);
+        let no_tau = Variant::NoTau.apply(c.clone());
+        assert!(!no_tau.tau_adjust.enabled && no_tau.feedback.enabled);
+        let open = Variant::OpenLoop.apply(c.clone());
+        assert!(!open.tau_adjust.enabled && !open.feedback.enabled);
+        assert_eq!(open.feedback.x, c.feedback.x);
+        assert_eq!(Variant::from_name("no-tau"), Some(Variant::NoTau));
+    }
+
+    #[test]
+    fn out_of_range_keys_are_named() {
+        let mut c = WalkConfig::default();
+        c.inverse.poles[2] = 7.0;
+        assert_eq!(c.validate().unwrap_err().key, "inverse.poles");
+        let mut c = WalkConfig::default();
+        c.plan.steps = MAX_STEPS + 1;
+        assert_eq!(c.validate().unwrap_err().key, "plan.steps");
+        let mut c = WalkConfig::default();
+        c.preview.q = 0.0;
+        assert_eq!(c.validate().unwrap_err().key, "preview.q");
+        let mut c = WalkConfig::default();
+        c.feedback.y.k2 = f64::NAN;
+        assert_eq!(c.validate().unwrap_err().key, "feedback.y.k2");
+    }
+}
