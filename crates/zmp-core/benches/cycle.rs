@@ -15,9 +15,13 @@ use zmp_core::{
 const UAUX_THRESHOLD: f64 = 50.0;
 
 fn tracks() -> (ReferenceTrack, ReferenceTrack) {
+    // The timing of the paper's Fig. 5, with eight steps.
     let plan = StepPlan {
+        start: 0.8,
+        single_support: 0.7,
+        double_support: 0.1,
+        step_length: 0.3,
         steps: 8,
-        ..StepPlan::fig5()
     };
     let x = ReferenceTrack::from_fn(0.005, 10.0, |t| plan.sagittal(t)).unwrap();
     let y = ReferenceTrack::from_fn(0.005, 10.0, |t| {

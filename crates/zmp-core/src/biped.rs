@@ -17,9 +17,10 @@
 //! - The feedback keeps producing `paux` after a reset, so the reset removes only the state
 //!   part of `uaux`; eq. (28) is solved for `gp(tau*) = u[k] - d1 paux[k]`, which keeps `u`
 //!   continuous when `paux` goes on (and is eq. 28 itself when `paux` stops, as offline).
-//! - Virtual time does not run backwards: the window starts at `tau`. When it holds no root,
-//!   the reset is not done (it would make `u` jump, the Fig. 10 case); the inverse system
-//!   keeps running stabilised, and the failure is counted.
+//! - `tau*` is searched in `[tau - tau_backward, tau + tau_window]` ([`AuxConfig`]); with
+//!   `tau_backward = 0` (SPEC section 3's default) virtual time never runs backwards. When the
+//!   window holds no root, the reset is not done (it would make `u` jump, the Fig. 10 case);
+//!   the inverse system keeps running stabilised, and the failure is counted.
 
 use crate::error::ZmpError;
 use crate::generator::AxisGenerator;

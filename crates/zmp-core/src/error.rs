@@ -7,27 +7,53 @@
 pub enum ZmpError {
     /// A configuration value is out of its admissible range; `name` is the field.
     #[error("invalid parameter {name}: {reason}")]
-    InvalidParameter { name: &'static str, reason: String },
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// Why it is rejected, with its value.
+        reason: String,
+    },
     /// The Riccati equation of eq. (8) could not be solved to the required accuracy.
     #[error(
         "Riccati equation not solved: relative residual {residual:e} after {iterations} iterations"
     )]
-    RiccatiNotConverged { iterations: usize, residual: f64 },
+    RiccatiNotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Relative residual reached.
+        residual: f64,
+    },
     /// The Riccati solution does not stabilise the cart-table (closed loop of eq. 10).
     #[error("closed loop A = A0 - b0 K is not stable (spectral radius {spectral_radius})")]
-    UnstableClosedLoop { spectral_radius: f64 },
+    UnstableClosedLoop {
+        /// Spectral radius of `A0 - b0 K`.
+        spectral_radius: f64,
+    },
     /// A requested pole of the stabilised inverse system (eq. 23) is not strictly inside the
     /// unit circle.
     #[error(
         "pole {index} = {pole} of the stabilised inverse system is not inside the unit circle"
     )]
-    PoleOutsideUnitCircle { index: usize, pole: f64 },
+    PoleOutsideUnitCircle {
+        /// Index of the pole in the request.
+        index: usize,
+        /// The pole.
+        pole: f64,
+    },
     /// Pole assignment for eq. (23) failed (uncontrollable pair or numerically unreliable).
     #[error("pole placement failed: {reason}")]
-    PolePlacement { reason: String },
+    PolePlacement {
+        /// What failed.
+        reason: String,
+    },
     /// A value became NaN or infinite; `what` names it and `t` is the time if known.
     #[error("non-finite value of {what}{}", t.map(|t| format!(" at t = {t}")).unwrap_or_default())]
-    NonFinite { what: &'static str, t: Option<f64> },
+    NonFinite {
+        /// The value.
+        what: &'static str,
+        /// The time, if known.
+        t: Option<f64>,
+    },
 }
 
 /// Helper: an [`ZmpError::InvalidParameter`] with a formatted reason.

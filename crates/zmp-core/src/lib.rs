@@ -17,8 +17,37 @@
 //! The per-cycle calls ([`AxisGenerator::step`], [`InverseSystem::step`], [`preview_input`],
 //! [`ReferenceTrack::value`], [`TauSearch::find`]) never allocate.
 //!
+//! A two-axis pattern with an auxiliary ZMP (see `examples/two_axis.rs` for a longer one):
+//!
+//! ```
+//! use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
+//!
+//! let params = PreviewParams::default();
+//! let gains = PreviewGains::new(&params)?;
+//! // One 0.3 m step forward at 1 s, onto the left foot at y = 0.08 m.
+//! let x = ReferenceTrack::from_fn(params.dt, 5.0, |t| if t < 1.0 { 0.0 } else { 0.3 })?;
+//! let y = ReferenceTrack::from_fn(params.dt, 5.0, |t| if t < 1.0 { 0.0 } else { 0.08 })?;
+//! let config = AuxConfig {
+//!     poles: [0.95, 0.951, 0.0],
+//!     tau_adjust: Some(3.0),
+//!     tau_window: 0.25,
+//!     tau_backward: 0.0,
+//! };
+//! let mut pattern = BipedPattern::new(gains, [x, y], [0.0, 0.0], config)?;
+//! for _ in 0..600 {
+//!     // paux from a stabiliser (eq. 29) would go here; none in this example.
+//!     let cycle = pattern.step([0.0, 0.0]);
+//!     assert!(cycle.next[0].x.is_finite());
+//! }
+//! let [sx, sy] = pattern.state();
+//! assert!((sx.x - 0.3).abs() < 0.01 && (sy.x - 0.08).abs() < 0.01);
+//! # Ok::<(), zmp_core::ZmpError>(())
+//! ```
+//!
 //! The defaults are the paper's table (`R = 1e-10`); the printed eq. (16) corresponds to
 //! `Q/R = 1e3` for its third pole (see [`PreviewParams`]).
+
+#![warn(missing_docs)]
 
 pub mod biped;
 pub mod cart;
@@ -44,3 +73,8 @@ pub use preview::PreviewGains;
 pub use reference::{ReferenceTrack, StepPlan};
 pub use transfer::TransferFunction;
 pub use virtual_time::{preview_input, TauOutcome, TauSearch};
+
+/// The README's example runs as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeExample;

@@ -20,15 +20,22 @@ pub enum AuxSignal {
     None,
     /// A constant `magnitude` (Fig. 7, 9a, 10, 12: -0.05 m on [1.0, 1.3)).
     Step {
+        /// Start of the signal [s].
         start: f64,
+        /// End of the signal (exclusive) [s].
         end: f64,
+        /// Value [m].
         magnitude: f64,
     },
     /// `amplitude * sin(frequency * t)` (Fig. 9b: 0.05 sin(50 t) on [1.0, 1.3)).
     Sine {
+        /// Start of the signal [s].
         start: f64,
+        /// End of the signal (exclusive) [s].
         end: f64,
+        /// Amplitude [m].
         amplitude: f64,
+        /// Angular frequency [rad/s].
         frequency: f64,
     },
 }
@@ -115,18 +122,26 @@ pub enum InverseMode {
     /// Plain inverse of eq. (22), unstable (Fig. 7).
     Plain,
     /// Inverse stabilised by pole assignment, eq. (23) (Fig. 9).
-    Stabilized { poles: [f64; 3] },
+    Stabilized {
+        /// Poles of `A1 + b1 Kinv`.
+        poles: [f64; 3],
+    },
     /// Plain (or stabilised, with `poles`) inverse reset by eq. (24) at the first sample
     /// `t >= reset_at` (Fig. 10).
     Reset {
+        /// Time of the reset [s].
         reset_at: f64,
+        /// Poles of the stabilised inverse before the reset (`None`: plain inverse).
         poles: Option<[f64; 3]>,
     },
     /// As [`InverseMode::Reset`], and the virtual time of the reset sample is chosen by eq. (28)
     /// so that `u` stays continuous, searched over `window` seconds (Fig. 12, 13).
     Tau {
+        /// Time of the reset [s].
         reset_at: f64,
+        /// Poles of the stabilised inverse before the reset (`None`: plain inverse).
         poles: Option<[f64; 3]>,
+        /// Forward search window for `tau*` [s].
         window: f64,
     },
 }
@@ -134,11 +149,15 @@ pub enum InverseMode {
 /// An offline run: controller parameters, the plan, its length and the auxiliary ZMP.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OfflineConfig {
+    /// Preview control parameters.
     pub params: PreviewParams,
+    /// The reference ZMP's step plan.
     pub plan: StepPlan,
     /// Simulated time [s]; samples at `k dt` for `k dt <= duration`.
     pub duration: f64,
+    /// The auxiliary ZMP.
     pub aux: AuxSignal,
+    /// How the auxiliary ZMP is realised.
     pub inverse: InverseMode,
 }
 
@@ -166,6 +185,7 @@ pub struct Sample {
 /// Samples and summary numbers of an offline run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OfflineRun {
+    /// One sample per control period.
     pub samples: Vec<Sample>,
     /// End of the plan's last double support.
     pub planned_finish_time: f64,

@@ -22,17 +22,6 @@ pub struct StepPlan {
 }
 
 impl StepPlan {
-    /// The plan of Fig. 5: two 0.3 m steps from 0.8 s, 0.7 s single and 0.1 s double support.
-    pub fn fig5() -> Self {
-        Self {
-            start: 0.8,
-            single_support: 0.7,
-            double_support: 0.1,
-            step_length: 0.3,
-            steps: 2,
-        }
-    }
-
     /// Reference ZMP `pref(t)` of the plan.
     pub fn sagittal(&self, t: f64) -> f64 {
         let period = self.single_support + self.double_support;

@@ -1,8 +1,10 @@
 //! The per-cycle calls allocate nothing (counted by a global allocator in this test binary).
 
+mod common;
+
 use zmp_core::{
     preview_input, AxisGenerator, BipedPattern, CartState, InverseSystem, PreviewGains,
-    PreviewParams, ReferenceTrack, StepPlan, TauSearch,
+    PreviewParams, ReferenceTrack, TauSearch,
 };
 
 // dhat's counting allocator (no `unsafe` of ours); one test per binary, as dhat requires.
@@ -12,7 +14,7 @@ static ALLOC: dhat::Alloc = dhat::Alloc;
 #[test]
 fn control_cycle_calls_do_not_allocate() {
     let gains = PreviewGains::new(&PreviewParams::default()).unwrap();
-    let plan = StepPlan::fig5();
+    let plan = common::fig5_plan();
     let track = ReferenceTrack::from_fn(0.005, 6.0, |t| plan.sagittal(t)).unwrap();
     let mut gen = AxisGenerator::new(&gains, CartState::default());
     let mut inv = InverseSystem::stabilized(&gains, [0.95, 0.951, 0.0]).unwrap();

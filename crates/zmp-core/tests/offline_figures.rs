@@ -1,13 +1,15 @@
 //! Offline runs of the paper's figures (Fig. 5, 7, 9a, 9b, 10, 12): sanity numbers.
 
-use zmp_core::{run, AuxSignal, InverseMode, OfflineConfig, OfflineRun, PreviewParams, StepPlan};
+mod common;
+
+use zmp_core::{run, AuxSignal, InverseMode, OfflineConfig, OfflineRun, PreviewParams};
 
 const POLES: [f64; 3] = [0.95, 0.951, 0.0];
 
 fn config(aux: AuxSignal, inverse: InverseMode) -> OfflineConfig {
     OfflineConfig {
         params: PreviewParams::default(),
-        plan: StepPlan::fig5(),
+        plan: common::fig5_plan(),
         duration: 5.0,
         aux,
         inverse,

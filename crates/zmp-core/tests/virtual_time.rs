@@ -1,12 +1,12 @@
 //! Preview input gp(tau) (eq. 25) and the virtual-time search (eq. 28).
 
-use zmp_core::{
-    preview_input, PreviewGains, PreviewParams, ReferenceTrack, StepPlan, TauOutcome, TauSearch,
-};
+mod common;
+
+use zmp_core::{preview_input, PreviewGains, PreviewParams, ReferenceTrack, TauOutcome, TauSearch};
 
 fn setup() -> (PreviewGains, ReferenceTrack) {
     let gains = PreviewGains::new(&PreviewParams::default()).unwrap();
-    let plan = StepPlan::fig5();
+    let plan = common::fig5_plan();
     let track = ReferenceTrack::from_fn(0.005, 6.0, |t| plan.sagittal(t)).unwrap();
     (gains, track)
 }
