@@ -23,7 +23,7 @@
 
 pub mod file;
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{AuxConfig, PreviewParams};
 
 /// Largest number of steps of a walk.
@@ -136,6 +136,7 @@ impl FeedbackConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct InverseConfig {
     /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three).
+    #[serde(deserialize_with = "exactly")]
     pub poles: [f64; 3],
 }
 
@@ -249,6 +250,7 @@ pub struct ComplianceConfig {
     pub ankle_limit: f64,
     /// Half-extent `[x, y]` of the sole region where the desired pressure is kept [m], each
     /// in [0, 0.2] (the sole is 0.24 by 0.14 m).
+    #[serde(deserialize_with = "exactly")]
     pub cop_margin: [f64; 2],
 }
 
@@ -346,6 +348,15 @@ impl Variant {
     pub fn from_name(name: &str) -> Option<Variant> {
         Variant::ALL.into_iter().find(|v| v.name() == name)
     }
+}
+
+/// An array of exactly `N` numbers: a longer or shorter one is an error, not cut or padded.
+fn exactly<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    let values = Vec::<f64>::deserialize(d)?;
+    let len = values.len();
+    values.try_into().map_err(|_| {
+        serde::de::Error::invalid_length(len, &format!("exactly {N} numbers").as_str())
+    })
 }
 
 /// A key of the configuration out of its range: `section.key` and why.

@@ -1,0 +1,230 @@
+//! The walk configuration on the command line: `sim config`, `--config FILE`, `--set`, the
+//! configuration and its hash in the summary, and a copied binary that runs without the source
+//! tree (the model and the paper's scenarios are built in).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const DEFAULT_TOML: &str = include_str!("../configs/walk/default.toml");
+
+fn run(bin: &Path, dir: &Path, args: &[&str]) -> Output {
+    // A freshly copied binary can be "busy" for a moment while a process that another test
+    // thread forked still holds the copy's write descriptor (until it execs).
+    for _ in 0..50 {
+        match Command::new(bin).args(args).current_dir(dir).output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                std::thread::sleep(std::time::Duration::from_millis(20))
+            }
+            other => return other.expect("run sim"),
+        }
+    }
+    panic!("{} stayed busy", bin.display())
+}
+
+fn sim(dir: &Path, args: &[&str]) -> Output {
+    run(Path::new(env!("CARGO_BIN_EXE_sim")), dir, args)
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// Exit status 2, one `error: ...` line on stderr containing `needle`, nothing on stdout.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(out.stdout.is_empty(), "stdout: {}", text(&out.stdout));
+    assert_eq!(err.lines().count(), 1, "one line expected: {err}");
+    assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
+}
+
+/// The TOML that `sim config ARGS` prints, parsed.
+fn effective(dir: &Path, args: &[&str]) -> toml::Table {
+    let mut all = vec!["config"];
+    all.extend_from_slice(args);
+    let out = sim(dir, &all);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    toml::from_str(&text(&out.stdout)).expect("sim config prints TOML")
+}
+
+fn key<'a>(table: &'a toml::Table, path: &str) -> &'a toml::Value {
+    let mut parts = path.split('.');
+    let mut value = &table[parts.next().unwrap()];
+    for p in parts {
+        value = &value[p];
+    }
+    value
+}
+
+#[test]
+fn sim_config_prints_the_shipped_defaults_and_applies_overrides_and_variants() {
+    let dir = tempfile::tempdir().unwrap();
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    assert_eq!(effective(dir.path(), &[]), defaults);
+    let changed = effective(
+        dir.path(),
+        &[
+            "--set",
+            "feedback.y.k3=0.1",
+            "--set",
+            "inverse.poles=[0.9, 0.91, 0]",
+        ],
+    );
+    assert_eq!(key(&changed, "feedback.y.k3").as_float(), Some(0.1));
+    assert_eq!(key(&changed, "feedback.x.k3").as_float(), Some(0.0));
+    let poles = key(&changed, "inverse.poles").as_array().unwrap();
+    assert_eq!(poles[1].as_float(), Some(0.91));
+    let open = effective(dir.path(), &["--no-feedback"]);
+    assert_eq!(key(&open, "feedback.enabled").as_bool(), Some(false));
+    assert_eq!(key(&open, "tau_adjust.enabled").as_bool(), Some(false));
+    let no_tau = effective(dir.path(), &["--no-tau-adjust"]);
+    assert_eq!(key(&no_tau, "feedback.enabled").as_bool(), Some(true));
+    assert_eq!(key(&no_tau, "tau_adjust.enabled").as_bool(), Some(false));
+}
+
+#[test]
+fn a_config_file_sets_keys_and_bad_files_name_key_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("mine.toml");
+    std::fs::write(&good, "[plan]\nsteps = 4\n\n[touchdown]\nenabled = false\n").unwrap();
+    let mine = effective(dir.path(), &["--config", "mine.toml"]);
+    assert_eq!(key(&mine, "plan.steps").as_integer(), Some(4));
+    assert_eq!(key(&mine, "touchdown.enabled").as_bool(), Some(false));
+    // Other keys keep their defaults; --set wins over the file.
+    assert_eq!(key(&mine, "swing.clearance").as_float(), Some(0.07));
+    let set = effective(
+        dir.path(),
+        &["--config", "mine.toml", "--set", "plan.steps=6"],
+    );
+    assert_eq!(key(&set, "plan.steps").as_integer(), Some(6));
+
+    let cases: [(&str, &str); 4] = [
+        (
+            "[plan]\nsteps = \"ten\"\n",
+            "bad.toml: [plan].steps (line 2): invalid type: string \"ten\"",
+        ),
+        (
+            "[plan]\nsteps = 4\nstep_lenght = 0.3\n",
+            "bad.toml: [plan].step_lenght (line 3): unknown field `step_lenght`",
+        ),
+        (
+            "[inverse]\npoles = [0.95, 0.951, 0.0, 7.0]\n",
+            "bad.toml: [inverse].poles (line 2): invalid length 4, expected exactly 3 numbers",
+        ),
+        (
+            "[fall]\nlean = 0.6\n[tau_adjust]\nwindow_backward = -0.1\n",
+            "bad.toml: [tau_adjust].window_backward (line 4): must be in [0, 5], got -0.1",
+        ),
+    ];
+    let bad = dir.path().join("bad.toml");
+    for (content, needle) in cases {
+        std::fs::write(&bad, content).unwrap();
+        assert_bad_input(&sim(dir.path(), &["--config", "bad.toml"]), needle);
+        // Bad configurations are refused before a walk too.
+        assert_bad_input(
+            &sim(dir.path(), &["--config", "bad.toml", "--steps", "1"]),
+            needle,
+        );
+    }
+    assert_bad_input(
+        &sim(dir.path(), &["--set", "feedback.x.k9=1"]),
+        "--set feedback.x.k9=1: unknown key \"k9\"",
+    );
+    assert_bad_input(
+        &sim(dir.path(), &["--set", "plan.steps=0"]),
+        "--set plan.steps=0: must be in [1, 1000], got 0",
+    );
+    assert_bad_input(
+        &sim(dir.path(), &["--set", "plan.steps"]),
+        "--set plan.steps",
+    );
+    assert_bad_input(
+        &sim(dir.path(), &["--config", "missing.toml"]),
+        "missing.toml",
+    );
+}
+
+#[test]
+fn the_summary_records_the_effective_configuration_and_its_hash() {
+    let dir = tempfile::tempdir().unwrap();
+    let walk = |args: &[&str], name: &str| -> serde_json::Map<String, Value> {
+        let mut all = vec!["--steps", "1", "--summary", name];
+        all.extend_from_slice(args);
+        let out = sim(dir.path(), &all);
+        assert!(out.status.code() == Some(0) || out.status.code() == Some(1));
+        let json: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join(name)).unwrap()).unwrap();
+        assert!(text(&out.stdout).contains(json["config_hash"].as_str().unwrap()));
+        json.as_object().unwrap().clone()
+    };
+    let a = walk(&[], "a.json");
+    let b = walk(&["--set", "swing.clearance=0.06"], "b.json");
+    let c = walk(&["--no-feedback"], "c.json");
+    assert_eq!(a["config"]["plan"]["steps"], 1);
+    assert_eq!(b["config"]["swing"]["clearance"], 0.06);
+    assert_eq!(c["config"]["feedback"]["enabled"], false);
+    let hashes: Vec<&str> = [&a, &b, &c]
+        .iter()
+        .map(|s| s["config_hash"].as_str().unwrap())
+        .collect();
+    assert!(hashes.iter().all(|h| h.len() == 12));
+    assert!(hashes[0] != hashes[1] && hashes[0] != hashes[2] && hashes[1] != hashes[2]);
+    // The printed configuration has the hash of the summary's.
+    let printed = sim(dir.path(), &["config", "--steps", "1"]);
+    assert!(!printed.status.success(), "sim config has no --steps");
+    let printed = sim(dir.path(), &["config", "--set", "plan.steps=1"]);
+    assert!(text(&printed.stdout).contains(hashes[0]));
+}
+
+/// A copy of the binary in a directory of its own.
+fn copied_binary(dir: &Path) -> PathBuf {
+    let bin = dir.join("sim");
+    std::fs::copy(env!("CARGO_BIN_EXE_sim"), &bin).unwrap();
+    bin
+}
+
+#[test]
+fn a_copied_binary_walks_and_draws_without_the_source_tree() {
+    let install = tempfile::tempdir().unwrap();
+    let elsewhere = tempfile::tempdir().unwrap();
+    let bin = copied_binary(install.path());
+    let out = run(
+        &bin,
+        elsewhere.path(),
+        &["--steps", "1", "--terrain", "random"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).starts_with("walked"));
+    // The paper's scenarios are built in too: `sim figures` draws them all.
+    let out = run(
+        &bin,
+        elsewhere.path(),
+        &["figures", "--out", "figs", "--steps", "1"],
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for name in [
+        "fig05.png",
+        "fig12.png",
+        "fig13.png",
+        "fig15.png",
+        "fig18.png",
+    ] {
+        assert!(elsewhere.path().join("figs").join(name).exists(), "{name}");
+    }
+    // --model: another file with the same names works, a missing one is one clear line.
+    let model = elsewhere.path().join("robot.xml");
+    std::fs::write(&model, include_str!("../models/hrp2c/hrp2c.xml")).unwrap();
+    let out = run(
+        &bin,
+        elsewhere.path(),
+        &["--steps", "1", "--model", "robot.xml"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let out = run(&bin, elsewhere.path(), &["--model", "nowhere.xml"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("nowhere.xml"), "{err}");
+}
