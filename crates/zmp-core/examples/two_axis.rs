@@ -14,7 +14,13 @@ fn main() -> Result<(), ZmpError> {
     // steps of 0.8 s (0.7 s single support on alternating feet, 0.1 s double support).
     let (start, period, steps) = (1.0, 0.8, 4);
     let step_of = |t: f64| ((t - start) / period).floor().clamp(0.0, steps as f64) as usize;
-    let x = move |t: f64| if t < start { 0.0 } else { 0.3 * step_of(t) as f64 };
+    let x = move |t: f64| {
+        if t < start {
+            0.0
+        } else {
+            0.3 * step_of(t) as f64
+        }
+    };
     let y = move |t: f64| match t < start || step_of(t) >= steps {
         true => 0.0,
         false if step_of(t) % 2 == 0 => 0.08, // left foot supports
@@ -35,7 +41,11 @@ fn main() -> Result<(), ZmpError> {
     let mut max_com_y: f64 = 0.0;
     for k in 0..1200 {
         let t = k as f64 * params.dt;
-        let paux = if (2.0..2.3).contains(&t) { [-0.03, 0.02] } else { [0.0, 0.0] };
+        let paux = if (2.0..2.3).contains(&t) {
+            [-0.03, 0.02]
+        } else {
+            [0.0, 0.0]
+        };
         let cycle = pattern.step(paux);
         max_com_y = max_com_y.max(cycle.next[1].x.abs());
         if let Some(reset) = cycle.reset.filter(|r| r.root_found) {

@@ -3,6 +3,7 @@
 //! body other than a foot touches the ground.
 
 use mujoco::Data;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::world::robot::RobotIndex;
 
@@ -113,28 +114,14 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
 /// and `atan2(z_y, z_z)` sideways. Their rates are the world-frame angular velocity about `y`
 /// and minus that about `x`.
 pub fn lean_from_imu(quat: &[f64], gyro: &[f64]) -> ([f64; 2], [f64; 2]) {
-    let (w, x, y, z) = (quat[0], quat[1], quat[2], quat[3]);
-    // Rotation matrix rows of the unit quaternion.
-    let r = [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - w * z),
-            2.0 * (x * z + w * y),
-        ],
-        [
-            2.0 * (x * y + w * z),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - w * x),
-        ],
-        [
-            2.0 * (x * z - w * y),
-            2.0 * (y * z + w * x),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ];
-    let lean = [r[0][2].atan2(r[2][2]), r[1][2].atan2(r[2][2])];
-    let omega = |row: usize| r[row][0] * gyro[0] + r[row][1] * gyro[1] + r[row][2] * gyro[2];
-    (lean, [omega(1), -omega(0)])
+    let (Some(&[w, x, y, z]), Some(&[gx, gy, gz])) = (quat.get(..4), gyro.get(..3)) else {
+        return ([0.0; 2], [0.0; 2]);
+    };
+    // MuJoCo's framequat sensor gives a unit quaternion.
+    let world_from_body = UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z));
+    let up = world_from_body * Vector3::z();
+    let omega = world_from_body * Vector3::new(gx, gy, gz);
+    ([up.x.atan2(up.z), up.y.atan2(up.z)], [omega.y, -omega.x])
 }
 
 #[cfg(test)]
