@@ -76,19 +76,27 @@ pub struct PatternArgs {
     pub out: PathBuf,
 }
 
+/// `sim sweep`: the definition of a sweep and where its files go, or `sim sweep merge`.
+///
+/// Exit status: 0 every run finished without error, 2 bad input (before any run), 3 some runs
+/// errored (their message is in runs.csv), 128 + N stopped by signal N (the files hold the runs
+/// that finished and say that they are partial).
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
     /// Plate height amplitudes in metres, comma-separated (e.g. 0,0.01,0.03). Amplitude 0 is
     /// random plates that are all at height 0.
-    #[arg(long, allow_hyphen_values = true)]
-    pub amplitudes: String,
+    #[arg(long, allow_hyphen_values = true, required = true)]
+    pub amplitudes: Option<String>,
     /// Terrain seeds as a half-open range A..B (e.g. 0..100 is seeds 0 to 99).
-    #[arg(long, allow_hyphen_values = true)]
-    pub seeds: String,
+    #[arg(long, allow_hyphen_values = true, required = true)]
+    pub seeds: Option<String>,
     /// Variants, comma-separated, from tau, no-tau, open-loop.
     #[arg(long, default_value = "tau,no-tau,open-loop")]
     pub variants: String,
-    /// Worker threads (default: all cores).
+    /// Worker threads, 1 to 256 (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
     /// Number of steps of each walk (default: `[plan].steps` of the configuration).
@@ -108,9 +116,47 @@ pub struct SweepArgs {
     /// Robot model file (see `sim --help`).
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
-    /// Output directory for runs.csv, success.csv and success.png.
+    /// Run only shard K of N (0-based): the runs whose index in the run list is K modulo N.
+    /// `auto` reads K and N from SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT (a Slurm job
+    /// array), or K from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job) and N from
+    /// --shard-count.
+    #[arg(long, value_name = "K/N|auto")]
+    pub shard: Option<String>,
+    /// N of `--shard auto`: the number of shards (required with JOB_COMPLETION_INDEX; with
+    /// Slurm it replaces SLURM_ARRAY_TASK_COUNT).
+    #[arg(long, value_name = "N", requires = "shard")]
+    pub shard_count: Option<usize>,
+    /// Skip the runs already in DIR (runs.csv, or runs.partial.csv of an interrupted sweep)
+    /// and add the others; DIR must hold the same sweep (sweep.json).
+    #[arg(long)]
+    pub resume: bool,
+    /// Output directory: runs.csv, nodes.csv, sweep.json, and without --shard success.csv
+    /// and success.png.
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
+}
+
+/// The subcommands of `sim sweep`.
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Join the output directories of the shards of one sweep (`sim sweep --shard K/N`) into
+    /// the files a single-machine `sim sweep` of the same definition writes, byte for byte.
+    Merge(MergeArgs),
+}
+
+/// `sim sweep merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The output directories of the shards.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Output directory for the merged runs.csv, nodes.csv, sweep.json, success.csv and
+    /// success.png (not one of the shard directories).
     #[arg(long)]
     pub out: PathBuf,
+    /// Merge even when runs of the sweep are missing (the files then say they are partial).
+    #[arg(long)]
+    pub allow_partial: bool,
 }
 
 #[derive(Debug, Args)]

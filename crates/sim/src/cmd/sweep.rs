@@ -1,6 +1,6 @@
 //! `sim sweep`: many closed-loop walks in parallel, one per (amplitude, configuration, seed,
 //! variant), and the success rate of each variant and configuration against the plate height
-//! amplitude (SPEC section 5).
+//! amplitude (SPEC section 5); `sim sweep merge` joins the shards of a sweep run on a cluster.
 //!
 //! Every run is the walk of `sim --terrain random --amplitude A --seed S` with the variant's
 //! preset over the configuration (`--config FILE`, then the `--set` values of this run): random
@@ -10,48 +10,75 @@
 //!
 //! `--set section.key=V1,V2,...` sweeps a key over values (commas inside `[...]` belong to one
 //! value); several `--set` make a grid, in the order given. Every value is checked before any
-//! run starts.
+//! run starts, and two values that give the same configuration are refused.
 //!
-//! The runs go to a local rayon thread pool of `--jobs` threads (all cores by default). The
-//! output is ordered by amplitude (ascending), configuration (grid order), seed (ascending) and
-//! variant (tau, no-tau, open-loop), whatever the order in which runs finish, and every run is
-//! deterministic, so the files do not depend on `--jobs`. `DIR` receives:
-//! - `runs.csv` ([`runs_header`]): one row per finished run, with a column per swept key.
+//! The run list ([`Plan`]) is ordered by amplitude (ascending), configuration (grid order), seed
+//! (ascending) and variant (tau, no-tau, open-loop); it holds at most [`MAX_RUNS`] runs. Each
+//! run has a stable id ([`RunId`]): a hash of its terrain, seed, amplitude, variant and
+//! configuration. `--shard K/N` runs only the runs whose index is K modulo N (`--shard auto`
+//! takes K and N from Slurm or Kubernetes, see [`shard`]); the shards of one sweep are joined by
+//! `sim sweep merge` ([`merge`]) into the same bytes a single-machine sweep writes.
+//!
+//! The runs go to a local rayon thread pool of `--jobs` threads (all cores by default, at most
+//! [`MAX_JOBS`]). Every run is deterministic, so the files do not depend on `--jobs`, on the
+//! machine or on the sharding. `DIR` receives (see [`files`]):
+//! - `sweep.json`: the definition of the sweep ([`Definition`]), written before any run;
+//! - `runs.partial.csv` while the sweep runs: every run as it finishes, synced to disk;
+//! - `runs.csv` (header [`runs_header`]): one row per finished run, in run-list order.
 //!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time [s]) is empty unless
 //!   the robot fell; for `error` the numbers are empty and `error` holds the message (a run that
-//!   fails does not stop the sweep).
-//! - `success.csv` ([`success_header`]): per amplitude, configuration and variant, `runs`
-//!   (finished runs without errors), `walked`, `rate = walked / runs` and its 95 % Wilson score
-//!   interval ([`wilson_interval`]); the last three are empty when `runs` is 0.
-//! - `success.png`: the rates against the amplitude, one line per variant and configuration,
-//!   with the intervals.
+//!   fails does not stop the sweep);
+//! - `nodes.csv`: per run, the host, CPU model and MuJoCo version it ran with and its wall time;
+//! - without `--shard`, `success.csv` ([`success_header`]): per amplitude, configuration and
+//!   variant, `runs` (finished runs without errors), `walked`, `rate = walked / runs` and its
+//!   95 % Wilson score interval ([`wilson_interval`]), the last three empty when `runs` is 0;
+//!   and `success.png`: the rates against the amplitude, one line per variant and
+//!   configuration, with the intervals.
 //!
-//! A signal stops starting runs; the running ones are stopped through their `stop` flag and,
-//! being unfinished, left out of the files, which hold every run that finished. Bad arguments
-//! give exit status 2 before anything runs.
+//! `--resume` keeps the runs already in `DIR` (which must hold the same sweep) and runs the
+//! others; errored runs are kept too (a run is deterministic, so it would fail again). Without
+//! `--resume`, the files of an earlier sweep in `DIR` are removed first.
+//!
+//! Before any run, the flags, the configuration and the model are checked (one walk is
+//! prepared) and `DIR` is checked writable; bad input is exit status 2. A signal (SIGINT,
+//! SIGTERM, SIGHUP) stops starting runs and stops the running ones, which are left out; the
+//! files are written with the runs that finished, `runs.csv` and `success.csv` starting with a
+//! `# partial: ...` line, and the exit status is 128 + the signal number. A sweep in which any
+//! run errored exits with [`EXIT_ERRORED`] and says how many.
 
+pub mod definition;
+pub mod files;
+pub mod merge;
+pub mod shard;
+
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::ops::Range;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::cmd::cli::{ConfigFlags, SweepArgs};
+use crate::cmd::cli::{ConfigFlags, SweepArgs, SweepCommand};
 use crate::cmd::signals;
 use crate::config::{file, Variant, WalkConfig};
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
 use crate::run::outcome::Outcome;
-use crate::run::walk::{run as run_walk, NoObserver, TerrainSpec, WalkResult, WalkSpec};
+use crate::run::walk::{prepare, run as run_walk, NoObserver, TerrainSpec, WalkResult, WalkSpec};
 use crate::world::scene::RobotModel;
 use crate::world::terrain::MAX_AMPLITUDE;
 use crate::SimError;
 
-/// Columns of `runs.csv` after the amplitude and the swept keys.
+pub use definition::{Definition, Plan, RunId, RunSpec, Shard, MAX_RUNS};
+pub use files::{csv_field, runs_header, NodeInfo, Row, RowOutcome};
+use files::{Expected, Journal};
+
+/// Columns of `runs.csv` after `run_id`, the amplitude and the swept keys.
 pub const RUNS_COLUMNS: &str = "seed,variant,outcome,fall_time,steps_completed,time_shift,\
                                 resets,max_zmp_error,error";
 
@@ -64,21 +91,18 @@ pub const Z_95: f64 = 1.959_963_984_540_054;
 /// Size of `success.png` in pixels.
 pub const PLOT_SIZE: (u32, u32) = (1100, 700);
 
+/// Largest `--jobs`.
+pub const MAX_JOBS: usize = 256;
+
+/// Exit status of a sweep (or merge) in which at least one run errored: the status of a run
+/// that could not complete.
+pub const EXIT_ERRORED: u8 = 3;
+
 /// Stack size of the worker threads: a walk keeps its controller on the stack.
 const WORKER_STACK: usize = 8 << 20;
 
 /// The variants in output order.
 const VARIANTS: [Variant; 3] = Variant::ALL;
-
-/// One run of the sweep.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunSpec {
-    pub amplitude: f64,
-    /// Index of the configuration in the grid ([`Grid::configs`]).
-    pub config: usize,
-    pub seed: u64,
-    pub variant: Variant,
-}
 
 /// The configurations of a sweep: the base configuration with every combination of the swept
 /// values, in grid order (the last `--set` varies fastest).
@@ -88,6 +112,8 @@ pub struct Grid {
     pub keys: Vec<String>,
     /// Per configuration: the values of the keys (as given) and the configuration.
     pub configs: Vec<(Vec<String>, WalkConfig)>,
+    /// Per configuration: its [`file::short_hash`], part of the run ids.
+    pub hashes: Vec<String>,
 }
 
 /// Largest number of configurations of a grid.
@@ -114,7 +140,7 @@ pub fn split_values(text: &str) -> Vec<String> {
 
 impl Grid {
     /// The grid of `base` and the `--set key=V1,V2,...` flags; every configuration is
-    /// validated, so a bad value fails before any run.
+    /// validated, and no two may be equal, so a bad value fails before any run.
     pub fn new(base: &WalkConfig, sets: &[String]) -> Result<Grid, SimError> {
         let mut keys = Vec::new();
         let mut configs = vec![(Vec::new(), base.clone())];
@@ -149,7 +175,26 @@ impl Grid {
             keys.push(key);
             configs = next;
         }
-        Ok(Grid { keys, configs })
+        let hashes = configs
+            .iter()
+            .map(|(_, c)| file::short_hash(c))
+            .collect::<Result<Vec<_>, _>>()?;
+        let grid = Grid {
+            keys,
+            configs,
+            hashes,
+        };
+        let mut first: HashMap<&str, usize> = HashMap::new();
+        for (j, hash) in grid.hashes.iter().enumerate() {
+            if let Some(&i) = first.get(hash.as_str()) {
+                return Err(SimError::Override {
+                    key: grid.label(j),
+                    reason: format!("gives the same configuration as {}", grid.label(i)),
+                });
+            }
+            first.insert(hash, j);
+        }
+        Ok(grid)
     }
 
     /// `key=value` of configuration `i`, for labels (empty without swept keys).
@@ -162,17 +207,6 @@ impl Grid {
             .join(" ")
     }
 
-    /// The swept keys as CSV columns followed by `rest`.
-    fn header(&self, rest: &str) -> String {
-        let mut h = String::from("amplitude,");
-        for k in &self.keys {
-            h.push_str(&csv_field(k));
-            h.push(',');
-        }
-        h.push_str(rest);
-        h
-    }
-
     /// The values of configuration `i` as CSV fields, each followed by a comma.
     fn fields(&self, i: usize) -> String {
         self.configs[i]
@@ -181,23 +215,30 @@ impl Grid {
             .map(|v| format!("{},", csv_field(v)))
             .collect()
     }
-}
 
-/// Header row of `runs.csv`.
-pub fn runs_header(grid: &Grid) -> String {
-    grid.header(RUNS_COLUMNS)
+    /// The id of `spec`, a run over this grid.
+    pub fn run_id(&self, spec: &RunSpec) -> RunId {
+        RunId::of(spec, &self.hashes[spec.config])
+    }
+
+    /// The ids of the runs `indices` of `plan`, mapped to their index.
+    pub fn ids(&self, plan: &Plan, indices: &[usize]) -> HashMap<RunId, usize> {
+        indices
+            .iter()
+            .map(|&i| (self.run_id(&plan.spec(i)), i))
+            .collect()
+    }
 }
 
 /// Header row of `success.csv`.
 pub fn success_header(grid: &Grid) -> String {
-    grid.header(SUCCESS_COLUMNS)
-}
-
-/// A finished run: its spec and its result, or the message of the error that stopped it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunRow {
-    pub spec: RunSpec,
-    pub result: Result<WalkResult, String>,
+    let mut h = String::from("amplitude,");
+    for k in &grid.keys {
+        h.push_str(&csv_field(k));
+        h.push(',');
+    }
+    h.push_str(SUCCESS_COLUMNS);
+    h
 }
 
 /// The Wilson score interval of a binomial proportion: `successes` out of `n` trials, normal
@@ -284,40 +325,10 @@ pub fn parse_variants(text: &str) -> Result<Vec<Variant>, SimError> {
         .collect())
 }
 
-/// Every (amplitude, configuration, seed, variant) in output order.
-pub fn specs(
-    amplitudes: &[f64],
-    configs: usize,
-    seeds: Range<u64>,
-    variants: &[Variant],
-) -> Vec<RunSpec> {
-    let mut specs = Vec::new();
-    for &amplitude in amplitudes {
-        for config in 0..configs {
-            for seed in seeds.clone() {
-                for &variant in variants {
-                    specs.push(RunSpec {
-                        amplitude,
-                        config,
-                        seed,
-                        variant,
-                    });
-                }
-            }
-        }
-    }
-    specs
-}
-
-/// One walk of the sweep: the plates of `spec` and its configuration of `grid`, with the
-/// variant applied.
-pub fn run_one(
-    spec: &RunSpec,
-    grid: &Grid,
-    model: &RobotModel,
-    stop: &AtomicBool,
-) -> Result<WalkResult, SimError> {
-    let walk = WalkSpec {
+/// The walk of `spec`: its plates and its configuration of `grid` (the variant is applied by
+/// the walk).
+pub fn walk_spec(spec: &RunSpec, grid: &Grid, model: &RobotModel) -> WalkSpec {
+    WalkSpec {
         terrain: TerrainSpec::Random {
             seed: spec.seed,
             amplitude: spec.amplitude,
@@ -325,31 +336,46 @@ pub fn run_one(
         config: grid.configs[spec.config].1.clone(),
         variant: spec.variant,
         model: model.clone(),
-    };
-    run_walk(&walk, &mut NoObserver, stop)
+    }
 }
 
-/// Runs `run` for every spec on `pool`, in parallel; returns the finished runs in the order of
-/// `specs`. Once `stop` is set no further run starts; runs that `run` reports as
-/// [`Outcome::Interrupted`] are left out. An error or a panic of `run` becomes a row with the
-/// message. `progress` advances by one per run that ends (finished or not).
-pub fn run_all<F>(
+/// One walk of the sweep ([`walk_spec`]).
+pub fn run_one(
+    spec: &RunSpec,
+    grid: &Grid,
+    model: &RobotModel,
+    stop: &AtomicBool,
+) -> Result<WalkResult, SimError> {
+    run_walk(&walk_spec(spec, grid, model), &mut NoObserver, stop)
+}
+
+/// Runs `run` for every spec on `pool`, in parallel, and hands each finished run to `finish`
+/// as it finishes (with its position in `specs`, its result and its wall time [s]); returns
+/// what `finish` made, in the order of `specs`. Once `stop` is set no further run starts; runs
+/// that `run` reports as [`Outcome::Interrupted`] are left out. An error or a panic of `run`
+/// becomes an `Err` with the message. `progress` advances by one per run that ends.
+pub fn run_all<T, F, G>(
     pool: &rayon::ThreadPool,
     specs: &[RunSpec],
     stop: &AtomicBool,
     progress: &ProgressBar,
     run: F,
-) -> Vec<RunRow>
+    finish: G,
+) -> Vec<T>
 where
+    T: Send,
     F: Fn(&RunSpec, &AtomicBool) -> Result<WalkResult, SimError> + Sync,
+    G: Fn(usize, Result<WalkResult, String>, f64) -> T + Sync,
 {
-    let rows: Vec<Option<RunRow>> = pool.install(|| {
+    let done: Vec<Option<T>> = pool.install(|| {
         specs
             .par_iter()
-            .map(|spec| {
+            .enumerate()
+            .map(|(position, spec)| {
                 if stop.load(Ordering::Relaxed) {
                     return None;
                 }
+                let wall = Instant::now();
                 let result = match catch_unwind(AssertUnwindSafe(|| run(spec, stop))) {
                     Ok(Ok(r)) if r.outcome == Outcome::Interrupted => None,
                     Ok(Ok(r)) => Some(Ok(r)),
@@ -367,14 +393,11 @@ where
                         )
                     });
                 }
-                result.map(|result| RunRow {
-                    spec: *spec,
-                    result,
-                })
+                result.map(|r| finish(position, r, wall.elapsed().as_secs_f64()))
             })
             .collect()
     });
-    rows.into_iter().flatten().collect()
+    done.into_iter().flatten().collect()
 }
 
 fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
@@ -384,50 +407,6 @@ fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
         .or_else(|| panic.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "unknown panic".into());
     format!("panicked: {text}")
-}
-
-/// A CSV field: quoted (with doubled quotes) when it holds a comma, quote or line break; line
-/// breaks become spaces.
-fn csv_field(text: &str) -> String {
-    let text = text.replace(['\n', '\r'], " ");
-    if text.contains([',', '"']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text
-    }
-}
-
-/// `runs.csv`: [`runs_header`] and one line per row. Numbers in Rust's shortest round-trip form.
-pub fn runs_csv(grid: &Grid, rows: &[RunRow]) -> String {
-    let mut csv = runs_header(grid);
-    csv.push('\n');
-    for row in rows {
-        let s = &row.spec;
-        // Writing to a String cannot fail.
-        let _ = write!(
-            csv,
-            "{},{}{},{},",
-            s.amplitude,
-            grid.fields(s.config),
-            s.seed,
-            s.variant.name()
-        );
-        let _ = match &row.result {
-            Ok(r) => {
-                let (outcome, fall_time) = match r.outcome {
-                    Outcome::Fell { time, .. } => ("fell", time.to_string()),
-                    _ => ("walked", String::new()),
-                };
-                writeln!(
-                    csv,
-                    "{outcome},{fall_time},{},{},{},{},",
-                    r.steps_completed, r.time_shift, r.resets, r.max_zmp_error
-                )
-            }
-            Err(e) => writeln!(csv, "error,,,,,,{}", csv_field(e)),
-        };
-    }
-    csv
 }
 
 /// One line of `success.csv`.
@@ -444,47 +423,44 @@ pub struct SuccessRate {
     pub rate: Option<(f64, (f64, f64))>,
 }
 
-/// The success rate of every (amplitude, configuration, variant), in that order.
-pub fn success_rates(
-    amplitudes: &[f64],
-    configs: usize,
-    variants: &[Variant],
-    rows: &[RunRow],
-) -> Vec<SuccessRate> {
-    let mut rates = Vec::new();
-    for &amplitude in amplitudes {
-        for config in 0..configs {
-            for &variant in variants {
-                let results = rows
-                    .iter()
-                    .filter(|r| {
-                        r.spec.amplitude == amplitude
-                            && r.spec.config == config
-                            && r.spec.variant == variant
-                    })
-                    .filter_map(|r| r.result.as_ref().ok());
-                let (runs, walked) = results.fold((0, 0), |(n, w), r| {
-                    (n + 1, w + usize::from(r.outcome == Outcome::Walked))
-                });
-                let rate =
-                    wilson_interval(walked, runs, Z_95).map(|ci| (walked as f64 / runs as f64, ci));
-                rates.push(SuccessRate {
-                    amplitude,
-                    config,
-                    variant,
-                    runs,
-                    walked,
-                    rate,
-                });
+/// The success rate of every (amplitude, configuration, variant) of `plan`, in that order,
+/// over the finished `rows`.
+pub fn success_rates(plan: &Plan, rows: &[Row]) -> Vec<SuccessRate> {
+    let mut counts = vec![(0usize, 0usize); plan.cells()];
+    for row in rows {
+        let (runs, walked) = &mut counts[plan.cell(row.index)];
+        match row.outcome {
+            RowOutcome::Walked => {
+                *runs += 1;
+                *walked += 1;
             }
+            RowOutcome::Fell => *runs += 1,
+            RowOutcome::Error => {}
         }
     }
-    rates
+    let nv = plan.variants.len();
+    counts
+        .into_iter()
+        .enumerate()
+        .map(|(cell, (runs, walked))| SuccessRate {
+            amplitude: plan.amplitudes[cell / (nv * plan.configs)],
+            config: (cell / nv) % plan.configs,
+            variant: plan.variants[cell % nv],
+            runs,
+            walked,
+            rate: wilson_interval(walked, runs, Z_95).map(|ci| (walked as f64 / runs as f64, ci)),
+        })
+        .collect()
 }
 
-/// `success.csv`: [`success_header`] and one line per rate.
-pub fn success_csv(grid: &Grid, rates: &[SuccessRate]) -> String {
-    let mut csv = success_header(grid);
+/// `success.csv`: the comment line `note` when given, [`success_header`] and one line per rate.
+pub fn success_csv(grid: &Grid, rates: &[SuccessRate], note: Option<&str>) -> String {
+    let mut csv = String::new();
+    if let Some(note) = note {
+        csv.push_str(note);
+        csv.push('\n');
+    }
+    csv.push_str(&success_header(grid));
     csv.push('\n');
     for r in rates {
         let _ = write!(
@@ -562,22 +538,217 @@ pub fn success_figure(
     }
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    std::fs::write(path, bytes).map_err(|source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    })
+/// The finished runs of a sweep (or of a shard) and how to write them.
+pub struct Results<'a> {
+    pub grid: &'a Grid,
+    pub plan: &'a Plan,
+    pub definition: &'a Definition,
+    /// Finished runs, in run-list order.
+    pub rows: &'a [Row],
+    /// The number of runs the files should hold (the shard's or the whole plan's).
+    pub expected: usize,
+    /// Why runs are missing, for the `# partial` line (`None` when none are).
+    pub partial: Option<String>,
 }
 
-/// Runs the command.
-pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
-    let signals = signals::install();
-    let amplitudes = parse_amplitudes(&args.amplitudes)?;
-    let seeds = parse_seeds(&args.seeds)?;
-    let variants = parse_variants(&args.variants)?;
-    if args.jobs == Some(0) {
-        return Err(SimError::flag("--jobs", "must be at least 1"));
+impl Results<'_> {
+    /// The `# partial: ...` comment line, if runs are missing.
+    fn note(&self) -> Option<String> {
+        self.partial.as_ref().map(|why| {
+            format!(
+                "# partial: {} of {} runs ({why})",
+                self.rows.len(),
+                self.expected
+            )
+        })
     }
+
+    /// The success rates (whole sweeps only, see [`Results::write`]).
+    pub fn rates(&self) -> Vec<SuccessRate> {
+        success_rates(self.plan, self.rows)
+    }
+
+    /// Writes `sweep.json`, `runs.csv`, `nodes.csv` and, unless the files are one shard's,
+    /// `success.csv` and `success.png`, each atomically; returns the rates written.
+    pub fn write(&self, out: &Path) -> Result<Vec<SuccessRate>, SimError> {
+        let note = self.note();
+        files::write_atomic(
+            &out.join(files::SWEEP_JSON),
+            self.definition.to_json()?.as_bytes(),
+        )?;
+        files::write_atomic(
+            &out.join(files::RUNS_CSV),
+            files::runs_csv(self.grid, self.rows, note.as_deref()).as_bytes(),
+        )?;
+        files::write_atomic(
+            &out.join(files::NODES_CSV),
+            files::nodes_csv(self.rows).as_bytes(),
+        )?;
+        if self.definition.shard.is_some() {
+            return Ok(Vec::new());
+        }
+        let rates = self.rates();
+        let subtitle = format!(
+            "seeds {}, {} steps{}",
+            self.definition.seeds,
+            self.definition.steps,
+            if note.is_some() { ", partial" } else { "" }
+        );
+        let png = plot::render_png(&success_figure(
+            self.grid,
+            &rates,
+            &self.plan.variants,
+            &subtitle,
+        ))
+        .map_err(|e| SimError::Plot {
+            what: files::SUCCESS_PNG.into(),
+            reason: e.to_string(),
+        })?;
+        files::write_atomic(
+            &out.join(files::SUCCESS_CSV),
+            success_csv(self.grid, &rates, note.as_deref()).as_bytes(),
+        )?;
+        files::write_atomic(&out.join(files::SUCCESS_PNG), &png)?;
+        Ok(rates)
+    }
+
+    /// Prints one line per rate on stdout.
+    pub fn print_rates(&self, rates: &[SuccessRate]) {
+        for r in rates {
+            let rate = r.rate.map_or("-".to_owned(), |(rate, (lo, hi))| {
+                format!("{rate:.3} [{lo:.3}, {hi:.3}]")
+            });
+            let label = self.grid.label(r.config);
+            println!(
+                "amplitude {} m, {}{}{}: {}/{} walked, rate {rate}",
+                r.amplitude,
+                r.variant.name(),
+                if label.is_empty() { "" } else { ", " },
+                label,
+                r.walked,
+                r.runs
+            );
+        }
+    }
+
+    /// The number of errored runs.
+    pub fn errors(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.outcome == RowOutcome::Error)
+            .count()
+    }
+
+    /// [`EXIT_ERRORED`] with a message on stderr if any run errored, else success.
+    pub fn exit_status(&self) -> ExitCode {
+        match self.errors() {
+            0 => ExitCode::SUCCESS,
+            n => {
+                eprintln!(
+                    "error: {n} of {} runs errored (outcome error in runs.csv)",
+                    self.rows.len()
+                );
+                ExitCode::from(EXIT_ERRORED)
+            }
+        }
+    }
+}
+
+/// The name of signal `status - 128`, for the partial note.
+fn signal_name(status: u8) -> String {
+    match status.saturating_sub(128) {
+        1 => "SIGHUP".into(),
+        2 => "SIGINT".into(),
+        15 => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// The runs already in `out` for `--resume`: none when `out` holds no sweep yet; an error when
+/// it holds another sweep (by `sweep.json`) or runs of another MuJoCo version.
+fn resume_rows(
+    out: &Path,
+    definition: &Definition,
+    expected: &Expected,
+    node: &NodeInfo,
+) -> Result<Vec<Row>, SimError> {
+    let Some(text) = files::read_definition_text(out)? else {
+        if [files::RUNS_CSV, files::JOURNAL]
+            .iter()
+            .any(|f| out.join(f).exists())
+        {
+            return Err(SimError::flag(
+                "--resume",
+                format!(
+                    "{} holds runs but no {}, so they cannot be matched to this sweep",
+                    out.display(),
+                    files::SWEEP_JSON
+                ),
+            ));
+        }
+        return Ok(Vec::new());
+    };
+    let previous: Definition =
+        serde_json::from_str(&text).map_err(|e| SimError::InputFile {
+            path: out.join(files::SWEEP_JSON),
+            location: "file".into(),
+            reason: e.to_string(),
+        })?;
+    let differences = previous.differences(definition);
+    if !differences.is_empty() {
+        return Err(SimError::flag(
+            "--resume",
+            format!(
+                "{} holds another sweep (its {} differ; see {})",
+                out.display(),
+                differences.join(", "),
+                files::SWEEP_JSON
+            ),
+        ));
+    }
+    let rows = files::read_rows(out, expected)?;
+    if let Some(r) = rows.iter().find(|r| r.mujoco != node.mujoco) {
+        return Err(SimError::flag(
+            "--resume",
+            format!(
+                "run {} in {} was computed with MuJoCo {}, this is MuJoCo {}",
+                r.id,
+                out.display(),
+                r.mujoco,
+                node.mujoco
+            ),
+        ));
+    }
+    Ok(rows)
+}
+
+/// `value` of a flag that clap requires (absent only with a subcommand).
+fn required<'a>(value: Option<&'a str>, flag: &str) -> Result<&'a str, SimError> {
+    value.ok_or_else(|| SimError::flag(flag, "is required"))
+}
+
+/// Runs the command (`sim sweep merge` included).
+pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
+    if let Some(SweepCommand::Merge(merge_args)) = &args.command {
+        return merge::run(merge_args);
+    }
+    let signals = signals::install();
+    let amplitudes = parse_amplitudes(required(args.amplitudes.as_deref(), "--amplitudes")?)?;
+    let seeds = parse_seeds(required(args.seeds.as_deref(), "--seeds")?)?;
+    let variants = parse_variants(&args.variants)?;
+    let out = args
+        .out
+        .as_deref()
+        .ok_or_else(|| SimError::flag("--out", "is required"))?;
+    if let Some(j) = args.jobs.filter(|&j| j == 0 || j > MAX_JOBS) {
+        return Err(SimError::flag(
+            "--jobs",
+            format!("{j} is not in 1..={MAX_JOBS}"),
+        ));
+    }
+    let shard = shard::parse(args.shard.as_deref(), args.shard_count, |name| {
+        std::env::var_os(name).map(|v| v.to_string_lossy().into_owned())
+    })?;
     let flags = ConfigFlags {
         config: args.config.clone(),
         set: Vec::new(),
@@ -585,80 +756,144 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
     };
     let base = flags.load(args.steps)?;
     let grid = Grid::new(&base, &args.set)?;
+    let plan = Plan::new(amplitudes, grid.configs.len(), seeds, variants)?;
     let model = flags.model();
-    let steps = base.plan.steps;
-    let out = &args.out;
-    std::fs::create_dir_all(out).map_err(|source| SimError::Io {
-        path: out.clone(),
-        source,
-    })?;
+    let definition = Definition::new(
+        &plan,
+        &grid,
+        definition::model_id(model == RobotModel::Embedded, &model.xml()?),
+        (file::to_toml(&base)?, base.plan.steps),
+        shard,
+    );
+    let work = plan.indices(shard);
+    let ids = grid.ids(&plan, &work);
+
+    files::check_writable(out)?;
+    // The model and the terrain of the first run are built once, so that bad input fails now.
+    if let Some(&first) = work.first() {
+        prepare(&walk_spec(&plan.spec(first), &grid, &model))?;
+    }
+    let node = NodeInfo::current();
+    let expected = Expected {
+        grid: &grid,
+        plan: &plan,
+        ids: &ids,
+    };
+    let previous = if args.resume {
+        resume_rows(out, &definition, &expected, &node)?
+    } else {
+        files::remove_outputs(out)?;
+        Vec::new()
+    };
+    files::write_atomic(
+        &out.join(files::SWEEP_JSON),
+        definition.to_json()?.as_bytes(),
+    )?;
+    let journal = Journal::start(out, &files::journal_header(&grid), &previous)?;
+
+    let mut done = vec![false; plan.len()];
+    for row in &previous {
+        done[row.index] = true;
+    }
+    let todo: Vec<usize> = work.iter().copied().filter(|&i| !done[i]).collect();
+    let todo_specs: Vec<RunSpec> = todo.iter().map(|&i| plan.spec(i)).collect();
+    if !previous.is_empty() {
+        println!(
+            "resuming: {} of {} runs already in {}, {} to run",
+            previous.len(),
+            work.len(),
+            out.display(),
+            todo.len()
+        );
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs.unwrap_or(0))
         .stack_size(WORKER_STACK)
         .build()
         .map_err(|e| SimError::Threads(e.to_string()))?;
-
-    let specs = specs(&amplitudes, grid.configs.len(), seeds.clone(), &variants);
     let progress =
-        ProgressBar::with_draw_target(Some(specs.len() as u64), ProgressDrawTarget::stderr());
+        ProgressBar::with_draw_target(Some(todo.len() as u64), ProgressDrawTarget::stderr());
     if let Ok(style) =
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
     {
         progress.set_style(style);
     }
     let stop = signals.stop_flag();
+    let journal_error: Mutex<Option<SimError>> = Mutex::new(None);
     let wall = Instant::now();
-    let rows = run_all(&pool, &specs, stop, &progress, |spec, stop| {
-        run_one(spec, &grid, &model, stop)
-    });
-    progress.finish_and_clear();
-    let interrupted = stop.load(Ordering::Relaxed) || rows.len() < specs.len();
-
-    let rates = success_rates(&amplitudes, grid.configs.len(), &variants, &rows);
-    let subtitle = format!(
-        "seeds {}..{}, {steps} steps{}",
-        seeds.start,
-        seeds.end,
-        if interrupted { ", interrupted" } else { "" }
+    let new_rows = run_all(
+        &pool,
+        &todo_specs,
+        stop,
+        &progress,
+        |spec, stop| run_one(spec, &grid, &model, stop),
+        |position, result, seconds| {
+            let spec = &todo_specs[position];
+            let row = Row::new(
+                &grid,
+                (todo[position], grid.run_id(spec), spec),
+                &result,
+                &node,
+                seconds,
+            );
+            if let Err(e) = journal.append(&row) {
+                // Without the journal an interruption would lose runs: stop the sweep.
+                stop.store(true, Ordering::SeqCst);
+                let mut first = journal_error.lock().unwrap_or_else(|p| p.into_inner());
+                first.get_or_insert(e);
+            }
+            row
+        },
     );
-    write(&out.join("runs.csv"), runs_csv(&grid, &rows).as_bytes())?;
-    write(
-        &out.join("success.csv"),
-        success_csv(&grid, &rates).as_bytes(),
-    )?;
-    match plot::render_png(&success_figure(&grid, &rates, &variants, &subtitle)) {
-        Ok(png) => write(&out.join("success.png"), &png)?,
-        Err(e) => eprintln!("success.png not written: {e}"),
+    progress.finish_and_clear();
+    if let Some(e) = journal_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
     }
+    let ran = new_rows.len();
+    let mut rows = previous;
+    rows.extend(new_rows);
+    rows.sort_by_key(|r| r.index);
+    let signal = signals.exit_status();
+    let results = Results {
+        grid: &grid,
+        plan: &plan,
+        definition: &definition,
+        rows: &rows,
+        expected: work.len(),
+        partial: (rows.len() < work.len()).then(|| {
+            format!(
+                "interrupted by {}",
+                signal.map_or("a stop".into(), signal_name)
+            )
+        }),
+    };
+    let rates = results.write(out)?;
+    journal.remove()?;
 
-    let errors = rows.iter().filter(|r| r.result.is_err()).count();
-    for r in &rates {
-        let rate = r.rate.map_or("-".to_owned(), |(rate, (lo, hi))| {
-            format!("{rate:.3} [{lo:.3}, {hi:.3}]")
-        });
-        let label = grid.label(r.config);
-        println!(
-            "amplitude {} m, {}{}{}: {}/{} walked, rate {rate}",
-            r.amplitude,
-            r.variant.name(),
-            if label.is_empty() { "" } else { ", " },
-            label,
-            r.walked,
-            r.runs
-        );
-    }
+    results.print_rates(&rates);
+    let of_what = match shard {
+        Some(s) => format!(" of shard {}/{}", s.index, s.count),
+        None => String::new(),
+    };
     println!(
-        "{} of {} runs finished ({errors} errors) in {:.1} s; wrote {}",
+        "{} of {} runs{of_what} finished ({} errors; {ran} run now in {:.1} s); wrote {}",
         rows.len(),
-        specs.len(),
+        work.len(),
+        results.errors(),
         wall.elapsed().as_secs_f64(),
         out.display()
     );
-    Ok(if interrupted {
-        eprintln!("interrupted: the files hold the runs that finished");
-        ExitCode::from(signals.exit_status().unwrap_or(130))
-    } else {
-        ExitCode::SUCCESS
+    let status = results.exit_status();
+    Ok(match signal {
+        Some(code) => {
+            eprintln!(
+                "interrupted by {}: the files hold the {} runs that finished",
+                signal_name(code),
+                rows.len()
+            );
+            ExitCode::from(code)
+        }
+        None => status,
     })
 }
 
@@ -700,6 +935,7 @@ mod tests {
             parse_amplitudes("0.03, 0,0.01,0").unwrap(),
             [0.0, 0.01, 0.03]
         );
+        assert_eq!(parse_amplitudes("-0").unwrap()[0].to_string(), "0");
         for bad in ["", "-0.01", "nan", "inf", "0.01,x"] {
             assert!(
                 matches!(parse_amplitudes(bad), Err(SimError::Flag { .. })),
@@ -760,38 +996,70 @@ mod tests {
         }
     }
 
-    #[test]
-    fn run_all_keeps_the_order_records_errors_and_tabulates() {
+    fn node() -> NodeInfo {
+        NodeInfo {
+            host: "h".into(),
+            cpu_model: "cpu, fast".into(),
+            mujoco: "222".into(),
+        }
+    }
+
+    /// Runs `plan` with [`fake`], recording the order in which runs finish.
+    fn fake_rows(plan: &Plan, grid: &Grid, stop: &AtomicBool) -> (Vec<Row>, Vec<usize>) {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(3)
             .build()
             .unwrap();
-        let specs = specs(&[0.0], 1, 0..5, &[Variant::Tau]);
+        let specs: Vec<RunSpec> = (0..plan.len()).map(|i| plan.spec(i)).collect();
+        let finished = Mutex::new(Vec::new());
+        let rows = run_all(
+            &pool,
+            &specs,
+            stop,
+            &ProgressBar::hidden(),
+            fake,
+            |i, r, s| {
+                finished.lock().unwrap().push(i);
+                Row::new(grid, (i, grid.run_id(&specs[i]), &specs[i]), &r, &node(), s)
+            },
+        );
+        (rows, finished.into_inner().unwrap())
+    }
+
+    #[test]
+    fn run_all_keeps_the_order_records_errors_and_tabulates() {
+        let plan = Plan::new(vec![0.0], 1, 0..5, vec![Variant::Tau]).unwrap();
         let grid = plain();
-        let stop = AtomicBool::new(false);
-        let rows = run_all(&pool, &specs, &stop, &ProgressBar::hidden(), fake);
+        let (rows, finished) = fake_rows(&plan, &grid, &AtomicBool::new(false));
         assert_eq!(rows.len(), 5);
-        assert!(rows.iter().zip(0..).all(|(r, s)| r.spec.seed == s));
-        let csv = runs_csv(&grid, &rows);
+        // Seed 0 finishes last, but comes first.
+        assert_eq!(finished.last(), Some(&0));
+        assert!(rows.iter().zip(0..).all(|(r, i)| r.index == i));
+        let csv = files::runs_csv(&grid, &rows, None);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines[0], runs_header(&grid));
-        assert_eq!(lines[0], format!("amplitude,{RUNS_COLUMNS}"));
-        assert_eq!(lines[1], "0,0,tau,walked,,2,-0.25,4,0.125,");
+        assert_eq!(lines[0], format!("run_id,amplitude,{RUNS_COLUMNS}"));
+        let id = |seed| grid.run_id(&plan.spec(seed));
+        assert_eq!(lines[1], format!("{},0,0,tau,walked,,2,-0.25,4,0.125,", id(0)));
         assert_eq!(
             lines[2],
-            "0,1,tau,error,,,,,,\"encoding boom: \"\"diverged\"\"\""
+            format!(
+                "{},0,1,tau,error,,,,,,\"encoding boom: \"\"diverged\"\"\"",
+                id(1)
+            )
         );
-        assert_eq!(lines[3], "0,2,tau,error,,,,,,panicked: fake panic");
-        assert_eq!(lines[4], "0,3,tau,fell,1.5,2,-0.25,4,0.125,");
+        assert_eq!(lines[3], format!("{},0,2,tau,error,,,,,,panicked: fake panic", id(2)));
+        assert_eq!(lines[4], format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,", id(3)));
+        assert!(rows[0].node.starts_with("h,\"cpu, fast\",222,"), "{}", rows[0].node);
 
         // 3 runs without error, 2 walked.
-        let rates = success_rates(&[0.0], 1, &[Variant::Tau], &rows);
+        let rates = success_rates(&plan, &rows);
         assert_eq!((rates[0].runs, rates[0].walked), (3, 2));
         let (lo, hi) = wilson_interval(2, 3, Z_95).unwrap();
         assert_eq!(
-            success_csv(&grid, &rates),
+            success_csv(&grid, &rates, Some("# partial: x")),
             format!(
-                "amplitude,{SUCCESS_COLUMNS}\n0,tau,3,2,{},{lo},{hi}\n",
+                "# partial: x\namplitude,{SUCCESS_COLUMNS}\n0,tau,3,2,{},{lo},{hi}\n",
                 2.0 / 3.0
             )
         );
@@ -801,19 +1069,68 @@ mod tests {
     }
 
     #[test]
+    fn rows_read_back_from_the_journal_and_the_final_files_are_the_same() {
+        let plan = Plan::new(vec![0.0, 0.01], 1, 0..5, vec![Variant::Tau]).unwrap();
+        let grid = plain();
+        let (rows, _) = fake_rows(&plan, &grid, &AtomicBool::new(false));
+        let ids = grid.ids(&plan, &plan.indices(None));
+        let expected = Expected {
+            grid: &grid,
+            plan: &plan,
+            ids: &ids,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        // A journal in completion order, the last line cut short by a kill.
+        let journal = Journal::start(dir.path(), &files::journal_header(&grid), &[]).unwrap();
+        for row in rows.iter().rev() {
+            journal.append(row).unwrap();
+        }
+        drop(journal);
+        let path = dir.path().join(files::JOURNAL);
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("0123456789abcdef,0.01,9,tau,wal");
+        std::fs::write(&path, &text).unwrap();
+        assert_eq!(files::read_rows(dir.path(), &expected).unwrap(), rows);
+
+        // The final files, partial note included, read back the same.
+        std::fs::remove_file(&path).unwrap();
+        let note = Some("# partial: 10 of 10 runs (test)");
+        let runs = files::runs_csv(&grid, &rows, note);
+        std::fs::write(dir.path().join(files::RUNS_CSV), &runs).unwrap();
+        std::fs::write(dir.path().join(files::NODES_CSV), files::nodes_csv(&rows)).unwrap();
+        assert_eq!(files::read_rows(dir.path(), &expected).unwrap(), rows);
+
+        // A line of another run, a changed seed or a duplicate are refused, naming the line.
+        let other = runs.replacen(",0,1,tau,", ",0,7,tau,", 1);
+        std::fs::write(dir.path().join(files::RUNS_CSV), other).unwrap();
+        let e = files::read_rows(dir.path(), &expected).unwrap_err().to_string();
+        assert!(e.contains("runs.csv: line 4: ") && e.contains("should start with"), "{e}");
+        let twice = format!("{runs}{}\n", rows[0].line);
+        std::fs::write(dir.path().join(files::RUNS_CSV), twice).unwrap();
+        let e = files::read_rows(dir.path(), &expected).unwrap_err().to_string();
+        assert!(e.contains("listed twice"), "{e}");
+        // Only the shard's ids are expected: a run of another shard is not one of them.
+        let mine = plan.indices(Some(Shard { index: 0, count: 2 }));
+        let ids = grid.ids(&plan, &mine);
+        let shard = Expected {
+            grid: &grid,
+            plan: &plan,
+            ids: &ids,
+        };
+        std::fs::write(dir.path().join(files::RUNS_CSV), &runs).unwrap();
+        let e = files::read_rows(dir.path(), &shard).unwrap_err().to_string();
+        assert!(e.contains("not a run of this sweep"), "{e}");
+    }
+
+    #[test]
     fn a_set_stop_flag_starts_nothing() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        let specs = specs(&[0.0, 0.01], 1, 0..3, &VARIANTS);
-        let stop = AtomicBool::new(true);
-        let rows = run_all(&pool, &specs, &stop, &ProgressBar::hidden(), fake);
+        let plan = Plan::new(vec![0.0, 0.01], 1, 0..3, VARIANTS.to_vec()).unwrap();
+        let (rows, _) = fake_rows(&plan, &plain(), &AtomicBool::new(true));
         assert!(rows.is_empty());
-        let rates = success_rates(&[0.0, 0.01], 1, &VARIANTS, &rows);
+        let rates = success_rates(&plan, &rows);
         assert_eq!(rates.len(), 6);
         assert!(rates.iter().all(|r| r.runs == 0 && r.rate.is_none()));
-        assert!(success_csv(&plain(), &rates)
+        assert!(success_csv(&plain(), &rates, None)
             .lines()
             .skip(1)
             .all(|l| l.ends_with(",0,0,,,")));
@@ -832,6 +1149,7 @@ mod tests {
         .unwrap();
         assert_eq!(grid.keys, ["feedback.x.k3", "inverse.poles"]);
         assert_eq!(grid.configs.len(), 4);
+        assert_eq!(grid.hashes.len(), 4);
         assert_eq!(
             grid.label(1),
             "feedback.x.k3=0 inverse.poles=[0.95,0.951,0]"
@@ -840,7 +1158,7 @@ mod tests {
         assert_eq!(grid.configs[2].1.inverse.poles, [0.9, 0.9, 0.0]);
         assert_eq!(
             runs_header(&grid),
-            format!("amplitude,feedback.x.k3,inverse.poles,{RUNS_COLUMNS}")
+            format!("run_id,amplitude,feedback.x.k3,inverse.poles,{RUNS_COLUMNS}")
         );
         assert_eq!(grid.fields(1), "0,\"[0.95,0.951,0]\",");
         // A bad value fails before anything runs, naming the key.
@@ -848,5 +1166,40 @@ mod tests {
         assert!(e.to_string().starts_with("--set feedback.x.k3=99: "), "{e}");
         let e = Grid::new(&base, &["plan.steps=1".into(), "plan.steps=2".into()]).unwrap_err();
         assert!(e.to_string().contains("already swept"), "{e}");
+        // Two values of one configuration would give two runs of one id.
+        let e = Grid::new(&base, &["feedback.x.k3=0.1,0.10".into()]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--set feedback.x.k3=0.10: gives the same configuration as feedback.x.k3=0.1"
+        );
+    }
+
+    #[test]
+    fn the_definition_lists_the_grid_and_reads_back() {
+        let base = WalkConfig::default();
+        let grid = Grid::new(
+            &base,
+            &["feedback.x.k3 = 0, 0.1".into(), "plan.steps=3,4".into()],
+        )
+        .unwrap();
+        let plan = Plan::new(vec![0.0, 0.02], 4, 0..3, VARIANTS.to_vec()).unwrap();
+        let def = Definition::new(
+            &plan,
+            &grid,
+            "built-in sha256:x".into(),
+            (file::to_toml(&base).unwrap(), base.plan.steps),
+            Some(Shard { index: 1, count: 3 }),
+        );
+        assert_eq!(def.sets, ["feedback.x.k3=0,0.1", "plan.steps=3,4"]);
+        assert_eq!(def.runs, 2 * 4 * 3 * 3);
+        let back: Definition = serde_json::from_str(&def.to_json().unwrap()).unwrap();
+        assert_eq!(back, def);
+        assert!(back.differences(&def).is_empty());
+        // The grid rebuilt from the definition has the same hashes (what merge relies on).
+        let parsed = file::parse(Path::new("sweep.json"), &def.base_config).unwrap();
+        let again = Grid::new(&parsed, &def.sets).unwrap();
+        assert_eq!(again.hashes, grid.hashes);
+        let whole = Definition { shard: None, ..def.clone() };
+        assert_eq!(whole.differences(&def), ["shard"]);
     }
 }
