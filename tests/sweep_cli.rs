@@ -1,11 +1,16 @@
 //! `sim sweep` and `sim figures` as commands: the files they write, determinism of the sweep
-//! across thread counts, and exit status 2 with one line for bad input.
+//! across thread counts, shards and their merge (byte for byte the single-machine files),
+//! `--resume`, an interrupted sweep, errored runs, and exit status 2 with one line for bad
+//! input.
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
-const RUNS_HEADER: &str = "amplitude,seed,variant,outcome,fall_time,steps_completed,time_shift,\
-                           resets,max_zmp_error,error";
+const RUNS_HEADER: &str = "run_id,amplitude,seed,variant,outcome,fall_time,steps_completed,\
+                           time_shift,resets,max_zmp_error,error";
 const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {
@@ -60,18 +65,20 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
         1 + 8,
         "2 amplitudes x 2 seeds x 2 variants:\n{runs}"
     );
-    // Ordered by amplitude, seed, variant.
+    // Ordered by amplitude, seed, variant; every run id distinct.
     let keys: Vec<(String, String, String)> = lines[1..]
         .iter()
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 10, "{l}");
-            assert!(["walked", "fell"].contains(&f[3]), "{l}");
+            assert_eq!(f.len(), 11, "{l}");
+            assert_eq!(f[0].len(), 16, "{l}");
+            assert!(["walked", "fell"].contains(&f[4]), "{l}");
             // A fall time exactly when the robot fell.
-            assert_eq!(f[3] == "fell", !f[4].is_empty(), "{l}");
-            (f[0].to_owned(), f[1].to_owned(), f[2].to_owned())
+            assert_eq!(f[4] == "fell", !f[5].is_empty(), "{l}");
+            (f[1].to_owned(), f[2].to_owned(), f[3].to_owned())
         })
         .collect();
+    assert_eq!(ids(&two).len(), 8);
     let mut expected = Vec::new();
     for a in ["0", "0.03"] {
         for s in ["0", "1"] {
@@ -111,13 +118,25 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
 fn bad_sweep_input_exits_2_with_one_line() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("never");
-    for (flag, value) in [
-        ("--seeds", "5..2"),
-        ("--seeds", "0-10"),
-        ("--amplitudes", "-0.01"),
-        ("--amplitudes", "nan"),
-        ("--seeds", "-1..3"),
-        ("--variants", "tau,fast"),
+    for (flag, value, named) in [
+        ("--seeds", "5..2", "--seeds"),
+        ("--seeds", "0-10", "--seeds"),
+        ("--amplitudes", "-0.01", "--amplitudes"),
+        ("--amplitudes", "nan", "--amplitudes"),
+        ("--seeds", "-1..3", "--seeds"),
+        ("--variants", "tau,fast", "--variants"),
+        // More than 1,000,000 runs: refused before anything is built.
+        ("--seeds", "0..1000001", "--seeds/--amplitudes/--set"),
+        ("--jobs", "0", "--jobs"),
+        ("--jobs", "257", "--jobs"),
+        ("--shard", "3/3", "--shard"),
+        ("--shard", "1", "--shard"),
+        ("--shard", "auto", "SLURM_ARRAY_TASK_ID"),
+        (
+            "--set",
+            "feedback.x.k3=0.1,0.10",
+            "--set feedback.x.k3=0.10",
+        ),
     ] {
         let mut args = vec![
             "sweep",
@@ -127,16 +146,40 @@ fn bad_sweep_input_exits_2_with_one_line() {
             "0..2",
             "--variants",
             "tau",
+            "--jobs",
+            "1",
+            "--shard",
+            "0/1",
+            "--set",
+            "feedback.x.k3=0.1",
         ];
         let i = args.iter().position(|a| *a == flag).unwrap();
         args[i + 1] = value;
-        let output = sim(&args, Some(&out));
+        let output = Command::new(env!("CARGO_BIN_EXE_sim"))
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .env_remove("JOB_COMPLETION_INDEX")
+            .output()
+            .unwrap();
         assert_eq!(output.status.code(), Some(2), "{flag} {value}");
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(stderr.lines().count(), 1, "{flag} {value}: {stderr}");
-        assert!(stderr.contains(flag), "{flag} {value}: {stderr}");
+        assert!(stderr.contains(named), "{flag} {value}: {stderr}");
         assert!(!out.exists(), "{flag} {value}: wrote output");
     }
+    // An output directory that cannot be made fails before any walk.
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let start = Instant::now();
+    let output = tiny_sweep("1", &file.join("out"));
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("a-file/out"), "{stderr}");
+    assert!(start.elapsed() < Duration::from_secs(5), "it walked first");
 }
 
 #[test]
@@ -154,4 +197,385 @@ fn figures_writes_the_eleven_pngs() {
         assert_eq!(&png[1..4], b"PNG", "{name}");
     }
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 11);
+}
+
+/// The sweep of the shard, merge, resume and interruption tests: 2 amplitudes x 3 seeds x
+/// 2 variants of 2 steps.
+const DEFINITION: [&str; 9] = [
+    "sweep",
+    "--amplitudes",
+    "0,0.03",
+    "--seeds",
+    "0..3",
+    "--variants",
+    "tau,open-loop",
+    "--steps",
+    "2",
+];
+
+/// The files a merge must reproduce byte for byte.
+const SAME_FILES: [&str; 4] = ["runs.csv", "success.csv", "success.png", "sweep.json"];
+
+fn sweep_into(extra: &[&str], out: &Path) -> Output {
+    let mut args = DEFINITION.to_vec();
+    args.extend_from_slice(extra);
+    sim(&args, Some(out))
+}
+
+fn read(path: impl AsRef<Path>) -> Vec<u8> {
+    let path = path.as_ref();
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn text(path: impl AsRef<Path>) -> String {
+    String::from_utf8(read(path)).unwrap()
+}
+
+/// The run ids of DIR/runs.csv (comment lines and header skipped).
+fn ids(dir: &Path) -> Vec<String> {
+    text(dir.join("runs.csv"))
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_owned())
+        .collect()
+}
+
+/// A fresh directory under the test target directory.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("sweep_cli")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The single-machine sweep of [`DEFINITION`] and its three shards, computed once.
+struct Reference {
+    single: PathBuf,
+    shards: [PathBuf; 3],
+}
+
+fn reference() -> &'static Reference {
+    static REFERENCE: OnceLock<Reference> = OnceLock::new();
+    REFERENCE.get_or_init(|| {
+        let root = scratch("reference");
+        let single = root.join("single");
+        assert_success(&sweep_into(&["--jobs", "2"], &single));
+        let shards = [0, 1, 2].map(|k| {
+            let dir = root.join(format!("shard-{k}"));
+            assert_success(&sweep_into(
+                &["--jobs", "2", "--shard", &format!("{k}/3")],
+                &dir,
+            ));
+            dir
+        });
+        Reference { single, shards }
+    })
+}
+
+fn merge(dirs: &[&Path], extra: &[&str], out: &Path) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
+    cmd.args(["sweep", "merge"])
+        .args(dirs)
+        .args(extra)
+        .arg("--out")
+        .arg(out);
+    cmd.output().unwrap()
+}
+
+#[test]
+fn shards_cover_every_run_once_and_merge_to_the_single_machine_files() {
+    let r = reference();
+    let all = ids(&r.single);
+    assert_eq!(all.len(), 12);
+    let mut seen = BTreeSet::new();
+    for (k, shard) in r.shards.iter().enumerate() {
+        let mine = ids(shard);
+        // Interleaved: shard k holds runs k, k + 3, ... of the list, in order.
+        let expected: Vec<String> = all.iter().skip(k).step_by(3).cloned().collect();
+        assert_eq!(mine, expected, "shard {k}");
+        for id in mine {
+            assert!(seen.insert(id), "shard {k}: a run in two shards");
+        }
+        // A shard writes no success rates of its own.
+        assert!(!shard.join("success.csv").exists());
+        assert!(!shard.join("runs.partial.csv").exists());
+    }
+    assert_eq!(seen.len(), 12);
+
+    let out = scratch("merged").join("merged");
+    // The shards in any order.
+    let output = merge(&[&r.shards[2], &r.shards[0], &r.shards[1]], &[], &out);
+    assert_success(&output);
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(out.join(f)),
+            "merged {f} differs from the single-machine sweep"
+        );
+    }
+    // nodes.csv: the same runs in the same order, with where each ran.
+    let nodes = text(out.join("nodes.csv"));
+    let mut lines = nodes.lines();
+    assert_eq!(
+        lines.next(),
+        Some("run_id,host,cpu_model,mujoco_version,wall_time_s")
+    );
+    let node_ids: Vec<&str> = lines.map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(node_ids, all);
+}
+
+#[test]
+fn merge_refuses_missing_duplicate_and_foreign_shards() {
+    let r = reference();
+    let root = scratch("refused");
+    let out = root.join("out");
+    let refused = |dirs: &[&Path], extra: &[&str], needle: &str| {
+        let output = merge(dirs, extra, &out);
+        assert_eq!(output.status.code(), Some(2), "{needle}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(needle), "{needle}: {stderr}");
+        assert!(!out.exists(), "{needle}: wrote output");
+    };
+    refused(
+        &[&r.shards[0], &r.shards[1]],
+        &[],
+        "4 of 12 runs are missing",
+    );
+    // A copy of shard 0 under another name: its runs twice.
+    let copy = root.join("copy-of-0");
+    std::fs::create_dir(&copy).unwrap();
+    for f in ["runs.csv", "nodes.csv", "sweep.json"] {
+        std::fs::copy(r.shards[0].join(f), copy.join(f)).unwrap();
+    }
+    refused(
+        &[&r.shards[0], &r.shards[1], &r.shards[2], &copy],
+        &["--allow-partial"],
+        "is in both",
+    );
+    refused(&[&r.shards[0], &r.shards[0]], &[], "given twice");
+    // Another sweep: the same flags but 3 steps.
+    let other = root.join("other");
+    let output = sim(
+        &[
+            "sweep",
+            "--amplitudes",
+            "0,0.03",
+            "--seeds",
+            "0..3",
+            "--variants",
+            "tau,open-loop",
+            "--steps",
+            "3",
+            "--shard",
+            "5/6",
+            "--set",
+            "feedback.x.k3=0",
+        ],
+        Some(&other),
+    );
+    assert_success(&output);
+    refused(
+        &[&r.shards[0], &other],
+        &["--allow-partial"],
+        "hold different sweeps",
+    );
+    // A run that was tampered with.
+    let tampered = root.join("tampered");
+    std::fs::create_dir(&tampered).unwrap();
+    for f in ["nodes.csv", "sweep.json"] {
+        std::fs::copy(r.shards[1].join(f), tampered.join(f)).unwrap();
+    }
+    let runs = text(r.shards[1].join("runs.csv")).replacen(",0,0,open-loop,", ",0,2,open-loop,", 1);
+    std::fs::write(tampered.join("runs.csv"), runs).unwrap();
+    refused(&[&r.shards[0], &tampered], &["--allow-partial"], "line 2");
+    // Not a sweep directory.
+    refused(&[&root], &[], "sweep.json");
+
+    // With --allow-partial the shards that are there are merged, and the files say so.
+    let output = merge(&[&r.shards[0], &r.shards[2]], &["--allow-partial"], &out);
+    assert_success(&output);
+    for f in ["runs.csv", "success.csv"] {
+        let t = text(out.join(f));
+        assert!(
+            t.starts_with("# partial: 8 of 12 runs (merged with --allow-partial)\n"),
+            "{f}: {t}"
+        );
+    }
+    assert_eq!(ids(&out).len(), 8);
+}
+
+#[test]
+fn resume_skips_the_finished_runs_and_completes_the_files() {
+    let r = reference();
+    let dir = scratch("resume").join("out");
+    std::fs::create_dir(&dir).unwrap();
+    for f in ["runs.csv", "nodes.csv", "sweep.json"] {
+        std::fs::copy(r.single.join(f), dir.join(f)).unwrap();
+    }
+    // Drop runs 3 and 8 of 12, as if they had never run.
+    for f in ["runs.csv", "nodes.csv"] {
+        let kept: String = text(dir.join(f))
+            .lines()
+            .enumerate()
+            .filter(|(i, _)| *i != 4 && *i != 9)
+            .map(|(_, l)| format!("{l}\n"))
+            .collect();
+        std::fs::write(dir.join(f), kept).unwrap();
+    }
+    let output = sweep_into(&["--jobs", "2", "--resume"], &dir);
+    assert_success(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("resuming: 10 of 12 runs already in") && stdout.contains("2 to run"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("2 ran now"), "{stdout}");
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(dir.join(f)),
+            "resumed {f} differs"
+        );
+    }
+    // Resuming a finished sweep runs nothing and changes nothing.
+    let output = sweep_into(&["--jobs", "2", "--resume"], &dir);
+    assert_success(&output);
+    assert!(String::from_utf8_lossy(&output.stdout).contains("0 ran now"));
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(dir.join(f)),
+            "re-resumed {f} differs"
+        );
+    }
+    // Another definition into the same directory is refused, naming what differs.
+    let output = sim(
+        &[
+            "sweep",
+            "--amplitudes",
+            "0,0.03",
+            "--seeds",
+            "0..4",
+            "--variants",
+            "tau,open-loop",
+            "--steps",
+            "2",
+            "--resume",
+        ],
+        Some(&dir),
+    );
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.starts_with("error: --resume: ") && stderr.contains("seeds"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn sigterm_keeps_the_finished_runs_marks_the_files_partial_and_exits_143() {
+    let r = reference();
+    let dir = scratch("sigterm").join("out");
+    let mut args = DEFINITION.to_vec();
+    args.extend_from_slice(&["--jobs", "1", "--out"]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(&args)
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first finished run in the journal (header + one line).
+    let journal = dir.join("runs.partial.csv");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(Instant::now() < deadline, "no run finished within 120 s");
+        assert!(child.try_wait().unwrap().is_none(), "sim sweep ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let output = child.wait_with_output().unwrap();
+    assert_eq!(output.status.code(), Some(143));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("interrupted by SIGTERM"), "{stderr}");
+
+    let finished = ids(&dir);
+    assert!((1..12).contains(&finished.len()), "{finished:?}");
+    let note = format!(
+        "# partial: {} of 12 runs (interrupted by SIGTERM)\n",
+        finished.len()
+    );
+    for f in ["runs.csv", "success.csv"] {
+        let t = text(dir.join(f));
+        assert!(t.starts_with(&note), "{f}: {t}");
+    }
+    // The finished rows are exactly the reference's rows of those runs.
+    let reference_rows = text(r.single.join("runs.csv"));
+    for line in text(dir.join("runs.csv")).lines().skip(2) {
+        assert!(reference_rows.lines().any(|l| l == line), "{line}");
+    }
+    assert!(
+        !journal.exists(),
+        "the journal is removed once the files are written"
+    );
+
+    // --resume finishes the sweep: the files of an uninterrupted one.
+    let output = sweep_into(&["--jobs", "2", "--resume"], &dir);
+    assert_success(&output);
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(dir.join(f)),
+            "{f} differs after resume"
+        );
+    }
+}
+
+#[test]
+fn errored_runs_exit_3_and_say_how_many() {
+    let root = scratch("errored");
+    // A control period that is not a multiple of the physics timestep: the configuration is
+    // valid, but the walk refuses it when it starts, so that run errors.
+    let run = |set: &str, out: &Path| {
+        sim(
+            &[
+                "sweep",
+                "--amplitudes",
+                "0.02",
+                "--seeds",
+                "0..1",
+                "--variants",
+                "tau",
+                "--steps",
+                "2",
+                "--set",
+                set,
+            ],
+            Some(out),
+        )
+    };
+    let some = root.join("some");
+    let output = run("preview.dt=0.005,0.0015", &some);
+    assert_eq!(output.status.code(), Some(3));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("error: 1 of 2 runs errored"), "{stderr}");
+    let runs = text(some.join("runs.csv"));
+    assert!(runs.lines().nth(1).unwrap().contains(",walked,"), "{runs}");
+    assert!(runs.lines().nth(2).unwrap().contains(",error,"), "{runs}");
+    assert!(runs.contains("control period"), "{runs}");
+
+    // Every run errored: not a success either, and no rate to report.
+    let all = root.join("all");
+    let output = run("preview.dt=0.0015", &all);
+    assert_eq!(output.status.code(), Some(3));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("error: 1 of 1 runs errored"), "{stderr}");
+    assert_eq!(
+        text(all.join("success.csv")).lines().nth(1),
+        Some("0.02,0.0015,tau,0,0,,,")
+    );
 }

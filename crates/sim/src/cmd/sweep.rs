@@ -569,7 +569,8 @@ impl Results<'_> {
     }
 
     /// Writes `sweep.json`, `runs.csv`, `nodes.csv` and, unless the files are one shard's,
-    /// `success.csv` and `success.png`, each atomically; returns the rates written.
+    /// `success.csv` and `success.png` (not when there is no rate to draw), each atomically;
+    /// returns the rates written.
     pub fn write(&self, out: &Path) -> Result<Vec<SuccessRate>, SimError> {
         let note = self.note();
         files::write_atomic(
@@ -599,16 +600,16 @@ impl Results<'_> {
             &rates,
             &self.plan.variants,
             &subtitle,
-        ))
-        .map_err(|e| SimError::Plot {
-            what: files::SUCCESS_PNG.into(),
-            reason: e.to_string(),
-        })?;
+        ));
         files::write_atomic(
             &out.join(files::SUCCESS_CSV),
             success_csv(self.grid, &rates, note.as_deref()).as_bytes(),
         )?;
-        files::write_atomic(&out.join(files::SUCCESS_PNG), &png)?;
+        match png {
+            Ok(png) => files::write_atomic(&out.join(files::SUCCESS_PNG), &png)?,
+            // No rate at all (every run errored or none finished): there is nothing to draw.
+            Err(e) => eprintln!("{} not written: {e}", files::SUCCESS_PNG),
+        }
         Ok(rates)
     }
 
@@ -688,12 +689,11 @@ fn resume_rows(
         }
         return Ok(Vec::new());
     };
-    let previous: Definition =
-        serde_json::from_str(&text).map_err(|e| SimError::InputFile {
-            path: out.join(files::SWEEP_JSON),
-            location: "file".into(),
-            reason: e.to_string(),
-        })?;
+    let previous: Definition = serde_json::from_str(&text).map_err(|e| SimError::InputFile {
+        path: out.join(files::SWEEP_JSON),
+        location: "file".into(),
+        reason: e.to_string(),
+    })?;
     let differences = previous.differences(definition);
     if !differences.is_empty() {
         return Err(SimError::flag(
@@ -846,7 +846,10 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
         },
     );
     progress.finish_and_clear();
-    if let Some(e) = journal_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+    if let Some(e) = journal_error
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+    {
         return Err(e);
     }
     let ran = new_rows.len();
@@ -876,7 +879,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
         None => String::new(),
     };
     println!(
-        "{} of {} runs{of_what} finished ({} errors; {ran} run now in {:.1} s); wrote {}",
+        "{} of {} runs{of_what} finished, {} errored; {ran} ran now, in {:.1} s; wrote {}",
         rows.len(),
         work.len(),
         results.errors(),
@@ -1032,15 +1035,20 @@ mod tests {
         let grid = plain();
         let (rows, finished) = fake_rows(&plan, &grid, &AtomicBool::new(false));
         assert_eq!(rows.len(), 5);
-        // Seed 0 finishes last, but comes first.
-        assert_eq!(finished.last(), Some(&0));
+        // `finish` saw every run once, in completion order; the rows are in list order.
+        let mut finished = finished;
+        finished.sort_unstable();
+        assert_eq!(finished, [0, 1, 2, 3, 4]);
         assert!(rows.iter().zip(0..).all(|(r, i)| r.index == i));
         let csv = files::runs_csv(&grid, &rows, None);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines[0], runs_header(&grid));
         assert_eq!(lines[0], format!("run_id,amplitude,{RUNS_COLUMNS}"));
         let id = |seed| grid.run_id(&plan.spec(seed));
-        assert_eq!(lines[1], format!("{},0,0,tau,walked,,2,-0.25,4,0.125,", id(0)));
+        assert_eq!(
+            lines[1],
+            format!("{},0,0,tau,walked,,2,-0.25,4,0.125,", id(0))
+        );
         assert_eq!(
             lines[2],
             format!(
@@ -1048,9 +1056,19 @@ mod tests {
                 id(1)
             )
         );
-        assert_eq!(lines[3], format!("{},0,2,tau,error,,,,,,panicked: fake panic", id(2)));
-        assert_eq!(lines[4], format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,", id(3)));
-        assert!(rows[0].node.starts_with("h,\"cpu, fast\",222,"), "{}", rows[0].node);
+        assert_eq!(
+            lines[3],
+            format!("{},0,2,tau,error,,,,,,panicked: fake panic", id(2))
+        );
+        assert_eq!(
+            lines[4],
+            format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,", id(3))
+        );
+        assert!(
+            rows[0].node.starts_with("h,\"cpu, fast\",222,"),
+            "{}",
+            rows[0].node
+        );
 
         // 3 runs without error, 2 walked.
         let rates = success_rates(&plan, &rows);
@@ -1103,11 +1121,18 @@ mod tests {
         // A line of another run, a changed seed or a duplicate are refused, naming the line.
         let other = runs.replacen(",0,1,tau,", ",0,7,tau,", 1);
         std::fs::write(dir.path().join(files::RUNS_CSV), other).unwrap();
-        let e = files::read_rows(dir.path(), &expected).unwrap_err().to_string();
-        assert!(e.contains("runs.csv: line 4: ") && e.contains("should start with"), "{e}");
+        let e = files::read_rows(dir.path(), &expected)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("runs.csv: line 4: ") && e.contains("should start with"),
+            "{e}"
+        );
         let twice = format!("{runs}{}\n", rows[0].line);
         std::fs::write(dir.path().join(files::RUNS_CSV), twice).unwrap();
-        let e = files::read_rows(dir.path(), &expected).unwrap_err().to_string();
+        let e = files::read_rows(dir.path(), &expected)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("listed twice"), "{e}");
         // Only the shard's ids are expected: a run of another shard is not one of them.
         let mine = plan.indices(Some(Shard { index: 0, count: 2 }));
@@ -1118,7 +1143,9 @@ mod tests {
             ids: &ids,
         };
         std::fs::write(dir.path().join(files::RUNS_CSV), &runs).unwrap();
-        let e = files::read_rows(dir.path(), &shard).unwrap_err().to_string();
+        let e = files::read_rows(dir.path(), &shard)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not a run of this sweep"), "{e}");
     }
 
@@ -1199,7 +1226,10 @@ mod tests {
         let parsed = file::parse(Path::new("sweep.json"), &def.base_config).unwrap();
         let again = Grid::new(&parsed, &def.sets).unwrap();
         assert_eq!(again.hashes, grid.hashes);
-        let whole = Definition { shard: None, ..def.clone() };
+        let whole = Definition {
+            shard: None,
+            ..def.clone()
+        };
         assert_eq!(whole.differences(&def), ["shard"]);
     }
 }

@@ -86,10 +86,14 @@ impl Plan {
         variants: Vec<Variant>,
     ) -> Result<Plan, SimError> {
         let seed_count = seeds.end.saturating_sub(seeds.start);
-        let runs = [amplitudes.len() as u64, configs as u64, variants.len() as u64]
-            .into_iter()
-            .try_fold(seed_count, u64::checked_mul)
-            .filter(|&n| n <= MAX_RUNS as u64);
+        let runs = [
+            amplitudes.len() as u64,
+            configs as u64,
+            variants.len() as u64,
+        ]
+        .into_iter()
+        .try_fold(seed_count, u64::checked_mul)
+        .filter(|&n| n <= MAX_RUNS as u64);
         if runs.is_none() {
             return Err(SimError::flag(
                 "--seeds/--amplitudes/--set",
@@ -298,7 +302,10 @@ impl Definition {
 pub fn model_id(built_in: bool, xml: &str) -> String {
     let digest = Sha256::digest(xml.as_bytes());
     let hex: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
-    format!("{} sha256:{hex}", if built_in { "built-in" } else { "file" })
+    format!(
+        "{} sha256:{hex}",
+        if built_in { "built-in" } else { "file" }
+    )
 }
 
 #[cfg(test)]
@@ -361,13 +368,21 @@ mod tests {
         assert!(seen.iter().all(|&n| n == 1));
         assert_eq!(p.indices(None), (0..p.len()).collect::<Vec<_>>());
         // More shards than runs: the last ones are empty.
-        assert!(p.indices(Some(Shard { index: 60, count: 61 })).is_empty());
+        assert!(p
+            .indices(Some(Shard {
+                index: 60,
+                count: 61
+            }))
+            .is_empty());
     }
 
     #[test]
     fn too_many_runs_are_refused_before_anything_is_built() {
         let e = Plan::new(vec![0.0; 10], 10, 0..10_001, vec![Variant::Tau]).unwrap_err();
-        assert!(e.to_string().starts_with("--seeds/--amplitudes/--set: "), "{e}");
+        assert!(
+            e.to_string().starts_with("--seeds/--amplitudes/--set: "),
+            "{e}"
+        );
         assert!(e.to_string().contains("1000000"), "{e}");
         let e = Plan::new(vec![0.0], 1, 0..u64::MAX, Variant::ALL.to_vec()).unwrap_err();
         assert!(e.to_string().contains("limit"), "{e}");
@@ -389,12 +404,21 @@ mod tests {
         };
         let id = RunId::of(&spec, "0123456789ab");
         // The config index is not part of the id: only what the run is.
-        assert_eq!(id, RunId::of(&RunSpec { config: 7, ..spec }, "0123456789ab"));
+        assert_eq!(
+            id,
+            RunId::of(&RunSpec { config: 7, ..spec }, "0123456789ab")
+        );
         assert_ne!(id, RunId::of(&spec, "0123456789ac"));
         assert_ne!(id, RunId::of(&RunSpec { seed: 4, ..spec }, "0123456789ab"));
         assert_ne!(
             id,
-            RunId::of(&RunSpec { amplitude: 0.03, ..spec }, "0123456789ab")
+            RunId::of(
+                &RunSpec {
+                    amplitude: 0.03,
+                    ..spec
+                },
+                "0123456789ab"
+            )
         );
         assert_ne!(
             id,
@@ -409,7 +433,13 @@ mod tests {
         let text = id.to_string();
         assert_eq!(text.len(), 16);
         assert_eq!(RunId::parse(&text), Some(id));
-        for bad in ["", "0123", "0123456789abcdeg", "0123456789ABCDEF", "+123456789abcdef"] {
+        for bad in [
+            "",
+            "0123",
+            "0123456789abcdeg",
+            "0123456789ABCDEF",
+            "+123456789abcdef",
+        ] {
             assert_eq!(RunId::parse(bad), None, "{bad}");
         }
     }

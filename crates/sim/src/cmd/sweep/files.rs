@@ -283,10 +283,9 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
 /// Writes `bytes` to `path` through a temporary file in the same directory, synced and then
 /// renamed; on failure the temporary file is removed and `path` is untouched.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    let name = path.file_name().map_or_else(
-        || "output".into(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let name = path
+        .file_name()
+        .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let result = File::create(&tmp)
         .and_then(|mut f| {
@@ -508,7 +507,9 @@ pub fn read_rows(dir: &Path, expected: &Expected) -> Result<Vec<Row>, SimError> 
     let header = runs_header(expected.grid);
     let width = header.split(',').count();
     let outcome_column = 4 + expected.grid.keys.len();
-    let mut entries: Vec<(PathBuf, usize, RunId, Vec<String>, Vec<String>)> = Vec::new();
+    // (file, line number, id, runs.csv fields, nodes.csv fields after the id)
+    type Entry = (PathBuf, usize, RunId, Vec<String>, Vec<String>);
+    let mut entries: Vec<Entry> = Vec::new();
     if journal.exists() {
         for (n, id, mut fields) in records(&journal, &journal_header(expected.grid), true)? {
             let node = fields.split_off(width);
@@ -526,7 +527,15 @@ pub fn read_rows(dir: &Path, expected: &Expected) -> Result<Vec<Row>, SimError> 
                 });
             }
         }
+        let mut listed = std::collections::HashSet::new();
         for (n, id, fields) in records(&runs, &header, false)? {
+            if !listed.insert(id) {
+                return Err(SimError::InputFile {
+                    path: runs,
+                    location: format!("line {n}"),
+                    reason: format!("run {id} is listed twice"),
+                });
+            }
             let node = nodes.remove(&id).ok_or_else(|| SimError::InputFile {
                 path: nodes_path.clone(),
                 location: "file".into(),

@@ -137,11 +137,11 @@ pub fn run(args: &MergeArgs) -> Result<ExitCode, SimError> {
     let mut rows: Vec<Row> = Vec::new();
     for (d, dir) in args.dirs.iter().enumerate() {
         if let Some(e) = args.dirs[..d].iter().find(|e| same_dir(e, dir)) {
-            return Err(merge_error(format!(
-                "{} is given twice (also as {})",
-                dir.display(),
-                e.display()
-            )));
+            return Err(merge_error(if e == dir {
+                format!("{} is given twice", dir.display())
+            } else {
+                format!("{} is given twice (also as {})", dir.display(), e.display())
+            }));
         }
         for row in files::read_rows(dir, &expected)? {
             if let Some(other) = source[row.index].replace(d) {
@@ -216,7 +216,7 @@ pub fn run(args: &MergeArgs) -> Result<ExitCode, SimError> {
     let rates = results.write(&args.out)?;
     results.print_rates(&rates);
     println!(
-        "merged {} of {} runs ({} errors) from {} directories into {}",
+        "merged {} of {} runs, {} errored, from {} directories into {}",
         rows.len(),
         plan.len(),
         results.errors(),

@@ -76,7 +76,10 @@ pub fn parse(
         (k, n, ("K", "N"))
     };
     if n == 0 {
-        return Err(error(format!("{} is 0: there must be at least one shard", names.1)));
+        return Err(error(format!(
+            "{} is 0: there must be at least one shard",
+            names.1
+        )));
     }
     if index >= n {
         return Err(error(format!(
@@ -110,7 +113,11 @@ fn auto(
                              --shard-count N)"
                         ))
                     })?;
-                    Ok((k, number(&n, SLURM_COUNT, MAX_SHARDS)?, (SLURM_ID, SLURM_COUNT)))
+                    Ok((
+                        k,
+                        number(&n, SLURM_COUNT, MAX_SHARDS)?,
+                        (SLURM_ID, SLURM_COUNT),
+                    ))
                 }
             }
         }
@@ -169,21 +176,35 @@ mod tests {
         assert_eq!(parse(Some("auto"), None, &slurm).unwrap(), shard(2, 5));
         // A re-submitted subset of the array: --shard-count gives N.
         let subset = env(&[(SLURM_ID, "7"), (SLURM_COUNT, "2")]);
-        assert_eq!(parse(Some("auto"), Some(20), &subset).unwrap(), shard(7, 20));
+        assert_eq!(
+            parse(Some("auto"), Some(20), &subset).unwrap(),
+            shard(7, 20)
+        );
         let k8s = env(&[(K8S_INDEX, "3")]);
         assert_eq!(parse(Some("auto"), Some(4), &k8s).unwrap(), shard(3, 4));
 
-        let cases: [(&[(&str, &str)], Option<usize>, &[&str]); 7] = [
+        type Vars<'a> = &'a [(&'a str, &'a str)];
+        let cases: [(Vars, Option<usize>, &[&str]); 7] = [
             (&[], None, &[SLURM_ID, K8S_INDEX]),
             (&[(K8S_INDEX, "3")], None, &[K8S_INDEX, "--shard-count"]),
             (&[(K8S_INDEX, "x")], Some(4), &[K8S_INDEX, "\"x\""]),
             (&[(K8S_INDEX, "4")], Some(4), &[K8S_INDEX, "--shard-count"]),
             (&[(SLURM_ID, "1")], None, &[SLURM_ID, SLURM_COUNT]),
-            (&[(SLURM_ID, "4"), (SLURM_COUNT, "4")], None, &[SLURM_ID, SLURM_COUNT]),
-            (&[(SLURM_ID, "1"), (K8S_INDEX, "1")], Some(2), &[SLURM_ID, K8S_INDEX]),
+            (
+                &[(SLURM_ID, "4"), (SLURM_COUNT, "4")],
+                None,
+                &[SLURM_ID, SLURM_COUNT],
+            ),
+            (
+                &[(SLURM_ID, "1"), (K8S_INDEX, "1")],
+                Some(2),
+                &[SLURM_ID, K8S_INDEX],
+            ),
         ];
         for (vars, count, names) in cases {
-            let e = parse(Some("auto"), count, env(vars)).unwrap_err().to_string();
+            let e = parse(Some("auto"), count, env(vars))
+                .unwrap_err()
+                .to_string();
             assert!(e.starts_with("--shard: "), "{vars:?}: {e}");
             for name in names {
                 assert!(e.contains(name), "{vars:?}: {e} should name {name}");
