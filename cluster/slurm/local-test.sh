@@ -16,16 +16,10 @@
 #
 # Needs (Debian 12): cluster/slurm/install-deps.sh (slurmctld slurmd slurm-client munge). Root.
 # Exit 0 with one PASS line, else non-zero with one "FAIL: reason" line (state kept for a look).
-# Environment: SHARD_MODE (below), TEST_TIMEOUT seconds for the jobs [600], KEEP_TMP=1 keeps the
-# temp dir after a pass.
+# Environment: TEST_TIMEOUT seconds for the jobs [600], KEEP_TMP=1 keeps the temp dir after a
+# pass.
 set -euo pipefail
 
-# ---------------------------------------------------------------------------------------------
-# Where the real interface plugs in. standin: sim without --shard (each task runs plain
-# `sim sweep` on its slice of the seeds, the merge concatenates runs.csv rows; only runs.csv is
-# compared). real: `sim sweep --shard auto` and `sim sweep merge` (issue 13); runs.csv,
-# success.csv and success.png are compared.
-SHARD_MODE="${SHARD_MODE:-standin}"
 # ---------------------------------------------------------------------------------------------
 # The study: 2 amplitudes x 8 seeds x 2 variants = 32 short walks, in 4 shards.
 AMPLITUDES=0.02,0.04
@@ -91,7 +85,6 @@ SIM="$(realpath -e "$1" 2>/dev/null)" || fail "sim binary $1 not found"
 for tool in munged mungekey munge unmunge slurmctld slurmd sbatch squeue scontrol scancel sinfo; do
   command -v "$tool" >/dev/null || fail "$tool not found: run cluster/slurm/install-deps.sh"
 done
-case "$SHARD_MODE" in real | standin) ;; *) fail "SHARD_MODE=$SHARD_MODE is neither real nor standin" ;; esac
 
 # ---- Temp dir (munged wants the socket's directories searchable by all: 0755).
 T="$(mktemp -d /tmp/sim-slurm-test.XXXXXX)"
@@ -176,10 +169,10 @@ for i in $(seq 1 60); do
   [ "$i" = 60 ] && fail "node $H not idle within 30 s (state: ${state:-none})"
   sleep 0.5
 done
-echo "local-test.sh: Slurm up on $H (ports $port/$((port + 1)), pids ${pids[*]}), mode $SHARD_MODE" >&2
+echo "local-test.sh: Slurm up on $H (ports $port/$((port + 1)), pids ${pids[*]})" >&2
 
 # ---- The sharded study through submit.sh (the array and the chained merge).
-ids="$(SHARD_MODE="$SHARD_MODE" SIM="$SIM" OUT="$T/out" AMPLITUDES="$AMPLITUDES" SEEDS="$SEEDS" \
+ids="$(SIM="$SIM" OUT="$T/out" AMPLITUDES="$AMPLITUDES" SEEDS="$SEEDS" \
   VARIANTS="$VARIANTS" STEPS="$STEPS" SHARDS="$SHARDS" THROTTLE="$THROTTLE" CPUS=1 \
   "$here/submit.sh" 2>"$T/log/submit.err")" || fail "submit.sh failed: $(tail -n 1 "$T/log/submit.err")"
 read -r array_id merge_id <<<"$ids"
@@ -247,17 +240,17 @@ m="$T/out/merged" r="$T/ref"
 [ -f "$m/runs.csv" ] || fail "merge wrote no $m/runs.csv"
 rows=$(($(wc -l <"$r/runs.csv") - 1))
 [ "$rows" -eq 32 ] || fail "the reference has $rows runs, not 2 amplitudes x 8 seeds x 2 variants = 32"
-cmp -s "$r/runs.csv" "$m/runs.csv" ||
-  fail "merged runs.csv differs from the single-machine sweep: $(diff "$r/runs.csv" "$m/runs.csv" | sed -n 2p)"
-compared="runs.csv"
-if [ "$SHARD_MODE" = real ]; then
-  for f in success.csv success.png; do
-    cmp -s "$r/$f" "$m/$f" || fail "merged $f differs from the single-machine sweep"
-  done
-  compared="runs.csv, success.csv, success.png"
-fi
+for f in runs.csv success.csv success.png sweep.json; do
+  cmp -s "$r/$f" "$m/$f" || fail "merged $f differs from the single-machine sim sweep: $(diff "$r/$f" "$m/$f" 2>&1 | sed -n 2p)"
+done
+# Every shard holds its interleaved slice: task K has runs K, K+N, ... of the list.
+for ((k = 0; k < SHARDS; k++)); do
+  want="$(tail -n +2 "$r/runs.csv" | awk -v k="$k" -v n="$SHARDS" '(NR - 1) % n == k')"
+  [ "$want" = "$(tail -n +2 "$T/out/shard-$k/runs.csv")" ] || fail "shard $k does not hold runs $k, $k+$SHARDS, ... of the list"
+done
+compared="runs.csv, success.csv, success.png, sweep.json"
 
 passed=1
 echo "local-test.sh: PASS: $SHARDS array tasks COMPLETED (at most $max_running running, throttle $THROTTLE)," \
   "merge after the array (afterok), merged $compared ($rows runs) identical to a single-machine" \
-  "sim sweep; mode $SHARD_MODE; $((SECONDS - start_s)) s"
+  "sim sweep; $((SECONDS - start_s)) s"

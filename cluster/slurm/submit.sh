@@ -9,7 +9,7 @@
 #   SIM         sim binary, on a filesystem the nodes see [./target/release/sim]
 #   OUT         study directory, on a shared filesystem [./sweep-out/<date-time>]
 #   AMPLITUDES [0,0.01,0.02,0.03]  SEEDS [0..100]  VARIANTS [tau,no-tau,open-loop]  STEPS [10]
-#   EXTRA_ARGS  more sweep flags, e.g. "--config study.toml --set k2=-0.06,-0.08" []
+#   EXTRA_ARGS  more sweep flags, e.g. "--config study.toml --set feedback.x.k2=-0.06,-0.08" []
 #   SHARDS      N, number of array tasks (shards) [4]
 #   THROTTLE    M, array tasks running at once (the %M of --array) [2]
 #   ARRAY       which task ids to submit [0-(N-1)]; e.g. ARRAY=3,7 RESUME=1 re-runs two failed
@@ -18,11 +18,9 @@
 #   CPUS        CPUs per task, passed to sim as --jobs [1]
 #   MERGE_ARGS  extra flags of `sim sweep merge`, e.g. --allow-partial []
 #   SBATCH_ARGS extra sbatch flags for both jobs, e.g. "--partition=long --time=12:00:00" []
-#   SHARD_MODE  real (sim has --shard and merge) | standin (plain sim sweep on seed slices) [real]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 
-SHARD_MODE="${SHARD_MODE:-real}"
 SIM="${SIM:-$PWD/target/release/sim}"
 OUT="${OUT:-$PWD/sweep-out/$(date +%Y%m%d-%H%M%S)}"
 SHARDS="${SHARDS:-4}"
@@ -40,7 +38,7 @@ SIM="$(realpath "$SIM")" || die "sim binary not found"
 mkdir -p "$OUT/logs"
 OUT="$(realpath "$OUT")"
 
-export SHARD_MODE SIM OUT SHARDS RESUME="${RESUME:-0}" \
+export SIM OUT SHARDS RESUME="${RESUME:-0}" \
   AMPLITUDES="${AMPLITUDES:-0,0.01,0.02,0.03}" SEEDS="${SEEDS:-0..100}" \
   VARIANTS="${VARIANTS:-tau,no-tau,open-loop}" STEPS="${STEPS:-10}" \
   EXTRA_ARGS="${EXTRA_ARGS:-}" MERGE_ARGS="${MERGE_ARGS:-}"
@@ -48,7 +46,7 @@ export SHARD_MODE SIM OUT SHARDS RESUME="${RESUME:-0}" \
 # The definition of the study, for the record (and for a later RESUME).
 {
   echo "# $(date -Is) submit.sh on $(hostname -s)"
-  for v in SHARD_MODE SIM OUT SHARDS THROTTLE ARRAY CPUS RESUME AMPLITUDES SEEDS VARIANTS STEPS EXTRA_ARGS MERGE_ARGS SBATCH_ARGS; do
+  for v in SIM OUT SHARDS THROTTLE ARRAY CPUS RESUME AMPLITUDES SEEDS VARIANTS STEPS EXTRA_ARGS MERGE_ARGS SBATCH_ARGS; do
     printf '%s=%q\n' "$v" "${!v}"
   done
 } >> "$OUT/submit.env"
