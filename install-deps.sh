@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # System packages the workspace needs on Debian 12 (run as root, or with sudo available).
+# slurmctld, slurmd, slurm-client and munge are for the cluster test (tests/cluster.rs runs
+# cluster/slurm/local-test.sh); python3-venv is for cluster/k8s/validate.sh, which puts the
+# PyPI package kubernetes-validate in a virtualenv.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 $SUDO apt-get update
 DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends \
   build-essential pkg-config libmujoco-dev libmujoco-samples \
-  libfontconfig1-dev libfreetype-dev fonts-dejavu-core
+  libfontconfig1-dev libfreetype-dev fonts-dejavu-core \
+  slurmctld slurmd slurm-client munge python3 python3-venv
