@@ -6,8 +6,8 @@
 #   SHARD_COUNT: "N"        passed as --shard-count, must equal `completions`
 #   SWEEP_ARGS              the sweep definition (amplitudes, seeds, variants, steps, config, set)
 #   OUT                     study directory on the shared volume (one per study)
-#   image                   an image that holds the `sim` binary at /usr/local/bin/sim and the
-#                           robot model (see cluster/README.md, "Kubernetes")
+#   image                   an image with Debian's libmujoco2.2.2 and the `sim` binary at
+#                           /usr/local/bin/sim (the model is built in; see cluster/README.md)
 #   storageClassName / size of the PVC: a ReadWriteMany class of your cluster (NFS, CephFS, ...),
 #                           since all shard pods mount it at once
 #
@@ -17,7 +17,8 @@
 # Check it offline: cluster/k8s/validate.sh
 #
 # Each pod gets JOB_COMPLETION_INDEX (0..N-1) from the Job controller; `sim sweep --shard auto
-# --shard-count N` runs that slice and writes $OUT/shard-$JOB_COMPLETION_INDEX/runs.csv.
+# --shard-count N` runs that slice and writes $OUT/shard-$JOB_COMPLETION_INDEX/ (sweep.json,
+# runs.csv, nodes.csv; runs.partial.csv holds the finished runs while it runs).
 # A failed index is retried (backoffLimitPerIndex) with --resume, which skips the runs it
 # already wrote.
 apiVersion: v1
