@@ -473,33 +473,43 @@ fn resume_skips_the_finished_runs_and_completes_the_files() {
     );
 }
 
-#[test]
-fn sigterm_keeps_the_finished_runs_marks_the_files_partial_and_exits_143() {
-    let r = reference();
-    let dir = scratch("sigterm").join("out");
+/// Starts the sweep of [`DEFINITION`] on one thread into `dir`, waits until `rows` runs are in
+/// its journal, sends it `signal` (a `kill` name) and returns its output.
+fn signal_after_rows(dir: &Path, rows: usize, signal: &str) -> Output {
     let mut args = DEFINITION.to_vec();
     args.extend_from_slice(&["--jobs", "1", "--out"]);
     let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
         .args(&args)
-        .arg(&dir)
+        .arg(dir)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait for the first finished run in the journal (header + one line).
+    // The journal: a header and one line per finished run.
     let journal = dir.join("runs.partial.csv");
     let deadline = Instant::now() + Duration::from_secs(120);
-    while std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count()) < 2 {
-        assert!(Instant::now() < deadline, "no run finished within 120 s");
+    while std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count()) < 1 + rows {
+        assert!(
+            Instant::now() < deadline,
+            "{rows} runs not finished within 120 s"
+        );
         assert!(child.try_wait().unwrap().is_none(), "sim sweep ended early");
         std::thread::sleep(Duration::from_millis(20));
     }
     let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(killed.success());
-    let output = child.wait_with_output().unwrap();
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn sigterm_keeps_the_finished_runs_marks_the_files_partial_and_exits_143() {
+    let r = reference();
+    let dir = scratch("sigterm").join("out");
+    let journal = dir.join("runs.partial.csv");
+    let output = signal_after_rows(&dir, 1, "TERM");
     assert_eq!(output.status.code(), Some(143));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("interrupted by SIGTERM"), "{stderr}");
@@ -533,6 +543,46 @@ fn sigterm_keeps_the_finished_runs_marks_the_files_partial_and_exits_143() {
             "{f} differs after resume"
         );
     }
+}
+
+#[test]
+fn after_sigkill_the_journal_holds_the_finished_runs_and_resume_completes_them() {
+    let r = reference();
+    let dir = scratch("sigkill").join("out");
+    let output = signal_after_rows(&dir, 2, "KILL");
+    assert_eq!(output.status.code(), None, "killed, so no exit status");
+    // No ordered files yet, but the journal: its rows are the reference's (with node columns).
+    assert!(!dir.join("runs.csv").exists());
+    let journal = text(dir.join("runs.partial.csv"));
+    let lines: Vec<&str> = journal.lines().collect();
+    assert!(lines.len() >= 3, "{journal}");
+    assert_eq!(
+        lines[0],
+        format!("{RUNS_HEADER},host,cpu_model,mujoco_version,wall_time_s")
+    );
+    let reference_rows = text(r.single.join("runs.csv"));
+    for line in &lines[1..] {
+        assert!(
+            reference_rows
+                .lines()
+                .any(|l| line.starts_with(&format!("{l},"))),
+            "{line}"
+        );
+    }
+    let output = sweep_into(&["--jobs", "2", "--resume"], &dir);
+    assert_success(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains(&format!("resuming: {} of 12 runs already", lines.len() - 1)),
+        "{stdout}"
+    );
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(dir.join(f)),
+            "{f} differs after resume"
+        );
+    }
+    assert!(!dir.join("runs.partial.csv").exists());
 }
 
 #[test]

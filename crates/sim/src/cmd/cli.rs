@@ -82,7 +82,14 @@ pub struct PatternArgs {
 /// errored (their message is in runs.csv), 128 + N stopped by signal N (the files hold the runs
 /// that finished and say that they are partial).
 #[derive(Debug, Args)]
-#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true,
+    after_help = "Exit status: 0 every run finished without error, 2 bad input (nothing run), 3 \
+                  some runs errored (runs.csv has their messages), 128 + N stopped by signal N \
+                  (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; the files hold the finished runs and \
+                  start with a '# partial' line)."
+)]
 pub struct SweepArgs {
     #[command(subcommand)]
     pub command: Option<SweepCommand>,
