@@ -52,9 +52,12 @@ impl RunId {
 
     /// Parses 16 lower-case hex digits.
     pub fn parse(text: &str) -> Option<RunId> {
-        let ok = text.len() == 16 && text.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'));
-        ok.then(|| u64::from_str_radix(text, 16).ok().map(RunId))
-            .flatten()
+        let hex = text.len() == 16 && text.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'));
+        if hex {
+            u64::from_str_radix(text, 16).ok().map(RunId)
+        } else {
+            None
+        }
     }
 }
 
