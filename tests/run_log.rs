@@ -1,14 +1,26 @@
-//! The MCAP run logger (`sim::log::mcap_writer`): files written from a stepped MuJoCo model read back with
-//! the `mcap` crate as the Foxglove data the logger promises (SPEC section 6).
+//! The MCAP run logger (`sim::log::mcap_writer`, `sim::log::walk_log`): files written from a
+//! stepped MuJoCo model and from real walks read back with the `mcap` crate as the Foxglove data
+//! the logger promises (SPEC section 6): Foxglove's official schemas (as published in
+//! `foxglove/schemas/`), every message valid against its channel's schema, data from t = 0, the
+//! `run` and `outcome` metadata and a final event for every outcome.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
 
 use mujoco::{Data, Model, ObjType};
 use serde_json::Value;
-use sim::log::mcap_writer::{LogEvent, RunLogger, StateRecord};
+use sha2::{Digest, Sha256};
+use sim::cmd::cli::Cli;
+use sim::log::mcap_writer::{LogEvent, LogOutputs, RunLogger, StateRecord};
+use sim::log::walk_log::WalkLog;
+use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
 use sim::world::terrain::Terrain;
 use sim::SimError;
+
+/// Cycles of the made-up runs that are "settling" (no controller, no pattern fields).
+const SETTLE_CYCLES: usize = 20;
 
 /// Physics steps per control cycle (1 ms physics, 200 cycles/s).
 const STEPS_PER_CYCLE: usize = 5;
@@ -30,6 +42,7 @@ fn record(k: usize, t: f64, data: &Data) -> StateRecord {
     let s = (k as f64 * 0.05).sin();
     StateRecord {
         t,
+        t_control: (k >= SETTLE_CYCLES).then(|| t - 0.1),
         tau: t - 0.001 * k as f64 / 10.0,
         com: c,
         com_ref: [c[0] + 0.001, c[1] - 0.001],
@@ -55,8 +68,8 @@ fn record(k: usize, t: f64, data: &Data) -> StateRecord {
     }
 }
 
-/// Simulates `cycles` control cycles from the half-sitting keyframe and logs each one (and an
-/// event every 40 cycles). Returns the last cycle's body positions and orientations and its
+/// Simulates `cycles` control cycles from the half-sitting keyframe and logs each one (the first
+/// [`SETTLE_CYCLES`] as settling, and an event every 40 cycles). Returns the last cycle's body positions and orientations and its
 /// state record.
 fn run(
     logger: &mut RunLogger,
@@ -88,7 +101,7 @@ fn run(
 
 fn write_run(path: &Path, cycles: usize) -> (Vec<[f64; 3]>, Vec<[f64; 4]>, StateRecord) {
     let model = model();
-    let mut logger = RunLogger::create(path, &model, &Terrain::flat()).unwrap();
+    let mut logger = RunLogger::create(LogOutputs::mcap(path), &model, &Terrain::flat()).unwrap();
     let out = run(&mut logger, &model, cycles);
     logger.finish().unwrap();
     out
@@ -321,7 +334,31 @@ fn log_reads_back_as_foxglove_channels() {
     let (_, state) = topics["/state"].last().unwrap();
     assert_eq!(state["com_x"].as_f64().unwrap(), last.com[0]);
     assert_eq!(state["zmp_exp_y"].as_f64().unwrap(), last.zmp_expected[1]);
-    assert_eq!(state["tau_minus_t"].as_f64().unwrap(), last.tau - last.t);
+    let t_control = last.t_control.unwrap();
+    assert_eq!(state["t_control"].as_f64().unwrap(), t_control);
+    assert_eq!(state["tau_minus_t"].as_f64().unwrap(), last.tau - t_control);
+    // While settling: the measured values only, no pattern and no footstep targets.
+    let (_, settling) = &topics["/state"][0];
+    assert!(settling["com_x"].is_f64() && settling["fz_left"].is_f64());
+    for absent in ["tau", "tau_minus_t", "t_control", "zmp_ref_x", "foothold_left_x"] {
+        assert!(settling.get(absent).is_none(), "{absent} while settling");
+    }
+    let ids = |m: &Value| -> Vec<String> {
+        m["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["id"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(
+        ids(&topics["/markers"][0].1),
+        ["com", "zmp", "support_polygon"]
+    );
+    assert_eq!(
+        ids(&topics["/markers"][SETTLE_CYCLES].1),
+        ["com", "zmp", "support_polygon", "footholds"]
+    );
     assert_eq!(state["fz_left"].as_f64().unwrap(), last.foot_fz[1]);
     assert_eq!(state["phase"].as_f64().unwrap(), f64::from(last.phase));
 
@@ -354,7 +391,8 @@ fn dropped_logger_leaves_a_complete_file() {
     let path = temp_path(&dir, "dropped.mcap");
     let model = model();
     {
-        let mut logger = RunLogger::create(&path, &model, &Terrain::flat()).unwrap();
+        let mut logger =
+            RunLogger::create(LogOutputs::mcap(&path), &model, &Terrain::flat()).unwrap();
         run(&mut logger, &model, 50);
         // dropped here without finish()
     }
@@ -388,7 +426,7 @@ fn random_terrain_plates_are_drawn_at_their_heights() {
     let path = temp_path(&dir, "terrain.mcap");
     let model = model();
     let terrain = Terrain::random(5, 0.02, 0.3, 6).unwrap();
-    RunLogger::create(&path, &model, &terrain)
+    RunLogger::create(LogOutputs::mcap(&path), &model, &terrain)
         .unwrap()
         .finish()
         .unwrap();
@@ -412,7 +450,7 @@ fn random_terrain_plates_are_drawn_at_their_heights() {
 fn unwritable_path_fails_at_create() {
     let model = model();
     let err = RunLogger::create(
-        Path::new("/nonexistent/dir/x.mcap"),
+        LogOutputs::mcap(Path::new("/nonexistent/dir/x.mcap")),
         &model,
         &Terrain::flat(),
     )
@@ -428,8 +466,8 @@ fn non_finite_state_is_an_error_and_the_file_stays_valid() {
     let model = model();
     let mut data = Data::new(&model);
     data.forward();
-    let mut logger = RunLogger::create(&path, &model, &Terrain::flat()).unwrap();
-    let good = record(0, 0.005, &data);
+    let mut logger = RunLogger::create(LogOutputs::mcap(&path), &model, &Terrain::flat()).unwrap();
+    let good = record(SETTLE_CYCLES, 0.005, &data);
     logger.log_cycle(&data, &good).unwrap();
     let bad = StateRecord {
         zmp: [f64::NAN, 0.0],
@@ -477,4 +515,398 @@ fn interrupt_flag_is_set_by_sigint() {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
     assert_eq!(signals.exit_status(), Some(130));
+}
+
+/// The directory of the vendored official Foxglove schemas.
+fn published_schemas() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../foxglove/schemas")
+}
+
+/// Checks `value` against the JSON schema `schema`, for the keywords the schemas of the log use
+/// (`type`, `properties`, `required`, `items`, `oneOf`, `const`, `minimum`, `maximum`,
+/// `contentEncoding`; `title`, `description` and `$comment` are annotations). Any other keyword
+/// is an error, so nothing is skipped unchecked, and so is a property the schema does not name.
+/// Returns the path and cause of the first mismatch.
+fn validate(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
+    let fail = |why: String| Err(format!("{path}: {why}"));
+    let Some(schema) = schema.as_object() else {
+        return fail(format!("schema is not an object: {schema}"));
+    };
+    for (keyword, arg) in schema {
+        match keyword.as_str() {
+            "title" | "description" | "$comment" => {}
+            "type" => {
+                let ok = match arg.as_str() {
+                    Some("object") => value.is_object(),
+                    Some("array") => value.is_array(),
+                    Some("string") => value.is_string(),
+                    Some("number") => value.is_number(),
+                    Some("integer") => value.is_i64() || value.is_u64(),
+                    Some("boolean") => value.is_boolean(),
+                    _ => return fail(format!("unknown type {arg}")),
+                };
+                if !ok {
+                    return fail(format!("{value} is not of type {arg}"));
+                }
+            }
+            "properties" => {
+                let (Some(props), Some(obj)) = (arg.as_object(), value.as_object()) else {
+                    continue; // "type" reports a non-object
+                };
+                for (key, v) in obj {
+                    match props.get(key) {
+                        Some(sub) => validate(sub, v, &format!("{path}.{key}"))?,
+                        None => return fail(format!("property {key} is not in the schema")),
+                    }
+                }
+            }
+            "required" => {
+                for key in arg.as_array().unwrap() {
+                    if value.get(key.as_str().unwrap()).is_none() {
+                        return fail(format!("required property {key} is missing"));
+                    }
+                }
+            }
+            "items" => {
+                for (i, v) in value.as_array().into_iter().flatten().enumerate() {
+                    validate(arg, v, &format!("{path}[{i}]"))?;
+                }
+            }
+            "oneOf" => {
+                let matching = arg
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .filter(|sub| validate(sub, value, path).is_ok())
+                    .count();
+                if matching != 1 {
+                    return fail(format!("{value} matches {matching} of oneOf"));
+                }
+            }
+            "const" => {
+                if value != arg {
+                    return fail(format!("{value} is not {arg}"));
+                }
+            }
+            "minimum" | "maximum" => {
+                let (Some(v), Some(bound)) = (value.as_f64(), arg.as_f64()) else {
+                    continue;
+                };
+                if (keyword == "minimum" && v < bound) || (keyword == "maximum" && v > bound) {
+                    return fail(format!("{v} is beyond the {keyword} {bound}"));
+                }
+            }
+            "contentEncoding" => {
+                let base64 = |c: char| c.is_ascii_alphanumeric() || "+/=".contains(c);
+                if arg != "base64" || !value.as_str().is_some_and(|s| s.chars().all(base64)) {
+                    return fail(format!("{value} is not {arg}"));
+                }
+            }
+            other => return fail(format!("unchecked schema keyword {other}")),
+        }
+    }
+    Ok(())
+}
+
+/// Checks a whole log: every Foxglove channel carries the published schema (equal as parsed
+/// JSON) and every message validates against its channel's schema. Returns the messages by
+/// topic.
+fn check_schemas_and_messages(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)>> {
+    let summary = mcap::Summary::read(bytes).unwrap().expect("file has a summary");
+    let mut schemas: BTreeMap<u16, Value> = BTreeMap::new();
+    for channel in summary.channels.values() {
+        let schema = channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        let parsed: Value = serde_json::from_slice(&schema.data).unwrap();
+        if let Some(name) = schema.name.strip_prefix("foxglove.") {
+            let file = published_schemas().join(format!("{name}.json"));
+            let published: Value =
+                serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+            assert_eq!(parsed, published, "{} differs from {}", schema.name, file.display());
+            assert_eq!(parsed["title"], schema.name.as_str());
+        }
+        schemas.insert(channel.id, parsed);
+    }
+    let mut checked = 0;
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        let value: Value = serde_json::from_slice(&msg.data).unwrap();
+        let topic = &msg.channel.topic;
+        if let Err(e) = validate(&schemas[&msg.channel.id], &value, topic) {
+            panic!("message at {} ns: {e}", msg.log_time);
+        }
+        checked += 1;
+    }
+    assert!(checked > 0);
+    messages_by_topic(bytes)
+}
+
+/// The metadata records of a log by name.
+fn metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    summary
+        .metadata_indexes
+        .iter()
+        .map(|index| {
+            let m = mcap::read::metadata(bytes, index).unwrap();
+            (m.name, m.metadata)
+        })
+        .collect()
+}
+
+#[test]
+fn foxglove_channels_carry_the_published_schemas_and_every_message_validates() {
+    // The validator itself rejects what Foxglove would not read.
+    let log_schema: Value = serde_json::from_str(
+        &std::fs::read_to_string(published_schemas().join("Log.json")).unwrap(),
+    )
+    .unwrap();
+    let good = serde_json::json!({
+        "timestamp": { "sec": 1, "nsec": 5 }, "level": 2, "message": "m", "name": "sim",
+        "file": "", "line": 0
+    });
+    assert!(validate(&log_schema, &good, "log").is_ok());
+    for (key, bad) in [
+        ("level", serde_json::json!(9)),
+        ("line", serde_json::json!(-1)),
+        ("message", serde_json::json!(3)),
+        ("extra", serde_json::json!(0)),
+    ] {
+        let mut v = good.clone();
+        v[key] = bad;
+        assert!(validate(&log_schema, &v, "log").is_err(), "{key}");
+    }
+    let mut missing = good.clone();
+    missing.as_object_mut().unwrap().remove("name");
+    assert!(validate(&log_schema, &missing, "log").is_err());
+
+    // A made-up run with every kind of message, on random plates.
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_path(&dir, "schemas.mcap");
+    let model = model();
+    let terrain = Terrain::random(2, 0.03, 0.3, 6).unwrap();
+    let mut logger = RunLogger::create(LogOutputs::mcap(&path), &model, &terrain).unwrap();
+    logger
+        .event(0.0, &LogEvent::Start { settings: "s".into() })
+        .unwrap();
+    run(&mut logger, &model, 100);
+    logger
+        .event(0.5, &LogEvent::Fall { reason: "r".into() })
+        .unwrap();
+    logger
+        .event(
+            0.5,
+            &LogEvent::End {
+                outcome: "fell",
+                summary: "x".into(),
+            },
+        )
+        .unwrap();
+    logger.finish().unwrap();
+    let topics = check_schemas_and_messages(&std::fs::read(&path).unwrap());
+    let levels: Vec<u64> = topics["/events"]
+        .iter()
+        .map(|(_, e)| e["level"].as_u64().unwrap())
+        .collect();
+    // Start INFO, phase INFO, reset WARNING, fall and end ERROR.
+    assert_eq!(levels, [2, 2, 3, 4, 4]);
+}
+
+/// Runs the `sim` binary in `dir` with `args`; returns the exit code.
+fn sim(dir: &Path, args: &[&str]) -> Option<i32> {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.stderr.is_empty(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.status.code()
+}
+
+fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64) {
+    let (time, e) = topics["/events"].last().unwrap();
+    (
+        *time,
+        e["message"].as_str().unwrap().to_owned(),
+        e["level"].as_u64().unwrap(),
+    )
+}
+
+#[test]
+fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--terrain", "random", "--seed", "1", "--steps", "2", "--mcap", "walk.mcap",
+        "--summary", "summary.json",
+    ];
+    let code = sim(dir.path(), &args);
+    let bytes = std::fs::read(dir.path().join("walk.mcap")).unwrap();
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(code, Some(0), "{summary}");
+    let topics = check_schemas_and_messages(&bytes);
+    let dt = 0.005;
+    let settle = 0.3;
+
+    // /tf, /markers and /state from t = 0, one control period apart, through the settling
+    // into the control cycles.
+    for topic in ["/tf", "/markers", "/state"] {
+        let times: Vec<u64> = topics[topic].iter().map(|(t, _)| *t).collect();
+        assert_eq!(times[0], 0, "{topic} starts at t = 0");
+        for pair in times.windows(2) {
+            assert!(pair[1].abs_diff(pair[0] + 5_000_000) <= 1, "{topic}: {pair:?}");
+        }
+    }
+    let state = &topics["/state"];
+    let control: Vec<&Value> = state
+        .iter()
+        .map(|(_, v)| v)
+        .filter(|v| v.get("tau").is_some())
+        .collect();
+    let settling = state.len() - control.len();
+    assert_eq!(settling, (settle / dt) as usize, "settling cycles");
+    let first = control[0];
+    assert!((first["t"].as_f64().unwrap() - settle).abs() < 1e-9);
+    assert_eq!(first["t_control"], 0.0);
+    assert_eq!(first["tau_minus_t"], 0.0, "tau - t counts from the start of control");
+    // The plot of tau - t ends where the summary's time shift is (within one cycle).
+    let last = control.last().unwrap();
+    let shift = summary["time_shift"].as_f64().unwrap();
+    assert!(
+        (last["tau_minus_t"].as_f64().unwrap() - shift).abs() <= dt,
+        "{} vs {shift}",
+        last["tau_minus_t"]
+    );
+    assert!(summary["resets"].as_u64().unwrap() > 0, "the walk has resets");
+
+    // The run metadata: the settings and the configuration, as the summary reports them.
+    let meta = metadata(&bytes);
+    let run = &meta["run"];
+    assert_eq!(run["terrain"], "random");
+    assert_eq!(run["seed"], "1");
+    assert_eq!(run["amplitude_m"], summary["amplitude"].to_string());
+    assert_eq!(run["variant"], "tau");
+    assert_eq!(run["steps"], "2");
+    assert_eq!(run["model"], "built-in");
+    assert_eq!(run["sim_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(run["control_start_s"], "0.3");
+    assert_eq!(run["config_hash"], summary["config_hash"].as_str().unwrap());
+    let digest = Sha256::digest(run["config"].as_bytes());
+    let hash: String = digest[..6].iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(hash, run["config_hash"], "config is the hashed TOML");
+    let config: toml::Table = run["config"].parse().unwrap();
+    assert_eq!(config["plan"]["steps"].as_integer(), Some(2));
+    // ... and the outcome.
+    let outcome = &meta["outcome"];
+    assert_eq!(outcome["outcome"], "walked");
+    assert_eq!(
+        outcome["steps_completed"],
+        summary["steps_completed"].to_string()
+    );
+    assert_eq!(outcome["sim_time_s"], summary["sim_time"].to_string());
+    assert_eq!(outcome["resets"], summary["resets"].to_string());
+
+    // /events: the settings first, the outcome last.
+    let (t0, e0) = &topics["/events"][0];
+    assert_eq!(*t0, 0);
+    assert!(
+        e0["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("run: random terrain, seed 1, amplitude 0.03 m, tau variant, 2 steps"),
+        "{e0}"
+    );
+    let (time, message, level) = last_event(&topics);
+    assert!(message.starts_with("end: walked: 2 of 2 steps"), "{message}");
+    assert_eq!(level, 2);
+    assert_eq!(time, state.last().unwrap().0);
+}
+
+#[test]
+fn a_fall_ends_the_log_with_the_fall_and_the_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    // A waist drop of 0.1 mm counts as a fall at once.
+    let args = ["--steps", "2", "--set", "fall.waist_drop=0.0001", "--mcap", "fall.mcap"];
+    assert_eq!(sim(dir.path(), &args), Some(1));
+    let bytes = std::fs::read(dir.path().join("fall.mcap")).unwrap();
+    let topics = check_schemas_and_messages(&bytes);
+    let events = &topics["/events"];
+    let fall = &events[events.len() - 2].1;
+    assert!(fall["message"].as_str().unwrap().starts_with("fall: "), "{fall}");
+    let (_, message, level) = last_event(&topics);
+    assert!(message.starts_with("end: fell: at t = "), "{message}");
+    assert_eq!(level, 4, "ERROR");
+    let outcome = &metadata(&bytes)["outcome"];
+    assert_eq!(outcome["outcome"], "fell");
+    assert_eq!(outcome["fall_reason"], "waist-dropped");
+    assert!(outcome["fall_time_s"].parse::<f64>().unwrap() >= 0.3);
+}
+
+/// Forwards to a [`WalkLog`] and fails at control cycle `fail_at`.
+struct FailingObserver {
+    log: WalkLog,
+    cycles: usize,
+    fail_at: usize,
+}
+
+impl WalkObserver for FailingObserver {
+    fn settle(&mut self, data: &Data, t: f64) -> Result<(), SimError> {
+        self.log.settle(data, t)
+    }
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
+        if self.cycles == self.fail_at {
+            return Err(SimError::Diverged { time: record.t });
+        }
+        self.cycles += 1;
+        self.log.cycle(data, record)
+    }
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+        self.log.event(t, event)
+    }
+}
+
+#[test]
+fn an_interrupted_or_failed_run_ends_the_log_with_its_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let cli = <Cli as clap::Parser>::try_parse_from(["sim", "--steps", "2"]).unwrap();
+    let walk = prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap();
+
+    // Stopped before the first control cycle: the settling is logged, then the outcome.
+    let path = temp_path(&dir, "interrupted.mcap");
+    let mut log = WalkLog::create(LogOutputs::mcap(&path), &walk).unwrap();
+    let result = walk.run(&mut log, &AtomicBool::new(true));
+    log.finish(result.as_ref()).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let topics = check_schemas_and_messages(&bytes);
+    assert_eq!(topics["/state"].len(), 60, "the settling cycles");
+    let (_, message, level) = last_event(&topics);
+    assert!(message.starts_with("end: interrupted: at t = 0.300 s, 0 of 2 steps"), "{message}");
+    assert_eq!(level, 3, "WARNING");
+    assert_eq!(metadata(&bytes)["outcome"]["outcome"], "interrupted");
+
+    // An error mid-run: the log ends with it.
+    let path = temp_path(&dir, "failed.mcap");
+    let mut observer = FailingObserver {
+        log: WalkLog::create(LogOutputs::mcap(&path), &walk).unwrap(),
+        cycles: 0,
+        fail_at: 50,
+    };
+    let result = walk.run(&mut observer, &AtomicBool::new(false));
+    let err = result.as_ref().unwrap_err();
+    assert!(matches!(err, SimError::Diverged { .. }), "{err}");
+    observer.log.finish(result.as_ref()).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let topics = check_schemas_and_messages(&bytes);
+    assert_eq!(topics["/state"].len(), 60 + 50);
+    let (time, message, level) = last_event(&topics);
+    assert_eq!(message, format!("end: error: {err}"));
+    assert_eq!(level, 4, "ERROR");
+    assert_eq!(time, topics["/state"].last().unwrap().0);
+    let outcome = &metadata(&bytes)["outcome"];
+    assert_eq!(outcome["outcome"], "error");
+    assert_eq!(outcome["error"], err.to_string());
 }

@@ -12,6 +12,7 @@ use clap::Parser;
 use mujoco::Data;
 use serde_json::Value;
 use sim::cmd::cli::Cli;
+use sim::log::mcap_writer::LogOutputs;
 use sim::log::walk_log::WalkLog;
 use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
 use sim::SimError;
@@ -328,7 +329,7 @@ fn error_mid_run_leaves_a_complete_log() {
     let cli = Cli::try_parse_from(["sim", "--steps", "2"]).unwrap();
     let walk = prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap();
     let mut observer = FailingObserver {
-        log: WalkLog::create(&path, &walk.model, &walk.terrain).unwrap(),
+        log: WalkLog::create(LogOutputs::mcap(&path), &walk).unwrap(),
         cycles: 0,
         fail_at: 50,
     };

@@ -30,6 +30,7 @@ use criterion::{criterion_group, Criterion, Throughput};
 use mujoco::Data;
 use nix::time::{clock_gettime, ClockId};
 use sim::cmd::cli::Cli;
+use sim::log::mcap_writer::LogOutputs;
 use sim::log::walk_log::WalkLog;
 use sim::run::walk::{prepare, CycleRecord, NoObserver, PreparedWalk, WalkEvent, WalkObserver};
 use sim::world::robot::RobotIndex;
@@ -159,9 +160,9 @@ fn closed_loop(c: &mut Criterion) {
                 iters,
                 || (),
                 |()| {
-                    let mut log = WalkLog::create(&log_path, &s.model, &s.terrain).unwrap();
+                    let mut log = WalkLog::create(LogOutputs::mcap(&log_path), &s).unwrap();
                     let r = s.run(&mut log, &stop).unwrap();
-                    log.finish().unwrap();
+                    log.finish(Ok(&r)).unwrap();
                     assert_eq!(r.physics_steps, steps);
                     r
                 },

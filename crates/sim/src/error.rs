@@ -70,6 +70,12 @@ pub enum SimError {
     /// The MCAP run log could not be written.
     #[error("{path}: MCAP: {reason}")]
     Mcap { path: PathBuf, reason: String },
+    /// The live view's server cannot listen on its address (`--live`).
+    #[error("--live {addr}: {reason}")]
+    LiveView {
+        addr: std::net::SocketAddr,
+        reason: String,
+    },
     /// A record given to the run log is invalid (non-finite, out of range).
     #[error("run log: {0}")]
     LogRecord(String),
@@ -106,7 +112,8 @@ impl SimError {
             | SimError::Model(_)
             | SimError::Terrain(_)
             | SimError::TerrainMarker { .. }
-            | SimError::ControlPeriod { .. } => 2,
+            | SimError::ControlPeriod { .. }
+            | SimError::LiveView { .. } => 2,
             SimError::Config { .. }
             | SimError::ModelAddress(_)
             | SimError::NonFinite { .. }

@@ -1,6 +1,7 @@
 //! Command-line arguments (clap). The default command is a closed-loop walk; subcommands run
 //! offline tools. This module only defines arguments; the commands read them.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -172,4 +173,18 @@ pub struct WalkArgs {
     /// (runs/ is created; flat ground has amplitude 0).
     #[arg(long, value_name = "PATH", num_args = 0..=1)]
     pub mcap: Option<Option<PathBuf>>,
+    /// Serve the walk live to Foxglove (Open connection > Foxglove WebSocket) at IP:PORT
+    /// (default 127.0.0.1:8765; port 0 picks a free port), with the topics of the MCAP log. The
+    /// walk starts once a viewer subscribes and runs at --rate times real time. Works with
+    /// --mcap.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = crate::log::live::DEFAULT_ADDR
+    )]
+    pub live: Option<SocketAddr>,
+    /// Speed of the live view: simulated seconds per wall-clock second, in (0, 100].
+    #[arg(long, default_value_t = 1.0, requires = "live")]
+    pub rate: f64,
 }

@@ -4,7 +4,9 @@
 //!
 //! Every output file is opened before the simulation starts, so a path that cannot be written
 //! fails at once (exit status 2). A signal stops the walk at the next control cycle; the summary
-//! (outcome `interrupted`) and the MCAP file are still written completely.
+//! (outcome `interrupted`) and the MCAP file are still written completely. With `--live` the
+//! walk is also served to Foxglove as it runs ([`crate::log::live`]): it starts once a viewer
+//! subscribes and is paced to `--rate` times real time.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -14,6 +16,8 @@ use serde::Serialize;
 use crate::cmd::cli::{TerrainKind, WalkArgs};
 use crate::cmd::signals;
 use crate::config::{file, WalkConfig};
+use crate::log::live::{self, LiveView};
+use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
 use crate::run::outcome::{FallReason, Outcome};
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
@@ -112,39 +116,60 @@ pub fn default_mcap_path(spec: &WalkSpec) -> PathBuf {
 pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     // Installed first, so a signal once the outputs exist always stops the walk cleanly.
     let signals = signals::install();
+    if args.live.is_some() {
+        live::check_rate(args.rate)?;
+    }
     let spec = spec(args)?;
     let walk = prepare(&spec)?;
     if let Some(path) = &args.summary {
         check_writable(path)?;
     }
-    let mut log = match &args.mcap {
+    let mcap = match &args.mcap {
         None => None,
-        Some(path) => {
-            let path = match path {
-                Some(p) => p.clone(),
-                None => {
-                    let p = default_mcap_path(&spec);
-                    if let Some(dir) = p.parent() {
-                        std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
-                            path: dir.to_path_buf(),
-                            source,
-                        })?;
-                    }
-                    p
-                }
-            };
-            Some(WalkLog::create(&path, &walk.model, &walk.terrain)?)
+        Some(Some(path)) => Some(path.clone()),
+        Some(None) => {
+            let p = default_mcap_path(&spec);
+            if let Some(dir) = p.parent() {
+                std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
+                    path: dir.to_path_buf(),
+                    source,
+                })?;
+            }
+            Some(p)
         }
     };
+    let live = args
+        .live
+        .map(|addr| LiveView::start(addr, args.rate))
+        .transpose()?;
+    let mut log = match (&mcap, live) {
+        (None, None) => None,
+        (mcap, live) => Some(WalkLog::create(
+            LogOutputs {
+                mcap: mcap.as_deref(),
+                live,
+            },
+            &walk,
+        )?),
+    };
+    if let Some(log) = &log {
+        if let Some(addr) = log.live_addr() {
+            eprintln!(
+                "live view: ws://{addr} (Foxglove: Open connection > Foxglove WebSocket); the \
+                 walk starts when a viewer subscribes"
+            );
+            log.wait_for_viewer(signals.stop_flag());
+        }
+    }
     let observer: &mut dyn WalkObserver = match &mut log {
         Some(log) => log,
         None => &mut NoObserver,
     };
-    // On an error the log is dropped, which still finalises the file.
-    let result = walk.run(observer, signals.stop_flag())?;
-    if let Some(log) = log {
-        log.finish()?;
-    }
+    let result = walk.run(observer, signals.stop_flag());
+    // The log records how the run ended, an error included; the run's error comes first.
+    let finished = log.map(|log| log.finish(result.as_ref()));
+    let result = result?;
+    finished.transpose()?;
     let summary = Summary::new(&spec, &result)?;
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \

@@ -1,11 +1,14 @@
-//! Run logs as MCAP files for Foxglove (SPEC section 6).
+//! Run logs for Foxglove (SPEC section 6): an MCAP file, a live view, or both.
 //!
-//! A [`RunLogger`] writes one closed-loop run to one MCAP file (zstd-compressed chunks, with a
-//! summary and index so Foxglove can seek). Every message is JSON with a `jsonschema` schema;
-//! Foxglove recognises its well-known types by the schema *name*, so the names here are exactly
-//! `foxglove.FrameTransforms`, `foxglove.SceneUpdate`, `foxglove.Log` and `std_msgs/msg/String`.
+//! A [`RunLogger`] writes one closed-loop run to its [`LogOutputs`]: an MCAP file
+//! (zstd-compressed chunks, with a summary and index so Foxglove can seek) and/or a
+//! [`LiveView`] over the Foxglove WebSocket protocol, with the same channels and messages. Every
+//! message is JSON with a `jsonschema` schema. Foxglove recognises its well-known types by the
+//! schema *name* and reads their fields from the schema, so those channels carry Foxglove's
+//! official schemas ([`super::schemas`]) under their names `foxglove.FrameTransforms`,
+//! `foxglove.SceneUpdate` and `foxglove.Log`.
 //!
-//! Topics:
+//! Topics, from t = 0 (the settling before the controller starts included):
 //! - `/robot_description` (`std_msgs/msg/String`, once): a URDF made from the loaded model, one
 //!   link per MuJoCo body (the world body included, as link `world`).
 //! - `/terrain` (`foxglove.SceneUpdate`, once): the ground plates as boxes in frame `world`.
@@ -14,27 +17,34 @@
 //!   moves with `/tf`.
 //! - `/tf` (`foxglove.FrameTransforms`, every cycle): every body relative to its parent body,
 //!   computed from the world poses `xpos`/`xquat` of `Data` (the free body's parent is `world`).
-//! - `/markers` (`foxglove.SceneUpdate`, every cycle): CoM and pattern CoM, measured, expected
-//!   (`pref + paux`, eq. (15) of the paper) and reference ZMP on the ground, the support polygon
-//!   as a closed line, the footstep targets as flat boxes.
-//! - `/state` (`sim.State`, every cycle): one JSON object of named numbers for the Plot panel.
-//! - `/events` (`foxglove.Log`): phase changes, resets (Section V) and falls.
+//! - `/markers` (`foxglove.SceneUpdate`, every cycle): measured CoM and ZMP and the support
+//!   polygon as a closed line; once the controller runs, also the pattern CoM, the expected
+//!   (`pref + paux`, eq. (15) of the paper) and reference ZMP, and the footstep targets as flat
+//!   boxes.
+//! - `/state` (`sim.State`, every cycle): one JSON object of named numbers for the Plot panel;
+//!   the pattern's fields only once the controller runs ([`StateRecord::t_control`]).
+//! - `/events` (`foxglove.Log`): the run's settings first, then phase changes, resets
+//!   (Section V), falls, and last how the run ended ([`LogEvent`]).
+//!
+//! The MCAP file also holds metadata records ([`RunLogger::metadata`]; the walk writes `run` and
+//! `outcome`, see [`super::walk_log`]).
 //!
 //! Log time is simulation time in nanoseconds, never the wall clock, and the zstd compressor runs
 //! single-threaded, so identical runs give byte-identical files on any machine.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use mcap::records::MessageHeader;
+use mcap::records::{MessageHeader, Metadata};
 use mujoco::ObjType;
 use serde::ser::SerializeMap;
 use serde::{Serialize, Serializer};
-use serde_json::Value;
 
 use super::foxglove::*;
 use super::frames::relative_pose;
+use super::live::LiveView;
 use super::scene::{marker_scene, robot_geometry_scene, terrain_scene};
 use super::schemas::*;
 use super::urdf::robot_urdf;
@@ -49,6 +59,10 @@ pub const SUPPORT_POLYGON_MAX: usize = 8;
 pub struct StateRecord {
     /// Simulation time (s).
     pub t: f64,
+    /// Time since the controller started (s), the clock `tau` is compared with; `None` while
+    /// the robot settles before the controller starts. Then the pattern's values (`tau`,
+    /// `com_ref`, `zmp_ref`, `zmp_expected`, `paux`, `uaux`, `footholds`) are not logged.
+    pub t_control: Option<f64>,
     /// Virtual time of the pattern generator (s), Section V.
     pub tau: f64,
     /// Measured whole-body centre of mass.
@@ -75,7 +89,8 @@ pub struct StateRecord {
     pub roll_rate: f64,
     /// Vertical foot forces `[right, left]` (N).
     pub foot_fz: [f64; 2],
-    /// Support phase: 0 double support, 1 right foot swinging, 2 left foot swinging.
+    /// Support phase: 0 double support (also while settling), 1 right foot swinging, 2 left
+    /// foot swinging.
     pub phase: u8,
     /// Number of resets so far.
     pub resets: u32,
@@ -90,19 +105,47 @@ pub struct StateRecord {
 /// Something that happened during a run, for the `/events` channel.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LogEvent {
-    /// The support phase changed (codes as in [`StateRecord::phase`]).
+    /// The run's settings in words, logged first (INFO).
+    Start { settings: String },
+    /// The support phase changed (codes as in [`StateRecord::phase`]; INFO).
     Phase { from: u8, to: u8 },
-    /// A reset of the pattern (Section V); the virtual time jumped by `tau_jump` (s).
+    /// A reset of the pattern (Section V); the virtual time jumped by `tau_jump` (s; WARNING).
     Reset { tau_jump: f64 },
-    /// The robot fell; the run stops.
+    /// The robot fell; the run stops (ERROR).
     Fall { reason: String },
+    /// How the run ended, logged last: `outcome` is `walked` (INFO), `interrupted` (WARNING),
+    /// `fell` or `error` (ERROR); `summary` says more.
+    End {
+        outcome: &'static str,
+        summary: String,
+    },
 }
 
-/// Writes one run to an MCAP file; see the module documentation for the topics.
+/// Where a [`RunLogger`] writes: an MCAP file, a live view, or both.
+#[derive(Default)]
+pub struct LogOutputs<'a> {
+    /// The MCAP file to create.
+    pub mcap: Option<&'a Path>,
+    /// A started live view server.
+    pub live: Option<LiveView>,
+}
+
+impl<'a> LogOutputs<'a> {
+    /// Only an MCAP file at `path`.
+    pub fn mcap(path: &'a Path) -> LogOutputs<'a> {
+        LogOutputs {
+            mcap: Some(path),
+            live: None,
+        }
+    }
+}
+
+/// Writes one run to its outputs; see the module documentation for the topics.
 ///
-/// The file is finalised (summary, index, footer) by [`RunLogger::finish`], or on drop.
+/// The outputs are finalised (the file's summary, index and footer; the server stopped) by
+/// [`RunLogger::finish`], or on drop.
 pub struct RunLogger {
-    out: Output,
+    out: Outputs,
     tf: Channel,
     markers: Channel,
     state: Channel,
@@ -114,69 +157,64 @@ pub struct RunLogger {
     terrain: Terrain,
 }
 
-/// The MCAP writer of a [`RunLogger`]; `None` once finished.
-struct Output {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
-    path: PathBuf,
+/// The outputs of a [`RunLogger`] and the buffer each message is serialised into once.
+struct Outputs {
+    mcap: Option<McapFile>,
+    live: Option<LiveView>,
     /// Serialised message, reused across messages.
     buf: Vec<u8>,
 }
 
-/// A channel id and its message counter.
+/// An MCAP file being written; `writer` is `None` once finished.
+struct McapFile {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    path: PathBuf,
+}
+
+/// A channel's ids in each output, its message counter, and whether the live view keeps its
+/// last message for late subscribers.
 struct Channel {
-    id: u16,
+    mcap: u16,
+    live: usize,
     sequence: u32,
+    latched: bool,
 }
 
 impl RunLogger {
-    /// Opens `path` for writing and writes the data of the whole run: the URDF on
+    /// Opens the outputs and writes the data of the whole run at t = 0: the URDF on
     /// `/robot_description`, the terrain on `/terrain` and the robot geometry on
     /// `/robot_geometry`.
     ///
     /// Errors: [`SimError::Io`] if the file cannot be created or written, [`SimError::LogRecord`]
     /// if the model cannot be described (an unnamed body or joint is named from its id; a body
-    /// with more than one joint has no URDF form).
+    /// with more than one joint has no URDF form), [`SimError::LiveView`] if the live view
+    /// refuses a channel.
     pub fn create(
-        path: &Path,
+        outputs: LogOutputs,
         model: &mujoco::Model,
         terrain: &Terrain,
     ) -> Result<RunLogger, SimError> {
         let urdf = robot_urdf(model)?;
-        let file = File::create(path).map_err(|source| SimError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_threads(0);
-        let mut writer = options
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_error(path, e))?;
-        let mut add = |schema_name: &str, schema: &Value, topic: &str| -> Result<u16, SimError> {
-            let data = serde_json::to_vec(schema).map_err(|e| json_error(path, e))?;
-            let schema_id = writer
-                .add_schema(schema_name, "jsonschema", &data)
-                .map_err(|e| mcap_error(path, e))?;
-            writer
-                .add_channel(schema_id, topic, "json", &Default::default())
-                .map_err(|e| mcap_error(path, e))
+        let mut out = Outputs {
+            mcap: outputs.mcap.map(McapFile::create).transpose()?,
+            live: outputs.live,
+            buf: Vec::new(),
         };
-        let description = add(
-            "std_msgs/msg/String",
-            &string_schema(),
-            "/robot_description",
-        )?;
-        let scene = scene_update_schema();
-        let terrain_channel = add("foxglove.SceneUpdate", &scene, "/terrain")?;
-        let geometry = add("foxglove.SceneUpdate", &scene, "/robot_geometry")?;
-        let tf = add(
-            "foxglove.FrameTransforms",
-            &frame_transforms_schema(),
+        let string = json_bytes(&string_schema())?;
+        let state = json_bytes(&state_schema())?;
+        let scene = (SCENE_UPDATE.0, SCENE_UPDATE.1.as_bytes());
+        let mut description =
+            out.add_channel("/robot_description", (STRING_NAME, &string), true)?;
+        let mut terrain_channel = out.add_channel("/terrain", scene, true)?;
+        let mut geometry = out.add_channel("/robot_geometry", scene, true)?;
+        let tf = out.add_channel(
             "/tf",
+            (FRAME_TRANSFORMS.0, FRAME_TRANSFORMS.1.as_bytes()),
+            false,
         )?;
-        let markers = add("foxglove.SceneUpdate", &scene, "/markers")?;
-        let state = add("sim.State", &state_schema(), "/state")?;
-        let events = add("foxglove.Log", &log_schema(), "/events")?;
+        let markers = out.add_channel("/markers", scene, false)?;
+        let state = out.add_channel("/state", (STATE_NAME, &state), false)?;
+        let events = out.add_channel("/events", (LOG.0, LOG.1.as_bytes()), false)?;
 
         let body_names = body_names(model);
         let parents = model
@@ -184,40 +222,46 @@ impl RunLogger {
             .iter()
             .map(|&p| usize::try_from(p).unwrap_or(0))
             .collect();
-        let mut out = Output {
-            writer: Some(writer),
-            path: path.to_owned(),
-            buf: Vec::new(),
-        };
+        out.write(&mut description, 0, &StringMessage { data: &urdf })?;
+        out.write(&mut terrain_channel, 0, &terrain_scene(terrain))?;
         out.write(
-            &mut Channel::new(description),
-            0,
-            &StringMessage { data: &urdf },
-        )?;
-        out.write(
-            &mut Channel::new(terrain_channel),
-            0,
-            &terrain_scene(terrain),
-        )?;
-        out.write(
-            &mut Channel::new(geometry),
+            &mut geometry,
             0,
             &robot_geometry_scene(model, &body_names),
         )?;
         Ok(RunLogger {
             out,
-            tf: Channel::new(tf),
-            markers: Channel::new(markers),
-            state: Channel::new(state),
-            events: Channel::new(events),
+            tf,
+            markers,
+            state,
+            events,
             body_names,
             parents,
             terrain: terrain.clone(),
         })
     }
 
+    /// The live view, if the log has one.
+    pub fn live(&self) -> Option<&LiveView> {
+        self.out.live.as_ref()
+    }
+
+    /// Writes the metadata record `name` with `entries` to the MCAP file (the live view has no
+    /// metadata). Errors: [`SimError::Io`] or [`SimError::Mcap`] if writing fails.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), SimError> {
+        match &mut self.out.mcap {
+            Some(file) => file.metadata(name, entries),
+            None => Ok(()),
+        }
+    }
+
     /// Logs one control cycle at log time `state.t`: `/tf` from the body poses in `data`,
-    /// `/markers` and `/state` from `state`.
+    /// `/markers` and `/state` from `state`. With a live view, first waits until `state.t` is
+    /// due ([`LiveView`]'s pacing).
     ///
     /// `data` must belong to the model given to [`RunLogger::create`] and have up-to-date
     /// kinematics (`xpos`/`xquat`). Errors: [`SimError::LogRecord`] for a negative or non-finite
@@ -244,6 +288,9 @@ impl RunLogger {
                 "non-finite body pose in the simulation state".into(),
             ));
         }
+        if let Some(live) = &mut self.out.live {
+            live.pace(state.t);
+        }
         let stamp = Time::from_ns(time);
         let transforms: Vec<FrameTransform> = (1..self.body_names.len())
             .map(|i| {
@@ -262,15 +309,15 @@ impl RunLogger {
             .write(&mut self.tf, time, &FrameTransforms { transforms })?;
         let markers = marker_scene(&self.terrain, stamp, state);
         self.out.write(&mut self.markers, time, &markers)?;
-        let fields = state_fields(state);
-        self.out.write(&mut self.state, time, &StateFields(&fields))
+        self.out.write(&mut self.state, time, &StateFields(state))
     }
 
-    /// Logs `event` at simulation time `t` on `/events` as a `foxglove.Log` message (phase
-    /// changes INFO, resets WARNING, falls ERROR). Errors as [`RunLogger::log_cycle`].
+    /// Logs `event` at simulation time `t` on `/events` as a `foxglove.Log` message (levels as
+    /// in [`LogEvent`]). Errors as [`RunLogger::log_cycle`].
     pub fn event(&mut self, t: f64, event: &LogEvent) -> Result<(), SimError> {
         let time = log_time(t)?;
         let (level, message) = match event {
+            LogEvent::Start { settings } => (LOG_INFO, format!("run: {settings}")),
             LogEvent::Phase { from, to } => (
                 LOG_INFO,
                 format!(
@@ -291,6 +338,14 @@ impl RunLogger {
                 )
             }
             LogEvent::Fall { reason } => (LOG_ERROR, format!("fall: {reason}")),
+            LogEvent::End { outcome, summary } => {
+                let level = match *outcome {
+                    "walked" => LOG_INFO,
+                    "interrupted" => LOG_WARNING,
+                    _ => LOG_ERROR,
+                };
+                (level, format!("end: {outcome}: {summary}"))
+            }
         };
         let log = Log {
             timestamp: Time::from_ns(time),
@@ -303,20 +358,145 @@ impl RunLogger {
         self.out.write(&mut self.events, time, &log)
     }
 
-    /// Finalises the file: last chunk, summary, index and footer, then flushes it to disk.
+    /// Finalises the outputs: the file's last chunk, summary, index and footer, flushed to
+    /// disk; then the live view is stopped.
     pub fn finish(mut self) -> Result<(), SimError> {
         self.out.close()
     }
 }
 
 impl Drop for RunLogger {
-    /// Finalises the file if [`RunLogger::finish`] was not called; errors are ignored.
+    /// Finalises the outputs if [`RunLogger::finish`] was not called; errors are ignored.
     fn drop(&mut self) {
         let _ = self.out.close();
     }
 }
 
-impl Output {
+impl Outputs {
+    /// Adds a channel on `topic` with the schema `(name, JSON schema)` to every output.
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        (schema_name, schema): (&str, &[u8]),
+        latched: bool,
+    ) -> Result<Channel, SimError> {
+        let mcap = match &mut self.mcap {
+            Some(file) => file.add_channel(topic, schema_name, schema)?,
+            None => 0,
+        };
+        let live = match &mut self.live {
+            Some(live) => live.add_channel(topic, schema_name, schema)?,
+            None => 0,
+        };
+        Ok(Channel {
+            mcap,
+            live,
+            sequence: 0,
+            latched,
+        })
+    }
+
+    /// Serialises `msg` once and writes it on `channel` at `time` (ns) to every output.
+    fn write<M: Serialize>(
+        &mut self,
+        channel: &mut Channel,
+        time: u64,
+        msg: &M,
+    ) -> Result<(), SimError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(|e| SimError::Encode {
+            what: "log message",
+            reason: e.to_string(),
+        })?;
+        if let Some(file) = &mut self.mcap {
+            file.write(channel, time, &self.buf)?;
+        }
+        if let Some(live) = &self.live {
+            live.write(channel.live, time, &self.buf, channel.latched);
+        }
+        channel.sequence = channel.sequence.wrapping_add(1);
+        Ok(())
+    }
+
+    /// Finalises the file, then stops the live view.
+    fn close(&mut self) -> Result<(), SimError> {
+        let file = match &mut self.mcap {
+            Some(file) => file.close(),
+            None => Ok(()),
+        };
+        if let Some(live) = &mut self.live {
+            live.close();
+        }
+        file
+    }
+}
+
+impl McapFile {
+    fn create(path: &Path) -> Result<McapFile, SimError> {
+        let file = File::create(path).map_err(|source| SimError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0);
+        let writer = options
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_error(path, e))?;
+        Ok(McapFile {
+            writer: Some(writer),
+            path: path.to_owned(),
+        })
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, SimError> {
+        self.writer.as_mut().ok_or_else(|| SimError::Mcap {
+            path: self.path.clone(),
+            reason: "run log already finished".into(),
+        })
+    }
+
+    /// Adds the schema (once per distinct schema) and a JSON channel on `topic`.
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: &[u8],
+    ) -> Result<u16, SimError> {
+        let path = self.path.clone();
+        let writer = self.writer()?;
+        let schema_id = writer
+            .add_schema(schema_name, "jsonschema", schema)
+            .map_err(|e| mcap_error(&path, e))?;
+        writer
+            .add_channel(schema_id, topic, "json", &Default::default())
+            .map_err(|e| mcap_error(&path, e))
+    }
+
+    fn write(&mut self, channel: &Channel, time: u64, data: &[u8]) -> Result<(), SimError> {
+        let path = self.path.clone();
+        let header = MessageHeader {
+            channel_id: channel.mcap,
+            sequence: channel.sequence,
+            log_time: time,
+            publish_time: time,
+        };
+        self.writer()?
+            .write_to_known_channel(&header, data)
+            .map_err(|e| mcap_error(&path, e))
+    }
+
+    fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<(), SimError> {
+        let path = self.path.clone();
+        let record = Metadata {
+            name: name.to_owned(),
+            metadata: entries,
+        };
+        self.writer()?
+            .write_metadata(&record)
+            .map_err(|e| mcap_error(&path, e))
+    }
+
     fn close(&mut self) -> Result<(), SimError> {
         let Some(mut writer) = self.writer.take() else {
             return Ok(());
@@ -331,37 +511,13 @@ impl Output {
             source,
         })
     }
-
-    /// Serialises `msg` into the reused buffer and writes it on `channel` at `time` (ns).
-    fn write<M: Serialize>(
-        &mut self,
-        channel: &mut Channel,
-        time: u64,
-        msg: &M,
-    ) -> Result<(), SimError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(|e| json_error(&self.path, e))?;
-        let writer = self.writer.as_mut().ok_or_else(|| SimError::Mcap {
-            path: self.path.clone(),
-            reason: "run log already finished".into(),
-        })?;
-        let header = MessageHeader {
-            channel_id: channel.id,
-            sequence: channel.sequence,
-            log_time: time,
-            publish_time: time,
-        };
-        writer
-            .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_error(&self.path, e))?;
-        channel.sequence = channel.sequence.wrapping_add(1);
-        Ok(())
-    }
 }
-impl Channel {
-    fn new(id: u16) -> Channel {
-        Channel { id, sequence: 0 }
-    }
+
+fn json_bytes(value: &serde_json::Value) -> Result<Vec<u8>, SimError> {
+    serde_json::to_vec(value).map_err(|e| SimError::Encode {
+        what: "JSON schema",
+        reason: e.to_string(),
+    })
 }
 
 fn mcap_error(path: &Path, e: mcap::McapError) -> SimError {
@@ -374,13 +530,6 @@ fn mcap_error(path: &Path, e: mcap::McapError) -> SimError {
             path: path.to_owned(),
             reason: other.to_string(),
         },
-    }
-}
-
-fn json_error(path: &Path, e: serde_json::Error) -> SimError {
-    SimError::Mcap {
-        path: path.to_owned(),
-        reason: format!("JSON: {e}"),
     }
 }
 
@@ -412,15 +561,14 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
             s.support_polygon_len
         )));
     }
-    let extra = s
-        .footholds
-        .iter()
-        .flatten()
-        .chain(s.support_polygon[..s.support_polygon_len].iter().flatten());
+    let pattern = s.t_control.map(|t| pattern_fields(s, t));
+    let footholds = s.t_control.map(|_| s.footholds);
     let mut numbers = state_fields(s)
         .into_iter()
+        .chain(pattern.into_iter().flatten())
         .map(|(_, v)| v)
-        .chain(extra.copied());
+        .chain(footholds.iter().flatten().flatten().copied())
+        .chain(s.support_polygon[..s.support_polygon_len].iter().flatten().copied());
     match numbers.find(|v| !v.is_finite()) {
         Some(v) => Err(SimError::LogRecord(format!(
             "non-finite value {v} in the state record at t = {}",
@@ -430,30 +578,15 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
     }
 }
 
-/// Number of named values on `/state`.
-const STATE_FIELD_COUNT: usize = 28;
-
-/// The `/state` values by name, in the order they are written.
-pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); STATE_FIELD_COUNT] {
+/// The `/state` values of every cycle, by name, in the order they are written.
+pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
     [
         ("t", s.t),
-        ("tau", s.tau),
-        ("tau_minus_t", s.tau - s.t),
         ("com_x", s.com[0]),
         ("com_y", s.com[1]),
         ("com_z", s.com[2]),
-        ("com_ref_x", s.com_ref[0]),
-        ("com_ref_y", s.com_ref[1]),
         ("zmp_x", s.zmp[0]),
         ("zmp_y", s.zmp[1]),
-        ("zmp_ref_x", s.zmp_ref[0]),
-        ("zmp_ref_y", s.zmp_ref[1]),
-        ("zmp_exp_x", s.zmp_expected[0]),
-        ("zmp_exp_y", s.zmp_expected[1]),
-        ("paux_x", s.paux[0]),
-        ("paux_y", s.paux[1]),
-        ("uaux_x", s.uaux[0]),
-        ("uaux_y", s.uaux[1]),
         ("pitch", s.pitch),
         ("roll", s.roll),
         ("pitch_rate", s.pitch_rate),
@@ -462,18 +595,42 @@ pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); STATE_FIELD
         ("fz_left", s.foot_fz[1]),
         ("phase", f64::from(s.phase)),
         ("resets", f64::from(s.resets)),
+    ]
+}
+
+/// The `/state` values of the pattern, written once the controller runs (`t_control` is
+/// [`StateRecord::t_control`]), by name, in the order they are written.
+pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str, f64); 15] {
+    [
+        ("t_control", t_control),
+        ("tau", s.tau),
+        ("tau_minus_t", s.tau - t_control),
+        ("com_ref_x", s.com_ref[0]),
+        ("com_ref_y", s.com_ref[1]),
+        ("zmp_ref_x", s.zmp_ref[0]),
+        ("zmp_ref_y", s.zmp_ref[1]),
+        ("zmp_exp_x", s.zmp_expected[0]),
+        ("zmp_exp_y", s.zmp_expected[1]),
+        ("paux_x", s.paux[0]),
+        ("paux_y", s.paux[1]),
+        ("uaux_x", s.uaux[0]),
+        ("uaux_y", s.uaux[1]),
         ("foothold_right_x", s.footholds[0][0]),
         ("foothold_left_x", s.footholds[1][0]),
     ]
 }
 
-/// The `/state` values as one JSON object.
-struct StateFields<'a>(&'a [(&'static str, f64)]);
+/// The `/state` values of a record as one JSON object.
+struct StateFields<'a>(&'a StateRecord);
 
 impl Serialize for StateFields<'_> {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut map = serializer.serialize_map(Some(self.0.len()))?;
-        for (name, value) in self.0 {
+        let s = self.0;
+        let pattern = s.t_control.map(|t| pattern_fields(s, t));
+        let fields = state_fields(s);
+        let len = fields.len() + pattern.map_or(0, |p| p.len());
+        let mut map = serializer.serialize_map(Some(len))?;
+        for (name, value) in fields.iter().chain(pattern.iter().flatten()) {
             map.serialize_entry(name, value)?;
         }
         map.end()

@@ -49,7 +49,9 @@ pub fn terrain_scene(terrain: &Terrain) -> SceneUpdate {
     })
 }
 
-/// The per-cycle markers, all in frame `world`; ground markers at the terrain height.
+/// The per-cycle markers, all in frame `world`; ground markers at the terrain height. Before
+/// the controller runs (no [`StateRecord::t_control`]) only the measured ones: CoM, ZMP and
+/// support polygon.
 pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpdate {
     let on_ground = |p: [f64; 2]| [p[0], p[1], terrain.height_at(p[0]) + GROUND_MARKER_LIFT];
     let ball = |c: [f64; 3], d: f64, color: Color| Sphere {
@@ -63,25 +65,26 @@ pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpd
         color,
     };
     let entity = |id: &'static str| SceneEntity::new(id, "world", stamp, false);
-    let com = SceneEntity {
-        spheres: vec![
-            ball(s.com, 0.06, Color::new(0.9, 0.1, 0.1, 1.0)),
-            ball(
-                [s.com_ref[0], s.com_ref[1], s.com[2]],
-                0.04,
-                Color::new(0.9, 0.5, 0.5, 0.6),
-            ),
-        ],
+    let control = s.t_control.is_some();
+    let mut com = SceneEntity {
+        spheres: vec![ball(s.com, 0.06, Color::new(0.9, 0.1, 0.1, 1.0))],
         ..entity("com")
     };
-    let zmp = SceneEntity {
-        spheres: vec![
-            disc(s.zmp, 0.04, Color::new(0.1, 0.8, 0.1, 1.0)),
-            disc(s.zmp_expected, 0.035, Color::new(1.0, 0.6, 0.0, 1.0)),
-            disc(s.zmp_ref, 0.03, Color::new(0.1, 0.3, 1.0, 1.0)),
-        ],
+    let mut zmp = SceneEntity {
+        spheres: vec![disc(s.zmp, 0.04, Color::new(0.1, 0.8, 0.1, 1.0))],
         ..entity("zmp")
     };
+    if control {
+        com.spheres.push(ball(
+            [s.com_ref[0], s.com_ref[1], s.com[2]],
+            0.04,
+            Color::new(0.9, 0.5, 0.5, 0.6),
+        ));
+        zmp.spheres.extend([
+            disc(s.zmp_expected, 0.035, Color::new(1.0, 0.6, 0.0, 1.0)),
+            disc(s.zmp_ref, 0.03, Color::new(0.1, 0.3, 1.0, 1.0)),
+        ]);
+    }
     let polygon = &s.support_polygon[..s.support_polygon_len];
     let support = SceneEntity {
         lines: vec![Line {
@@ -96,21 +99,24 @@ pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpd
         }],
         ..entity("support_polygon")
     };
-    let footholds = SceneEntity {
-        cubes: s
-            .footholds
-            .iter()
-            .map(|&f| Cube {
-                pose: Pose::at([f[0], f[1], f[2] + GROUND_MARKER_LIFT]),
-                size: [SOLE_SIZE[0], SOLE_SIZE[1], 0.004].into(),
-                color: Color::new(1.0, 0.9, 0.2, 0.5),
-            })
-            .collect(),
-        ..entity("footholds")
-    };
+    let mut entities = vec![com, zmp, support];
+    if control {
+        entities.push(SceneEntity {
+            cubes: s
+                .footholds
+                .iter()
+                .map(|&f| Cube {
+                    pose: Pose::at([f[0], f[1], f[2] + GROUND_MARKER_LIFT]),
+                    size: [SOLE_SIZE[0], SOLE_SIZE[1], 0.004].into(),
+                    color: Color::new(1.0, 0.9, 0.2, 0.5),
+                })
+                .collect(),
+            ..entity("footholds")
+        });
+    }
     SceneUpdate {
         deletions: &[],
-        entities: vec![com, zmp, support, footholds],
+        entities,
     }
 }
 

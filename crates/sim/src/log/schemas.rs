@@ -1,232 +1,69 @@
-//! JSON schemas of the messages of [`super::foxglove`] (JSON Schema, as Foxglove reads them),
-//! embedded in the MCAP file with each channel.
+//! The JSON schemas embedded in the log with each channel.
+//!
+//! Foxglove's types use the official schemas as Foxglove publishes them (npm package
+//! `@foxglove/schemas`, vendored in `foxglove/schemas/` with their version), byte for byte, so
+//! that no viewer depends on a copy of ours. Only the two types that are not Foxglove's are
+//! written here: `sim.State` and `std_msgs/msg/String`.
 
-use serde_json::{json, Value};
+use serde_json::{json, Map, Value};
 
-use super::foxglove::{LINE_LOOP, LOG_ERROR, LOG_INFO, LOG_WARNING};
-use super::mcap_writer::{state_fields, StateRecord};
+use super::mcap_writer::{pattern_fields, state_fields, StateRecord};
 
-pub fn number() -> Value {
-    json!({ "type": "number" })
-}
+/// Schema name and JSON schema of `foxglove.FrameTransforms`.
+pub const FRAME_TRANSFORMS: (&str, &str) = (
+    "foxglove.FrameTransforms",
+    include_str!("../../../../foxglove/schemas/FrameTransforms.json"),
+);
 
-pub fn object(title: &str, properties: &[(&str, Value)]) -> Value {
-    let props: serde_json::Map<String, Value> = properties
-        .iter()
-        .map(|(k, v)| ((*k).to_owned(), v.clone()))
-        .collect();
-    json!({ "title": title, "type": "object", "properties": props })
-}
+/// Schema name and JSON schema of `foxglove.SceneUpdate`.
+pub const SCENE_UPDATE: (&str, &str) = (
+    "foxglove.SceneUpdate",
+    include_str!("../../../../foxglove/schemas/SceneUpdate.json"),
+);
 
-pub fn array(items: Value) -> Value {
-    json!({ "type": "array", "items": items })
-}
+/// Schema name and JSON schema of `foxglove.Log`.
+pub const LOG: (&str, &str) = (
+    "foxglove.Log",
+    include_str!("../../../../foxglove/schemas/Log.json"),
+);
 
-pub fn time_schema(title: &str) -> Value {
+/// Schema name of the `/robot_description` messages (as in ROS 2, which Foxglove's URDF
+/// support recognises).
+pub const STRING_NAME: &str = "std_msgs/msg/String";
+
+/// Schema name of the `/state` messages.
+pub const STATE_NAME: &str = "sim.State";
+
+/// JSON schema of `std_msgs/msg/String`: one string `data`.
+pub fn string_schema() -> Value {
     json!({
-        "title": title,
+        "title": STRING_NAME,
         "type": "object",
-        "properties": {
-            "sec": { "type": "integer", "minimum": 0 },
-            "nsec": { "type": "integer", "minimum": 0, "maximum": 999_999_999 }
-        }
+        "properties": { "data": { "type": "string" } },
+        "required": ["data"]
     })
 }
 
-pub fn vector3_schema() -> Value {
-    object(
-        "foxglove.Vector3",
-        &[("x", number()), ("y", number()), ("z", number())],
-    )
-}
-
-pub fn quaternion_schema() -> Value {
-    object(
-        "foxglove.Quaternion",
-        &[
-            ("x", number()),
-            ("y", number()),
-            ("z", number()),
-            ("w", number()),
-        ],
-    )
-}
-
-pub fn pose_schema() -> Value {
-    object(
-        "foxglove.Pose",
-        &[
-            ("position", vector3_schema()),
-            ("orientation", quaternion_schema()),
-        ],
-    )
-}
-
-pub fn color_schema() -> Value {
-    object(
-        "foxglove.Color",
-        &[
-            ("r", number()),
-            ("g", number()),
-            ("b", number()),
-            ("a", number()),
-        ],
-    )
-}
-
-pub fn enum_schema(title: &str, values: &[(&str, u8)]) -> Value {
-    let one_of: Vec<Value> = values
-        .iter()
-        .map(|(name, v)| json!({ "title": name, "const": v }))
-        .collect();
-    json!({ "title": title, "oneOf": one_of })
-}
-
-pub fn string_schema() -> Value {
-    object(
-        "std_msgs/msg/String",
-        &[("data", json!({ "type": "string" }))],
-    )
-}
-
-pub fn frame_transforms_schema() -> Value {
-    let transform = object(
-        "foxglove.FrameTransform",
-        &[
-            ("timestamp", time_schema("time")),
-            ("parent_frame_id", json!({ "type": "string" })),
-            ("child_frame_id", json!({ "type": "string" })),
-            ("translation", vector3_schema()),
-            ("rotation", quaternion_schema()),
-        ],
-    );
-    object(
-        "foxglove.FrameTransforms",
-        &[("transforms", array(transform))],
-    )
-}
-
-pub fn scene_update_schema() -> Value {
-    let shaped = |title: &str| {
-        object(
-            title,
-            &[
-                ("pose", pose_schema()),
-                ("size", vector3_schema()),
-                ("color", color_schema()),
-            ],
-        )
-    };
-    let cylinder = object(
-        "foxglove.CylinderPrimitive",
-        &[
-            ("pose", pose_schema()),
-            ("size", vector3_schema()),
-            ("bottom_scale", number()),
-            ("top_scale", number()),
-            ("color", color_schema()),
-        ],
-    );
-    let line = object(
-        "foxglove.LinePrimitive",
-        &[
-            (
-                "type",
-                enum_schema(
-                    "foxglove.LineType",
-                    &[
-                        ("LINE_STRIP", 0),
-                        ("LINE_LOOP", LINE_LOOP),
-                        ("LINE_LIST", 2),
-                    ],
-                ),
-            ),
-            ("pose", pose_schema()),
-            ("thickness", number()),
-            ("scale_invariant", json!({ "type": "boolean" })),
-            ("points", array(vector3_schema())),
-            ("color", color_schema()),
-            ("colors", array(color_schema())),
-            ("indices", array(json!({ "type": "integer", "minimum": 0 }))),
-        ],
-    );
-    let key_value = object(
-        "foxglove.KeyValuePair",
-        &[
-            ("key", json!({ "type": "string" })),
-            ("value", json!({ "type": "string" })),
-        ],
-    );
-    let entity = object(
-        "foxglove.SceneEntity",
-        &[
-            ("timestamp", time_schema("time")),
-            ("frame_id", json!({ "type": "string" })),
-            ("id", json!({ "type": "string" })),
-            ("lifetime", time_schema("duration")),
-            ("frame_locked", json!({ "type": "boolean" })),
-            ("metadata", array(key_value)),
-            ("arrows", array(json!({ "type": "object" }))),
-            ("cubes", array(shaped("foxglove.CubePrimitive"))),
-            ("spheres", array(shaped("foxglove.SpherePrimitive"))),
-            ("cylinders", array(cylinder)),
-            ("lines", array(line)),
-            ("triangles", array(json!({ "type": "object" }))),
-            ("texts", array(json!({ "type": "object" }))),
-            ("models", array(json!({ "type": "object" }))),
-        ],
-    );
-    let deletion = object(
-        "foxglove.SceneEntityDeletion",
-        &[
-            ("timestamp", time_schema("time")),
-            (
-                "type",
-                enum_schema(
-                    "foxglove.SceneEntityDeletionType",
-                    &[("MATCHING_ID", 0), ("ALL", 1)],
-                ),
-            ),
-            ("id", json!({ "type": "string" })),
-        ],
-    );
-    object(
-        "foxglove.SceneUpdate",
-        &[("deletions", array(deletion)), ("entities", array(entity))],
-    )
-}
-
-pub fn log_schema() -> Value {
-    object(
-        "foxglove.Log",
-        &[
-            ("timestamp", time_schema("time")),
-            (
-                "level",
-                enum_schema(
-                    "foxglove.LogLevel",
-                    &[
-                        ("UNKNOWN", 0),
-                        ("DEBUG", 1),
-                        ("INFO", LOG_INFO),
-                        ("WARNING", LOG_WARNING),
-                        ("ERROR", LOG_ERROR),
-                        ("FATAL", 5),
-                    ],
-                ),
-            ),
-            ("message", json!({ "type": "string" })),
-            ("name", json!({ "type": "string" })),
-            ("file", json!({ "type": "string" })),
-            ("line", json!({ "type": "integer", "minimum": 0 })),
-        ],
-    )
-}
-
+/// JSON schema of `sim.State`: one number per field of [`state_fields`] (always present) and
+/// [`pattern_fields`] (present once the controller runs).
 pub fn state_schema() -> Value {
-    let fields: Vec<(&str, Value)> = state_fields(&StateRecord::default())
+    let record = StateRecord::default();
+    let always = state_fields(&record);
+    let pattern = pattern_fields(&record, 0.0);
+    let properties: Map<String, Value> = always
         .iter()
-        .map(|(name, _)| (*name, number()))
+        .chain(&pattern)
+        .map(|(name, _)| ((*name).to_owned(), json!({ "type": "number" })))
         .collect();
-    object("sim.State", &fields)
+    let required: Vec<&str> = always.iter().map(|(name, _)| *name).collect();
+    json!({
+        "title": STATE_NAME,
+        "description": "One control period of a walk, SI units, world frame. The pattern \
+            fields (tau, tau_minus_t, t_control, *_ref_*, zmp_exp_*, paux_*, uaux_*, \
+            foothold_*) are absent while the robot settles before the controller starts; \
+            t_control is the time since the controller started and tau_minus_t = tau - t_control.",
+        "type": "object",
+        "properties": properties,
+        "required": required
+    })
 }

@@ -1,61 +1,164 @@
-//! Writes a closed-loop walk to an MCAP run log: a [`WalkObserver`] that turns every
-//! [`CycleRecord`] of [`crate::run::walk::run_walk`] into a [`StateRecord`] for the [`RunLogger`]
-//! and forwards the run's events.
+//! Writes a closed-loop walk to a run log (MCAP file and/or live view): a [`WalkObserver`] that
+//! turns every settling period and every [`CycleRecord`] of [`crate::run::walk`] into a
+//! [`StateRecord`] for the [`RunLogger`], forwards the run's events, and records the run's
+//! settings and outcome.
+//!
+//! Besides the topics of [`RunLogger`], the MCAP file gets two metadata records:
+//! - `run`, at the start: `sim_version`, `terrain`, `seed`, `amplitude_m`, `variant`, `steps`,
+//!   `model`, `config_hash` ([`file::short_hash`]), `control_start_s` (when the controller takes
+//!   over, `[fall].settle_time`) and `config` (the effective configuration as TOML,
+//!   [`file::to_toml`]);
+//! - `outcome`, at the end: `outcome` (`walked`, `fell`, `interrupted` or `error`) and, for a
+//!   run that ended, `steps_completed`, `sim_time_s`, `time_shift_s`, `resets`,
+//!   `max_zmp_error_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall; `error`
+//!   (the message) for a run that failed.
+//!
+//! `/events` starts with the settings in words and ends with the outcome in words.
 //!
 //! The body poses of `/tf` and the sole corners of the support polygon are read from the
 //! `Data` as the observer receives it, right after the physics steps: MuJoCo's positional
 //! quantities then describe the state at the start of the last physics step (1 ms older than
 //! `qpos`), a consistent snapshot that the logger accepts to avoid an extra `forward` per cycle.
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::sync::atomic::AtomicBool;
 
-use mujoco::{Data, Model};
+use mujoco::Data;
 
-use crate::log::mcap_writer::{LogEvent, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
-use crate::run::outcome::FallReason;
-use crate::run::walk::{CycleRecord, WalkEvent, WalkObserver};
+use crate::config::file;
+use crate::log::mcap_writer::{
+    LogEvent, LogOutputs, RunLogger, StateRecord, SUPPORT_POLYGON_MAX,
+};
+use crate::run::outcome::{FallReason, Outcome};
+use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
 use crate::world::robot::RobotIndex;
-use crate::world::terrain::Terrain;
+use crate::world::scene::RobotModel;
+use crate::world::sensing::{measure, Measurement};
 use crate::SimError;
 
-/// Logs a walk to an MCAP file through a [`RunLogger`].
+/// Logs a walk through a [`RunLogger`].
 ///
-/// The file is finalised by [`WalkLog::finish`], or when the `WalkLog` is dropped (so a run
-/// that stops on an error still leaves a complete, readable file).
+/// The outputs are finalised by [`WalkLog::finish`], or when the `WalkLog` is dropped (so a
+/// run that stops on an error still leaves a complete, readable file, without its outcome).
 pub struct WalkLog {
     logger: RunLogger,
-    /// The sole box geoms `[right, left]` and their half sizes.
-    sole_geom: [usize; 2],
+    robot: RobotIndex,
+    /// Half sizes of the sole box geoms `[right, left]`.
     sole_half: [[f64; 3]; 2],
     /// The last measured ZMP, logged while the robot has no support (no ZMP is defined).
     last_zmp: Option<[f64; 2]>,
+    /// Simulation time of the first control cycle.
+    control_start: Option<f64>,
+    /// Latest simulation time logged.
+    last_t: f64,
+    /// Planned steps.
+    steps: usize,
 }
 
 impl WalkLog {
-    /// Creates the log file at `path` for a walk of `model` on `terrain` (see
-    /// [`RunLogger::create`] for what is written at once and for the errors).
-    pub fn create(path: &Path, model: &Model, terrain: &Terrain) -> Result<WalkLog, SimError> {
-        let robot = RobotIndex::new(model)?;
-        let logger = RunLogger::create(path, model, terrain)?;
-        let size = model.geom_size();
+    /// Opens the outputs for `walk` (see [`RunLogger::create`] for what is written at once and
+    /// for the errors), then writes the `run` metadata and the first `/events` entry.
+    pub fn create(outputs: LogOutputs, walk: &PreparedWalk) -> Result<WalkLog, SimError> {
+        let robot = RobotIndex::new(&walk.model)?;
+        let mut logger = RunLogger::create(outputs, &walk.model, &walk.terrain)?;
+        let size = walk.model.geom_size();
+        let sole_half = robot.sole_geom.map(|g| size[g]);
+        let settings = run_metadata(walk)?;
+        logger.event(
+            0.0,
+            &LogEvent::Start {
+                settings: settings_text(&settings),
+            },
+        )?;
+        logger.metadata("run", settings)?;
         Ok(WalkLog {
             logger,
-            sole_geom: robot.sole_geom,
-            sole_half: robot.sole_geom.map(|g| size[g]),
+            robot,
+            sole_half,
             last_zmp: None,
+            control_start: None,
+            last_t: 0.0,
+            steps: walk.config.plan.steps,
         })
     }
 
-    /// Finalises the file and reports any error doing so.
-    pub fn finish(self) -> Result<(), SimError> {
+    /// The address of the live view, if the log has one.
+    pub fn live_addr(&self) -> Option<SocketAddr> {
+        self.logger.live().map(|live| live.addr())
+    }
+
+    /// With a live view, waits until a viewer subscribes (or `stop` is set); see
+    /// [`crate::log::live::LiveView::wait_for_viewer`]. Without one, returns at once.
+    pub fn wait_for_viewer(&self, stop: &AtomicBool) {
+        if let Some(live) = self.logger.live() {
+            live.wait_for_viewer(stop);
+        }
+    }
+
+    /// Logs how the run ended (the last `/events` entry and the `outcome` metadata), then
+    /// finalises the outputs and reports any error doing so.
+    pub fn finish(mut self, result: Result<&WalkResult, &SimError>) -> Result<(), SimError> {
+        let mut outcome = BTreeMap::new();
+        let mut put = |key: &str, value: String| outcome.insert(key.to_owned(), value);
+        let (name, summary, t) = match result {
+            Ok(r) => {
+                put("outcome", r.outcome.name().to_owned());
+                put("steps_completed", r.steps_completed.to_string());
+                put("sim_time_s", r.sim_time.to_string());
+                put("time_shift_s", r.time_shift.to_string());
+                put("resets", r.resets.to_string());
+                put("max_zmp_error_m", r.max_zmp_error.to_string());
+                put("ik_clamps", r.ik_clamps.to_string());
+                let steps = format!("{} of {} steps", r.steps_completed, self.steps);
+                let summary = match r.outcome {
+                    Outcome::Walked => format!(
+                        "{steps}, sim time {:.3} s, time shift {:+.3} s, {} resets, max ZMP \
+                         error {:.3} m",
+                        r.sim_time, r.time_shift, r.resets, r.max_zmp_error
+                    ),
+                    Outcome::Fell { time, reason } => {
+                        put("fall_time_s", time.to_string());
+                        put("fall_reason", fall_reason_key(reason));
+                        format!("at t = {time:.3} s ({}), {steps}", reason.describe())
+                    }
+                    Outcome::Interrupted => format!("at t = {:.3} s, {steps}", r.sim_time),
+                };
+                (r.outcome.name(), summary, r.sim_time.max(self.last_t))
+            }
+            Err(e) => {
+                put("outcome", "error".to_owned());
+                put("error", e.to_string());
+                ("error", e.to_string(), self.last_t)
+            }
+        };
+        self.logger.event(
+            t,
+            &LogEvent::End {
+                outcome: name,
+                summary,
+            },
+        )?;
+        self.logger.metadata("outcome", outcome)?;
         self.logger.finish()
     }
 
-    /// The state record of one cycle, with the support polygon from the sole geoms in `data`.
-    fn state(&mut self, data: &Data, r: &CycleRecord) -> StateRecord {
-        let m = &r.measurement;
-        let rep = &r.report;
-        let zmp = m.zmp.or(self.last_zmp).unwrap_or(rep.pref);
+    /// The state record at time `t` from the measurement `m` and CoM `com`, with the support
+    /// polygon from the sole geoms in `data`; `control` is the cycle's record once the
+    /// controller runs.
+    fn state(
+        &mut self,
+        data: &Data,
+        t: f64,
+        m: &Measurement,
+        com: [f64; 3],
+        control: Option<&CycleRecord>,
+    ) -> StateRecord {
+        let zmp = m
+            .zmp
+            .or(self.last_zmp)
+            .or(control.map(|r| r.report.pref))
+            .unwrap_or([com[0], com[1]]);
         self.last_zmp = Some(zmp);
         let mut corners = [[0.0; 2]; SUPPORT_POLYGON_MAX];
         let mut n = 0;
@@ -64,7 +167,7 @@ impl WalkLog {
             if m.foot_ground_z[foot].is_none() {
                 continue;
             }
-            let g = self.sole_geom[foot];
+            let g = self.robot.sole_geom[foot];
             for c in sole_corners(
                 data.geom_xpos()[g],
                 data.geom_xmat()[g],
@@ -76,35 +179,60 @@ impl WalkLog {
         }
         let mut support_polygon = [[0.0; 2]; SUPPORT_POLYGON_MAX];
         let support_polygon_len = convex_hull(&mut corners[..n], &mut support_polygon);
-        StateRecord {
-            t: r.t,
-            tau: rep.tau,
-            com: r.com,
-            com_ref: rep.com_ref,
+        let mut s = StateRecord {
+            t,
+            com,
             zmp,
-            zmp_ref: rep.pref,
-            zmp_expected: [0, 1].map(|a| rep.pref[a] + rep.paux[a]),
-            paux: rep.paux,
-            uaux: rep.uaux,
             pitch: m.lean[0],
             // The measurement's lateral lean is towards +y, i.e. minus the roll about x.
             roll: -m.lean[1],
             pitch_rate: m.lean_rate[0],
             roll_rate: -m.lean_rate[1],
             foot_fz: m.foot_fz,
-            phase: rep.phase.code(),
-            resets: u32::try_from(r.resets).unwrap_or(u32::MAX),
-            footholds: rep.footholds,
             support_polygon,
             support_polygon_len,
+            ..StateRecord::default()
+        };
+        if let Some(r) = control {
+            let rep = &r.report;
+            let start = *self.control_start.get_or_insert(r.t);
+            s.t_control = Some(r.t - start);
+            s.tau = rep.tau;
+            s.com_ref = rep.com_ref;
+            s.zmp_ref = rep.pref;
+            s.zmp_expected = [0, 1].map(|a| rep.pref[a] + rep.paux[a]);
+            s.paux = rep.paux;
+            s.uaux = rep.uaux;
+            s.phase = rep.phase.code();
+            s.resets = u32::try_from(r.resets).unwrap_or(u32::MAX);
+            s.footholds = rep.footholds;
         }
+        s
+    }
+
+    fn log(&mut self, data: &Data, state: &StateRecord) -> Result<(), SimError> {
+        self.last_t = self.last_t.max(state.t);
+        self.logger.log_cycle(data, state)
     }
 }
 
 impl WalkObserver for WalkLog {
+    fn settle(&mut self, data: &Data, t: f64) -> Result<(), SimError> {
+        let m = measure(data, &self.robot);
+        let com = data.subtree_com()[self.robot.waist_body];
+        let state = self.state(data, t, &m, com, None);
+        self.log(data, &state)
+    }
+
     fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
-        let state = self.state(data, record);
-        self.logger.log_cycle(data, &state)
+        let state = self.state(
+            data,
+            record.t,
+            &record.measurement,
+            record.com,
+            Some(record),
+        );
+        self.log(data, &state)
     }
 
     fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
@@ -119,11 +247,59 @@ impl WalkObserver for WalkLog {
     }
 }
 
+/// The `run` metadata of `walk` (see the module documentation).
+fn run_metadata(walk: &PreparedWalk) -> Result<BTreeMap<String, String>, SimError> {
+    let spec = &walk.spec;
+    let model = match &spec.model {
+        RobotModel::Embedded => "built-in".to_owned(),
+        RobotModel::File(path) => path.display().to_string(),
+    };
+    Ok([
+        ("sim_version", env!("CARGO_PKG_VERSION").to_owned()),
+        ("terrain", spec.terrain.name().to_owned()),
+        ("seed", spec.terrain.seed().unwrap_or(0).to_string()),
+        ("amplitude_m", spec.terrain.amplitude().to_string()),
+        ("variant", spec.variant.name().to_owned()),
+        ("steps", walk.config.plan.steps.to_string()),
+        ("model", model),
+        ("config_hash", file::short_hash(&walk.config)?),
+        ("control_start_s", walk.config.fall.settle_time.to_string()),
+        ("config", file::to_toml(&walk.config)?),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v))
+    .collect())
+}
+
+/// The settings of the `run` metadata in words, for the first `/events` entry.
+fn settings_text(run: &BTreeMap<String, String>) -> String {
+    let get = |key: &str| run.get(key).map_or("?", String::as_str);
+    format!(
+        "{} terrain, seed {}, amplitude {} m, {} variant, {} steps, model {}, config {}, sim {}",
+        get("terrain"),
+        get("seed"),
+        get("amplitude_m"),
+        get("variant"),
+        get("steps"),
+        get("model"),
+        get("config_hash"),
+        get("sim_version"),
+    )
+}
+
 fn fall_reason_text(reason: FallReason) -> &'static str {
     match reason {
         FallReason::WaistDropped => "the waist dropped below the limit",
         FallReason::BodyTilted => "the body tilted past the limit",
         FallReason::BodyOnGround => "a body other than a foot touched the ground",
+    }
+}
+
+/// The fall reason as the JSON summary writes it (its serde name, e.g. `waist-dropped`).
+fn fall_reason_key(reason: FallReason) -> String {
+    match serde_json::to_value(reason) {
+        Ok(serde_json::Value::String(key)) => key,
+        _ => reason.describe().to_owned(),
     }
 }
 

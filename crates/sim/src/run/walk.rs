@@ -150,7 +150,15 @@ pub enum WalkEvent {
 
 /// Receives every cycle and event of a run (logs, plots).
 pub trait WalkObserver {
+    /// Called every control period while the robot settles before the controller starts, from
+    /// t = 0 (simulation time `t`), with `data` as after the physics steps (at t = 0, as after
+    /// `forward`). Does nothing unless implemented.
+    fn settle(&mut self, _data: &Data, _t: f64) -> Result<(), SimError> {
+        Ok(())
+    }
+    /// Called every control cycle, after the controller set its targets.
     fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError>;
+    /// Called for every event, at the simulation time `t` of its cycle.
     fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError>;
 }
 
@@ -220,7 +228,13 @@ fn run_loop(
         data.ctrl_mut()[*act] = robot.half_sitting[i];
     }
     let mut physics_steps = 0u64;
+    // The observer sees the settling too, one control period apart; the initial state's
+    // kinematics are computed for it (this changes nothing the physics steps compute).
+    data.forward();
     while data.time() < config.fall.settle_time {
+        if physics_steps % substeps as u64 == 0 {
+            observer.settle(&data, data.time())?;
+        }
         data.step();
         physics_steps += 1;
     }
