@@ -740,7 +740,7 @@ fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64
 fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
     let args = [
-        "--terrain", "random", "--seed", "1", "--steps", "2", "--mcap", "walk.mcap",
+        "--terrain", "random", "--seed", "5", "--steps", "3", "--mcap", "walk.mcap",
         "--summary", "summary.json",
     ];
     let code = sim(dir.path(), &args);
@@ -782,15 +782,16 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         last["tau_minus_t"]
     );
     assert!(summary["resets"].as_u64().unwrap() > 0, "the walk has resets");
+    assert!(shift < -0.01, "the resets shifted virtual time: {shift}");
 
     // The run metadata: the settings and the configuration, as the summary reports them.
     let meta = metadata(&bytes);
     let run = &meta["run"];
     assert_eq!(run["terrain"], "random");
-    assert_eq!(run["seed"], "1");
+    assert_eq!(run["seed"], "5");
     assert_eq!(run["amplitude_m"], summary["amplitude"].to_string());
     assert_eq!(run["variant"], "tau");
-    assert_eq!(run["steps"], "2");
+    assert_eq!(run["steps"], "3");
     assert_eq!(run["model"], "built-in");
     assert_eq!(run["sim_version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(run["control_start_s"], "0.3");
@@ -799,7 +800,7 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let hash: String = digest[..6].iter().map(|b| format!("{b:02x}")).collect();
     assert_eq!(hash, run["config_hash"], "config is the hashed TOML");
     let config: toml::Table = run["config"].parse().unwrap();
-    assert_eq!(config["plan"]["steps"].as_integer(), Some(2));
+    assert_eq!(config["plan"]["steps"].as_integer(), Some(3));
     // ... and the outcome.
     let outcome = &meta["outcome"];
     assert_eq!(outcome["outcome"], "walked");
@@ -817,11 +818,11 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         e0["message"]
             .as_str()
             .unwrap()
-            .starts_with("run: random terrain, seed 1, amplitude 0.03 m, tau variant, 2 steps"),
+            .starts_with("run: random terrain, seed 5, amplitude 0.03 m, tau variant, 3 steps"),
         "{e0}"
     );
     let (time, message, level) = last_event(&topics);
-    assert!(message.starts_with("end: walked: 2 of 2 steps"), "{message}");
+    assert!(message.starts_with("end: walked: 3 of 3 steps"), "{message}");
     assert_eq!(level, 2);
     assert_eq!(time, state.last().unwrap().0);
 }

@@ -185,6 +185,11 @@ pub struct WalkArgs {
     )]
     pub live: Option<SocketAddr>,
     /// Speed of the live view: simulated seconds per wall-clock second, in (0, 100].
-    #[arg(long, default_value_t = 1.0, requires = "live")]
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        requires = "live",
+        allow_negative_numbers = true
+    )]
     pub rate: f64,
 }

@@ -1,24 +1,37 @@
 //! The live view: a run served to Foxglove as it happens, over the Foxglove WebSocket protocol
-//! (subprotocol `foxglove.websocket.v1`), by the WebSocket server of the official `foxglove`
-//! SDK crate.
+//! (server side of <https://github.com/foxglove/ws-protocol>, subprotocol
+//! `foxglove.websocket.v1`, also accepted under its newer name `foxglove.sdk.v1`), on
+//! `tungstenite` WebSockets.
+//!
+//! Why not the `foxglove` SDK crate: its server speaks only `foxglove.sdk.v1`, which Foxglove
+//! Studio 1.48 and older Lichtblick releases reject; the protocol's server side that a live view
+//! needs is small: `serverInfo` and `advertise` (JSON text), the client's `subscribe` and
+//! `unsubscribe`, and binary `messageData` frames (opcode 1, subscription id as u32 LE, log time
+//! in ns as u64 LE, the message).
 //!
 //! A [`LiveView`] carries the same channels and JSON messages as the MCAP log (the
 //! [`super::mcap_writer::RunLogger`] writes every message to both). Log times are simulation
 //! times, as in the file. The messages written once at t = 0 (the URDF, the terrain, the robot
 //! geometry) are latched: a client that subscribes later gets the last one at once. The run is
-//! paced to real time times a rate ([`LiveView::pace`]), so a viewer sees it at that speed.
+//! paced to real time times a rate ([`LiveView::pace`]).
+//!
+//! Threads: one accepts connections; one per client does its handshake, sends what is queued for
+//! it and reads its requests. The run only queues messages (a bounded queue per client; a slow
+//! client loses messages rather than slowing the run) and never waits on a socket.
 
 use std::collections::HashMap;
-use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, PoisonError};
-use std::time::{Duration, Instant};
+use std::io::ErrorKind;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use foxglove::websocket::{ChannelView, Client, ServerListener};
-use foxglove::{
-    ChannelBuilder, ChannelId, Context, PartialMetadata, RawChannel, Schema, WebSocketServer,
-    WebSocketServerHandle,
-};
+use serde_json::{json, Value};
+use tungstenite::handshake::server::{ErrorResponse, Request, Response};
+use tungstenite::http::HeaderValue;
+use tungstenite::{Message, WebSocket};
 
 use crate::SimError;
 
@@ -28,16 +41,24 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// Largest `--rate` (simulated seconds per wall-clock second).
 pub const MAX_RATE: f64 = 100.0;
 
+/// The subprotocols served, preferred first (the same protocol under its two names).
+pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.websocket.v1", "foxglove.sdk.v1"];
+
+/// Messages queued per client; when full, new data messages for it are dropped.
+const QUEUE: usize = 4096;
+
 /// Time given to a viewer after its first subscription to subscribe to the rest of its topics
 /// before the run starts.
 const SUBSCRIBE_GRACE: Duration = Duration::from_millis(500);
 
-/// Longest wait, once the run is over, for the connected viewers to receive the last messages
-/// and disconnect before the server stops.
-const LINGER: Duration = Duration::from_secs(1);
+/// Longest wait, once the run is over, for the clients to be sent what is queued for them.
+const LINGER: Duration = Duration::from_secs(2);
 
-/// How often the waits poll.
-const POLL: Duration = Duration::from_millis(10);
+/// How often the waits and the client threads poll.
+const POLL: Duration = Duration::from_millis(2);
+
+/// Longest time a client may take for its WebSocket handshake.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// Checks a `--rate`: finite and in `(0, MAX_RATE]`.
 pub fn check_rate(rate: f64) -> Result<(), SimError> {
@@ -53,41 +74,87 @@ pub fn check_rate(rate: f64) -> Result<(), SimError> {
 
 /// A Foxglove WebSocket server for one run; see the module documentation.
 pub struct LiveView {
-    context: Arc<Context>,
-    server: Option<WebSocketServerHandle>,
+    shared: Arc<Shared>,
     addr: SocketAddr,
-    channels: Vec<Arc<RawChannel>>,
-    latched: Arc<Latched>,
-    subscribed: Arc<AtomicBool>,
+    accept: Option<JoinHandle<()>>,
     rate: f64,
     /// Wall-clock instant and simulation time of the first paced message.
     clock: Option<(Instant, f64)>,
 }
 
-/// The last message of each latched channel, by channel id, with its log time (ns).
-type Latched = Mutex<HashMap<ChannelId, (Arc<RawChannel>, Vec<u8>, u64)>>;
-
-/// Sends a latched channel's message to a client that subscribes to it, and notes that some
-/// client subscribed.
-struct Listener {
-    latched: Arc<Latched>,
-    subscribed: Arc<AtomicBool>,
+/// What the run and the server threads share.
+struct Shared {
+    state: Mutex<State>,
+    /// Set once a client subscribed to a channel.
+    subscribed: AtomicBool,
+    /// Set when the server stops.
+    stopping: AtomicBool,
+    /// Client threads still running.
+    active: AtomicUsize,
+    /// `serverInfo`'s session id: the server's start time.
+    session: String,
 }
 
-impl ServerListener for Listener {
-    fn on_subscribe(&self, client: Client, channel: ChannelView) {
-        {
-            let latched = self.latched.lock().unwrap_or_else(PoisonError::into_inner);
-            if let Some((raw, data, time)) = latched.get(&channel.id()) {
-                raw.log_with_meta_to_sink(
-                    data,
-                    PartialMetadata::with_log_time(*time),
-                    client.sink_id(),
-                );
-            }
-        }
-        self.subscribed.store(true, Ordering::SeqCst);
+#[derive(Default)]
+struct State {
+    channels: Vec<ChannelInfo>,
+    /// Last message (log time, data) of each latched channel, by channel index.
+    latched: HashMap<usize, (u64, Vec<u8>)>,
+    clients: Vec<ClientEntry>,
+    next_client: u64,
+}
+
+struct ChannelInfo {
+    topic: String,
+    schema_name: String,
+    schema: String,
+}
+
+/// A connected client: its queue and subscriptions (channel index -> subscription id).
+struct ClientEntry {
+    id: u64,
+    queue: SyncSender<Message>,
+    subscriptions: HashMap<usize, u32>,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
     }
+}
+
+/// Channel index as the protocol's channel id (ids start at 1).
+fn channel_id(index: usize) -> u64 {
+    index as u64 + 1
+}
+
+fn advertise(channels: &[ChannelInfo], first: usize) -> Message {
+    let list: Vec<Value> = channels
+        .iter()
+        .enumerate()
+        .skip(first)
+        .map(|(i, c)| {
+            json!({
+                "id": channel_id(i),
+                "topic": c.topic,
+                "encoding": "json",
+                "schemaName": c.schema_name,
+                "schema": c.schema,
+                "schemaEncoding": "jsonschema",
+            })
+        })
+        .collect();
+    Message::Text(json!({ "op": "advertise", "channels": list }).to_string().into())
+}
+
+/// A `messageData` frame.
+fn message_data(subscription: u32, time: u64, data: &[u8]) -> Message {
+    let mut frame = Vec::with_capacity(13 + data.len());
+    frame.push(1);
+    frame.extend_from_slice(&subscription.to_le_bytes());
+    frame.extend_from_slice(&time.to_le_bytes());
+    frame.extend_from_slice(data);
+    Message::Binary(frame.into())
 }
 
 impl LiveView {
@@ -96,33 +163,34 @@ impl LiveView {
     /// [`check_rate`]'s bounds, [`SimError::LiveView`] if the server cannot listen on `addr`.
     pub fn start(addr: SocketAddr, rate: f64) -> Result<LiveView, SimError> {
         check_rate(rate)?;
-        let context = Context::new();
-        let latched = Arc::new(Latched::default());
-        let subscribed = Arc::new(AtomicBool::new(false));
-        let host = match addr {
-            SocketAddr::V4(a) => a.ip().to_string(),
-            SocketAddr::V6(a) => format!("[{}]", a.ip()),
+        let error = |e: std::io::Error| SimError::LiveView {
+            addr,
+            reason: e.to_string(),
         };
-        let server = WebSocketServer::new()
-            .name(concat!("sim ", env!("CARGO_PKG_VERSION")))
-            .bind(host, addr.port())
-            .context(&context)
-            .listener(Arc::new(Listener {
-                latched: Arc::clone(&latched),
-                subscribed: Arc::clone(&subscribed),
-            }))
-            .start_blocking()
-            .map_err(|e| SimError::LiveView {
-                addr,
-                reason: e.to_string(),
-            })?;
+        let listener = TcpListener::bind(addr).map_err(error)?;
+        let local = listener.local_addr().map_err(error)?;
+        listener.set_nonblocking(true).map_err(error)?;
+        let started = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default();
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State::default()),
+            subscribed: AtomicBool::new(false),
+            stopping: AtomicBool::new(false),
+            active: AtomicUsize::new(0),
+            session: started.as_nanos().to_string(),
+        });
+        let accept = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new()
+                .name("live-accept".into())
+                .spawn(move || accept_loop(&listener, &shared))
+                .map_err(error)?
+        };
         Ok(LiveView {
-            context,
-            addr: SocketAddr::new(addr.ip(), server.port()),
-            server: Some(server),
-            channels: Vec::new(),
-            latched,
-            subscribed,
+            shared,
+            addr: local,
+            accept: Some(accept),
             rate,
             clock: None,
         })
@@ -136,7 +204,7 @@ impl LiveView {
     /// Waits until a client has subscribed to a channel (then a short grace for its other
     /// subscriptions), or until `stop` is set.
     pub fn wait_for_viewer(&self, stop: &AtomicBool) {
-        while !self.subscribed.load(Ordering::SeqCst) {
+        while !self.shared.subscribed.load(Ordering::SeqCst) {
             if stop.load(Ordering::Relaxed) {
                 return;
             }
@@ -148,40 +216,37 @@ impl LiveView {
         }
     }
 
-    /// Adds a channel of JSON messages with the JSON schema `schema` named `schema_name`;
-    /// returns its index for [`LiveView::write`]. Errors: [`SimError::LogRecord`] if the SDK
-    /// refuses it (a topic added twice).
-    pub(super) fn add_channel(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        schema: &[u8],
-    ) -> Result<usize, SimError> {
-        let channel = ChannelBuilder::new(topic)
-            .context(&self.context)
-            .message_encoding("json")
-            .schema(Schema::new(schema_name, "jsonschema", schema.to_vec()))
-            .build_raw()
-            .map_err(|e| SimError::LogRecord(format!("live view channel {topic}: {e}")))?;
-        self.channels.push(channel);
-        Ok(self.channels.len() - 1)
+    /// Adds a channel of JSON messages with the JSON schema `schema` named `schema_name`,
+    /// advertised to every client; returns its index for [`LiveView::write`].
+    pub(super) fn add_channel(&mut self, topic: &str, schema_name: &str, schema: &[u8]) -> usize {
+        let mut state = self.shared.lock();
+        state.channels.push(ChannelInfo {
+            topic: topic.to_owned(),
+            schema_name: schema_name.to_owned(),
+            schema: String::from_utf8_lossy(schema).into_owned(),
+        });
+        let index = state.channels.len() - 1;
+        let message = advertise(&state.channels, index);
+        // A client too slow to take an advertisement is dropped.
+        state
+            .clients
+            .retain(|c| c.queue.try_send(message.clone()).is_ok());
+        index
     }
 
-    /// Sends `data` on channel `index` at log time `time` (ns) to the subscribed clients; a
-    /// `latched` message is also kept for clients that subscribe later. A slow client loses
-    /// its oldest queued messages rather than slowing the run.
+    /// Queues `data` on channel `index` at log time `time` (ns) for the subscribed clients; a
+    /// `latched` message is also kept for clients that subscribe later.
     pub(super) fn write(&self, index: usize, time: u64, data: &[u8], latched: bool) {
-        let Some(channel) = self.channels.get(index) else {
-            return;
-        };
-        // A latched message is kept under the lock, held while sending, so that a client
-        // subscribing meanwhile gets it exactly once.
-        let _kept = latched.then(|| {
-            let mut kept = self.latched.lock().unwrap_or_else(PoisonError::into_inner);
-            kept.insert(channel.id(), (Arc::clone(channel), data.to_vec(), time));
-            kept
-        });
-        channel.log_with_meta(data, PartialMetadata::with_log_time(time));
+        let mut state = self.shared.lock();
+        if latched {
+            state.latched.insert(index, (time, data.to_vec()));
+        }
+        for client in &state.clients {
+            if let Some(&sub) = client.subscriptions.get(&index) {
+                // A full queue drops the message for this client only.
+                let _ = client.queue.try_send(message_data(sub, time, data));
+            }
+        }
     }
 
     /// Sleeps until simulation time `t` (s) is due on the wall clock: the first call starts the
@@ -194,17 +259,21 @@ impl LiveView {
         }
     }
 
-    /// Stops the server: first waits up to [`LINGER`] for the connected clients to receive
-    /// the last messages and disconnect, then closes the connections.
+    /// Stops the server: the clients are sent what is queued for them (for up to [`LINGER`]),
+    /// then their connections are closed.
     pub(super) fn close(&mut self) {
-        let Some(server) = self.server.take() else {
+        let Some(accept) = self.accept.take() else {
             return;
         };
+        self.shared.stopping.store(true, Ordering::SeqCst);
+        // Dropping a client's queue lets its thread send the rest, close and end.
+        self.shared.lock().clients.clear();
         let until = Instant::now() + LINGER;
-        while server.client_count() > 0 && Instant::now() < until {
+        while self.shared.active.load(Ordering::SeqCst) > 0 && Instant::now() < until {
             std::thread::sleep(POLL);
         }
-        server.stop().wait_blocking();
+        // The accept loop polls the stop flag; it has nothing to send.
+        let _ = accept.join();
     }
 }
 
@@ -212,5 +281,182 @@ impl Drop for LiveView {
     /// Stops the server if [`LiveView::close`] was not called.
     fn drop(&mut self) {
         self.close();
+    }
+}
+
+/// Accepts connections until the server stops; each gets its own thread.
+fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
+    while !shared.stopping.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                shared.active.fetch_add(1, Ordering::SeqCst);
+                let shared_client = Arc::clone(shared);
+                let spawned = std::thread::Builder::new()
+                    .name("live-client".into())
+                    .spawn(move || {
+                        serve_client(stream, &shared_client);
+                        shared_client.active.fetch_sub(1, Ordering::SeqCst);
+                    });
+                if spawned.is_err() {
+                    shared.active.fetch_sub(1, Ordering::SeqCst);
+                }
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => std::thread::sleep(POLL),
+            // A connection that failed before it was accepted; keep listening.
+            Err(_) => std::thread::sleep(POLL),
+        }
+    }
+}
+
+/// Picks the first of [`SUBPROTOCOLS`] the client offers, or refuses the handshake.
+fn negotiate(request: &Request, mut response: Response) -> Result<Response, ErrorResponse> {
+    let offered: Vec<&str> = request
+        .headers()
+        .get_all("Sec-WebSocket-Protocol")
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+        .collect();
+    match SUBPROTOCOLS.iter().find(|p| offered.contains(p)) {
+        Some(protocol) => {
+            response.headers_mut().insert(
+                "Sec-WebSocket-Protocol",
+                HeaderValue::from_static(protocol),
+            );
+            Ok(response)
+        }
+        None => {
+            let mut refusal = ErrorResponse::new(Some(format!(
+                "expected the WebSocket subprotocol {}",
+                SUBPROTOCOLS.join(" or ")
+            )));
+            *refusal.status_mut() = tungstenite::http::StatusCode::BAD_REQUEST;
+            Err(refusal)
+        }
+    }
+}
+
+/// One client's connection: handshake, `serverInfo` and the channels, then its queue out and
+/// its requests in, until it disconnects or the server stops.
+fn serve_client(stream: TcpStream, shared: &Shared) {
+    // An accepted socket may inherit the listener's non-blocking mode.
+    if stream.set_nonblocking(false).is_err()
+        || stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT)).is_err()
+    {
+        return;
+    }
+    let Ok(mut ws) = tungstenite::accept_hdr(stream, negotiate) else {
+        return;
+    };
+    if ws.get_ref().set_read_timeout(Some(POLL)).is_err() {
+        return;
+    }
+    let (queue, outgoing) = mpsc::sync_channel(QUEUE);
+    let id = {
+        let mut state = shared.lock();
+        if shared.stopping.load(Ordering::SeqCst) {
+            return;
+        }
+        let info = json!({
+            "op": "serverInfo",
+            "name": concat!("sim ", env!("CARGO_PKG_VERSION")),
+            "capabilities": [],
+            "supportedEncodings": [],
+            "metadata": {},
+            "sessionId": shared.session,
+        });
+        let _ = queue.try_send(Message::Text(info.to_string().into()));
+        if !state.channels.is_empty() {
+            let _ = queue.try_send(advertise(&state.channels, 0));
+        }
+        let id = state.next_client;
+        state.next_client += 1;
+        state.clients.push(ClientEntry {
+            id,
+            queue,
+            subscriptions: HashMap::new(),
+        });
+        id
+    };
+    run_client(&mut ws, &outgoing, id, shared);
+    shared.lock().clients.retain(|c| c.id != id);
+    let _ = ws.close(None);
+    let _ = ws.flush();
+}
+
+/// Sends the client's queue and handles its requests until either side ends.
+fn run_client(ws: &mut WebSocket<TcpStream>, outgoing: &Receiver<Message>, id: u64, shared: &Shared) {
+    loop {
+        loop {
+            match outgoing.try_recv() {
+                Ok(message) => {
+                    if ws.write(message).is_err() {
+                        return;
+                    }
+                }
+                Err(TryRecvError::Empty) => break,
+                // The server stopped and everything queued was written.
+                Err(TryRecvError::Disconnected) => return,
+            }
+        }
+        if ws.flush().is_err() {
+            return;
+        }
+        match ws.read() {
+            Ok(Message::Text(text)) => handle_request(&text, id, shared),
+            Ok(Message::Close(_)) => return,
+            Ok(_) => {}
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(_) => return,
+        }
+    }
+}
+
+/// Handles a client's `subscribe` and `unsubscribe`; other requests are ignored (the server
+/// advertises no capabilities).
+fn handle_request(text: &str, id: u64, shared: &Shared) {
+    let Ok(request) = serde_json::from_str::<Value>(text) else {
+        return;
+    };
+    let mut guard = shared.lock();
+    let state = &mut *guard;
+    let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
+        return;
+    };
+    match request["op"].as_str() {
+        Some("subscribe") => {
+            for sub in request["subscriptions"].as_array().into_iter().flatten() {
+                let (Some(sub_id), Some(channel)) = (sub["id"].as_u64(), sub["channelId"].as_u64())
+                else {
+                    continue;
+                };
+                let (Ok(sub_id), Some(index)) = (
+                    u32::try_from(sub_id),
+                    usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
+                ) else {
+                    continue;
+                };
+                if index >= state.channels.len() {
+                    continue;
+                }
+                client.subscriptions.insert(index, sub_id);
+                if let Some((time, data)) = state.latched.get(&index) {
+                    let _ = client.queue.try_send(message_data(sub_id, *time, data));
+                }
+                shared.subscribed.store(true, Ordering::SeqCst);
+            }
+        }
+        Some("unsubscribe") => {
+            for sub in request["subscriptionIds"].as_array().into_iter().flatten() {
+                if let Some(sub_id) = sub.as_u64() {
+                    client
+                        .subscriptions
+                        .retain(|_, s| u64::from(*s) != sub_id);
+                }
+            }
+        }
+        _ => {}
     }
 }

@@ -187,8 +187,7 @@ impl RunLogger {
     ///
     /// Errors: [`SimError::Io`] if the file cannot be created or written, [`SimError::LogRecord`]
     /// if the model cannot be described (an unnamed body or joint is named from its id; a body
-    /// with more than one joint has no URDF form), [`SimError::LiveView`] if the live view
-    /// refuses a channel.
+    /// with more than one joint has no URDF form).
     pub fn create(
         outputs: LogOutputs,
         model: &mujoco::Model,
@@ -385,7 +384,7 @@ impl Outputs {
             None => 0,
         };
         let live = match &mut self.live {
-            Some(live) => live.add_channel(topic, schema_name, schema)?,
+            Some(live) => live.add_channel(topic, schema_name, schema),
             None => 0,
         };
         Ok(Channel {

@@ -46,6 +46,9 @@ pub struct WalkLog {
     robot: RobotIndex,
     /// Half sizes of the sole box geoms `[right, left]`.
     sole_half: [[f64; 3]; 2],
+    /// The first `/events` entry, logged with the first cycle (so that a live viewer, which
+    /// the walk waits for, gets it too).
+    start: Option<LogEvent>,
     /// The last measured ZMP, logged while the robot has no support (no ZMP is defined).
     last_zmp: Option<[f64; 2]>,
     /// Simulation time of the first control cycle.
@@ -58,24 +61,23 @@ pub struct WalkLog {
 
 impl WalkLog {
     /// Opens the outputs for `walk` (see [`RunLogger::create`] for what is written at once and
-    /// for the errors), then writes the `run` metadata and the first `/events` entry.
+    /// for the errors) and writes the `run` metadata; the settings go on `/events` at t = 0
+    /// with the first cycle.
     pub fn create(outputs: LogOutputs, walk: &PreparedWalk) -> Result<WalkLog, SimError> {
         let robot = RobotIndex::new(&walk.model)?;
         let mut logger = RunLogger::create(outputs, &walk.model, &walk.terrain)?;
         let size = walk.model.geom_size();
         let sole_half = robot.sole_geom.map(|g| size[g]);
         let settings = run_metadata(walk)?;
-        logger.event(
-            0.0,
-            &LogEvent::Start {
-                settings: settings_text(&settings),
-            },
-        )?;
+        let start = LogEvent::Start {
+            settings: settings_text(&settings),
+        };
         logger.metadata("run", settings)?;
         Ok(WalkLog {
             logger,
             robot,
             sole_half,
+            start: Some(start),
             last_zmp: None,
             control_start: None,
             last_t: 0.0,
@@ -132,6 +134,7 @@ impl WalkLog {
                 ("error", e.to_string(), self.last_t)
             }
         };
+        self.log_start()?;
         self.logger.event(
             t,
             &LogEvent::End {
@@ -211,8 +214,17 @@ impl WalkLog {
     }
 
     fn log(&mut self, data: &Data, state: &StateRecord) -> Result<(), SimError> {
+        self.log_start()?;
         self.last_t = self.last_t.max(state.t);
         self.logger.log_cycle(data, state)
+    }
+
+    /// Logs the settings on `/events` at t = 0 unless done already.
+    fn log_start(&mut self) -> Result<(), SimError> {
+        match self.start.take() {
+            Some(start) => self.logger.event(0.0, &start),
+            None => Ok(()),
+        }
     }
 }
 

@@ -1,0 +1,256 @@
+//! The live view (`sim --live`): a WebSocket client on loopback speaks the Foxglove WebSocket
+//! protocol (subprotocol `foxglove.websocket.v1`) to a real walk: it gets the server info and the
+//! channels of the MCAP log (same topics, schemas and encodings), subscribes, and receives the
+//! messages, which are those of the MCAP file written by the same run, at a pace set by
+//! `--rate`. Also: the bounds of `--rate` and an address already in use.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufRead, BufReader};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{json, Value};
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+/// Speed of the live run in the test (simulated seconds per wall-clock second).
+const RATE: f64 = 10.0;
+
+fn sim(dir: &Path, args: &[&str]) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
+    cmd.args(args).current_dir(dir);
+    cmd
+}
+
+/// Reads the child's stderr until the line announcing the live view; returns its address.
+fn live_addr(child: &mut Child) -> SocketAddr {
+    let stderr = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(stderr).lines();
+    let line = lines
+        .next()
+        .expect("a line on stderr")
+        .expect("readable stderr");
+    let url = line
+        .strip_prefix("live view: ws://")
+        .unwrap_or_else(|| panic!("unexpected stderr: {line}"));
+    let addr = url.split(' ').next().unwrap();
+    // Keep draining stderr so the child never blocks on it.
+    std::thread::spawn(move || lines.for_each(drop));
+    addr.parse().unwrap()
+}
+
+/// Messages by topic in an MCAP file: log time and payload.
+fn mcap_messages(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let mut topics: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        topics
+            .entry(msg.channel.topic.clone())
+            .or_default()
+            .push((msg.log_time, msg.data.to_vec()));
+    }
+    topics
+}
+
+#[test]
+fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = sim(
+        dir.path(),
+        &[
+            "--live",
+            "127.0.0.1:0",
+            "--rate",
+            &RATE.to_string(),
+            "--steps",
+            "1",
+            "--mcap",
+            "live.mcap",
+        ],
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let addr = live_addr(&mut child);
+    assert!(addr.ip().is_loopback());
+
+    let stream = TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(20)))
+        .unwrap();
+    let mut request = format!("ws://{addr}").into_client_request().unwrap();
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.websocket.v1".parse().unwrap(),
+    );
+    let (mut ws, response) = tungstenite::client(request, stream).unwrap();
+    assert_eq!(
+        response.headers()["Sec-WebSocket-Protocol"],
+        "foxglove.websocket.v1"
+    );
+
+    // serverInfo, then the channels (in one or more advertise messages).
+    let mut server_info = None;
+    let mut channels: BTreeMap<u64, Value> = BTreeMap::new();
+    while channels.len() < 7 {
+        let Message::Text(text) = ws.read().unwrap() else {
+            continue;
+        };
+        let msg: Value = serde_json::from_str(&text).unwrap();
+        match msg["op"].as_str() {
+            Some("serverInfo") => server_info = Some(msg),
+            Some("advertise") => {
+                for c in msg["channels"].as_array().unwrap() {
+                    channels.insert(c["id"].as_u64().unwrap(), c.clone());
+                }
+            }
+            _ => {}
+        }
+    }
+    let server_info = server_info.expect("serverInfo comes first");
+    assert!(server_info["name"].as_str().unwrap().starts_with("sim "));
+    let topic_of: BTreeMap<u64, String> = channels
+        .iter()
+        .map(|(id, c)| (*id, c["topic"].as_str().unwrap().to_owned()))
+        .collect();
+
+    // Subscribe to everything; subscription id = channel id.
+    let subscriptions: Vec<Value> = channels
+        .keys()
+        .map(|id| json!({ "id": id, "channelId": id }))
+        .collect();
+    ws.send(Message::Text(
+        json!({ "op": "subscribe", "subscriptions": subscriptions })
+            .to_string()
+            .into(),
+    ))
+    .unwrap();
+    let subscribed = Instant::now();
+
+    // messageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+    let mut received: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut end_event = None;
+    while end_event.is_none() {
+        let Message::Binary(data) = ws.read().expect("messages until the end event") else {
+            continue;
+        };
+        assert_eq!(data[0], 1, "messageData opcode");
+        let sub = u64::from(u32::from_le_bytes(data[1..5].try_into().unwrap()));
+        let time = u64::from_le_bytes(data[5..13].try_into().unwrap());
+        let payload = data[13..].to_vec();
+        let topic = &topic_of[&sub];
+        if topic == "/events" {
+            let event: Value = serde_json::from_slice(&payload).unwrap();
+            if event["message"].as_str().unwrap().starts_with("end: ") {
+                end_event = Some((event, subscribed.elapsed()));
+            }
+        }
+        received.entry(topic.clone()).or_default().push((time, payload));
+    }
+    drop(ws);
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "the walk walked");
+
+    // The channels are those of the MCAP log: topics, schema names and schemas, encodings.
+    let bytes = std::fs::read(dir.path().join("live.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let file_channels: BTreeMap<String, (String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let schema = c.schema.as_ref().unwrap();
+            let text = String::from_utf8(schema.data.to_vec()).unwrap();
+            (c.topic.clone(), (schema.name.clone(), text))
+        })
+        .collect();
+    let live_channels: BTreeMap<String, (String, String)> = channels
+        .values()
+        .map(|c| {
+            assert_eq!(c["encoding"], "json");
+            assert_eq!(c["schemaEncoding"], "jsonschema");
+            (
+                c["topic"].as_str().unwrap().to_owned(),
+                (
+                    c["schemaName"].as_str().unwrap().to_owned(),
+                    c["schema"].as_str().unwrap().to_owned(),
+                ),
+            )
+        })
+        .collect();
+    assert_eq!(live_channels, file_channels);
+
+    // Every topic got messages, and every message is the file's message of that time.
+    let file = mcap_messages(&bytes);
+    assert_eq!(
+        received.keys().collect::<BTreeSet<_>>(),
+        file.keys().collect::<BTreeSet<_>>()
+    );
+    for (topic, msgs) in &received {
+        let expected: BTreeMap<u64, &Vec<u8>> = file[topic].iter().map(|(t, d)| (*t, d)).collect();
+        for (time, payload) in msgs {
+            assert!(
+                expected.get(time) == Some(&payload),
+                "{topic} at {time} ns differs from the file"
+            );
+        }
+    }
+    // The data of the whole run reached the client (it subscribed before the walk started):
+    // the one-off messages once, every cycle from t = 0, the settings and the outcome.
+    for topic in ["/robot_description", "/terrain", "/robot_geometry"] {
+        assert_eq!(received[topic].len(), 1, "{topic}");
+    }
+    for topic in ["/tf", "/markers", "/state"] {
+        assert_eq!(received[topic].first().unwrap().0, 0, "{topic} from t = 0");
+        assert_eq!(received[topic].len(), file[topic].len(), "{topic}");
+    }
+    let first_event: Value = serde_json::from_slice(&received["/events"][0].1).unwrap();
+    assert!(first_event["message"].as_str().unwrap().starts_with("run: flat terrain"));
+    let (end, elapsed) = end_event.unwrap();
+    assert!(end["message"].as_str().unwrap().starts_with("end: walked"));
+    // Paced at RATE times real time.
+    let sim_time = file["/state"].last().unwrap().0 as f64 * 1e-9;
+    let expected = Duration::from_secs_f64(sim_time / RATE);
+    assert!(
+        elapsed >= expected.mul_f64(0.95),
+        "{sim_time:.2} s of walk took {elapsed:?} at rate {RATE}"
+    );
+
+    // The live view changes nothing in the file: the same walk without it writes the same bytes.
+    let out = sim(dir.path(), &["--steps", "1", "--mcap", "plain.mcap"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(std::fs::read(dir.path().join("plain.mcap")).unwrap() == bytes);
+}
+
+fn assert_bad_input(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert!(stderr.contains(needle), "stderr: {stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
+}
+
+#[test]
+fn bad_rates_and_busy_addresses_are_refused_before_the_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    for rate in ["0", "-1", "100.5", "inf", "NaN"] {
+        let out = sim(dir.path(), &["--live", "127.0.0.1:0", "--rate", rate])
+            .output()
+            .unwrap();
+        assert_bad_input(&out, "--rate");
+    }
+    // --rate without --live is a usage error.
+    let out = sim(dir.path(), &["--rate", "2"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--live"));
+
+    let busy = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = busy.local_addr().unwrap().to_string();
+    let out = sim(dir.path(), &["--live", &addr, "--mcap", "x.mcap"])
+        .output()
+        .unwrap();
+    assert_bad_input(&out, &format!("--live {addr}"));
+}

@@ -1,0 +1,85 @@
+//! The real-viewer test: a fresh walk log, opened with `foxglove/layout.json` in Foxglove Studio
+//! 1.48 in headless Chromium (`tests/viewer/run.sh`), renders with an empty Problems list and no
+//! unknown panel, and the 3D panel is captured mid-walk. With `UPDATE_SCREENSHOT=1` the capture
+//! replaces `docs/figures/foxglove-3d.png` (the README's picture).
+//!
+//! The viewer must be set up (Debian's Chromium and `npm ci` in tests/viewer: `./install-deps.sh`
+//! or `tests/viewer/setup.sh`); without it the test fails and says so.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// What the viewer test lacks, if anything.
+fn missing_setup(viewer: &Path) -> Vec<String> {
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    let mut missing = Vec::new();
+    if !Path::new(&chromium).is_file() {
+        missing.push(format!("Chromium ({chromium})"));
+    }
+    if Command::new("node").arg("--version").output().is_err() {
+        missing.push("node".into());
+    }
+    if !viewer
+        .join("node_modules/@foxglove/studio-base/assets")
+        .is_dir()
+    {
+        missing.push("the npm packages (tests/viewer/node_modules)".into());
+    }
+    missing
+}
+
+#[test]
+fn foxglove_studio_opens_a_fresh_log_cleanly() {
+    let root = root();
+    let viewer = root.join("tests/viewer");
+    let missing = missing_setup(&viewer);
+    assert!(
+        missing.is_empty(),
+        "the real-viewer test is not set up: missing {}. Run tests/viewer/setup.sh (or \
+         ./install-deps.sh), which installs Debian's chromium and runs npm ci in tests/viewer.",
+        missing.join(", ")
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("walk.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["--terrain", "random", "--seed", "0", "--steps", "4", "--mcap"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the walk: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let png = dir.path().join("foxglove-3d.png");
+    let out = Command::new(viewer.join("run.sh"))
+        .arg(&log)
+        .arg(root.join("foxglove/layout.json"))
+        .arg(&png)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.starts_with("PASS"),
+        "the viewer: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{}", stdout.trim());
+    let image = std::fs::read(&png).expect("the 3D panel's screenshot");
+    assert!(image.starts_with(b"\x89PNG\r\n\x1a\n"), "a PNG");
+
+    if std::env::var("UPDATE_SCREENSHOT").as_deref() == Ok("1") {
+        // Written whole or not at all: a temporary file in the same folder, then renamed.
+        let dest = root.join("docs/figures/foxglove-3d.png");
+        let tmp = tempfile::NamedTempFile::new_in(dest.parent().unwrap()).unwrap();
+        std::fs::write(tmp.path(), &image).unwrap();
+        tmp.persist(&dest).unwrap();
+        println!("updated {}", dest.display());
+    }
+}
