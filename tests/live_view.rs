@@ -112,6 +112,7 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
     }
     let server_info = server_info.expect("serverInfo comes first");
     assert!(server_info["name"].as_str().unwrap().starts_with("sim "));
+    assert_eq!(server_info["capabilities"], json!(["time"]));
     let topic_of: BTreeMap<u64, String> = channels
         .iter()
         .map(|(id, c)| (*id, c["topic"].as_str().unwrap().to_owned()))
@@ -131,12 +132,18 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
     let subscribed = Instant::now();
 
     // messageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+    // time: opcode 2, time (u64 LE): the viewer's clock.
     let mut received: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut clock: Vec<u64> = Vec::new();
     let mut end_event = None;
     while end_event.is_none() {
         let Message::Binary(data) = ws.read().expect("messages until the end event") else {
             continue;
         };
+        if data[0] == 2 {
+            clock.push(u64::from_le_bytes(data[1..9].try_into().unwrap()));
+            continue;
+        }
         assert_eq!(data[0], 1, "messageData opcode");
         let sub = u64::from(u32::from_le_bytes(data[1..5].try_into().unwrap()));
         let time = u64::from_le_bytes(data[5..13].try_into().unwrap());
@@ -206,6 +213,9 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
         assert_eq!(received[topic].first().unwrap().0, 0, "{topic} from t = 0");
         assert_eq!(received[topic].len(), file[topic].len(), "{topic}");
     }
+    // The server's clock is the simulation time of every cycle.
+    let cycles: Vec<u64> = file["/state"].iter().map(|(t, _)| *t).collect();
+    assert_eq!(clock, cycles, "one time message per cycle");
     let first_event: Value = serde_json::from_slice(&received["/events"][0].1).unwrap();
     assert!(first_event["message"].as_str().unwrap().starts_with("run: flat terrain"));
     let (end, elapsed) = end_event.unwrap();

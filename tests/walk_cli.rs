@@ -246,13 +246,19 @@ fn mcap_log_has_one_tf_and_state_per_cycle_and_is_reproducible() {
         state.last().unwrap().1["resets"].as_f64(),
         summary["resets"].as_f64()
     );
-    let polygon = &markers[0].1["entities"]
+    // The log starts at t = 0 with the settling; the controller starts at the first record with
+    // the pattern's fields.
+    let start = state
+        .iter()
+        .position(|(_, v)| v.get("tau").is_some())
+        .unwrap();
+    let polygon = &markers[start].1["entities"]
         .as_array()
         .unwrap()
         .iter()
         .find(|e| e["id"] == "support_polygon")
         .unwrap()["lines"][0]["points"];
-    // Both soles on the ground, side by side: a rectangle.
+    // Both soles on the ground, side by side, when the controller starts: a rectangle.
     assert_eq!(polygon.as_array().unwrap().len(), 4, "{polygon}");
     // Phase changes were logged as events.
     assert!(topics["/events"]

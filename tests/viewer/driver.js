@@ -4,7 +4,9 @@
 // 127.0.0.1, opens `?ds=remote-file&layoutId=...&time=<middle of the log>` in headless Debian
 // Chromium, waits for the panels to render, then fails if the Problems list is not empty or a
 // panel says "Unknown panel type", and saves a screenshot of the 3D panel.
-// Usage: node driver.js MCAP_PATH LAYOUT_PATH OUT_PNG
+// Live mode: with a ws:// URL instead of MCAP_PATH, connects to that Foxglove WebSocket server
+// (`sim --live`, `?ds=foxglove-websocket`) instead and checks the same while the data streams in.
+// Usage: node driver.js MCAP_PATH|WS_URL LAYOUT_PATH OUT_PNG
 // Prints one line "PASS ..." or "FAIL: reason" (details on stderr); exit code 0 / 1 (2: usage or setup).
 "use strict";
 const fs = require("fs");
@@ -37,7 +39,7 @@ function serve(mcapPath, layoutPath) {
     if (urlPath === "/" || urlPath === "/index.html") return path.join(HERE, "host/index.html");
     if (urlPath === "/host.js") return path.join(HERE, "host/host.js");
     if (urlPath === "/layout.json") return layoutPath;
-    if (urlPath === "/log.mcap") return mcapPath;
+    if (urlPath === "/log.mcap") return mcapPath; // undefined in live mode: 404
     const rel = (prefix, root) => {
       if (!urlPath.startsWith(prefix)) return undefined;
       const file = path.normalize(path.join(root, decodeURIComponent(urlPath.slice(prefix.length))));
@@ -125,11 +127,15 @@ async function run(mcapPath, layoutPath, outPng) {
   const threeD = panelIds.find((id) => id.startsWith("3D!"));
   if (!threeD) throw new Failure(`layout ${layoutPath} has no 3D panel`);
 
-  const { start, end } = await logTimes(mcapPath);
-  const mid = start + (end - start) / 2n;
-  log(`log ${Number(start) / 1e9}s .. ${Number(end) / 1e9}s, seeking to ${Number(mid) / 1e9}s`);
+  const live = /^wss?:\/\//.test(mcapPath);
+  let mid;
+  if (!live) {
+    const { start, end } = await logTimes(mcapPath);
+    mid = start + (end - start) / 2n;
+    log(`log ${Number(start) / 1e9}s .. ${Number(end) / 1e9}s, seeking to ${Number(mid) / 1e9}s`);
+  }
 
-  const server = await serve(mcapPath, layoutPath);
+  const server = await serve(live ? undefined : mcapPath, layoutPath);
   const base = `http://127.0.0.1:${server.address().port}`;
   const userDataDir = fs.mkdtempSync(path.join(require("os").tmpdir(), "viewer-chromium-"));
   // A fresh profile (--user-data-dir) each run, so no layout or setting of an earlier run is seen.
@@ -155,10 +161,15 @@ async function run(mcapPath, layoutPath, outPng) {
       if (msg.type() === "error") log(`console.error: ${msg.text().slice(0, 300)}`);
     });
     const url = new URL(base + "/");
-    url.searchParams.set("ds", "remote-file");
-    url.searchParams.set("ds.url", `${base}/log.mcap`);
+    if (live) {
+      url.searchParams.set("ds", "foxglove-websocket");
+      url.searchParams.set("ds.url", mcapPath);
+    } else {
+      url.searchParams.set("ds", "remote-file");
+      url.searchParams.set("ds.url", `${base}/log.mcap`);
+      url.searchParams.set("time", rfc3339(mid));
+    }
     url.searchParams.set("layoutId", "viewer-test");
-    url.searchParams.set("time", rfc3339(mid));
     log(`opening ${url.href}`);
     await page.goto(url.href, { waitUntil: "load", timeout: TIMEOUT_MS });
 
@@ -225,12 +236,13 @@ async function run(mcapPath, layoutPath, outPng) {
 (async () => {
   const [mcapPath, layoutPath, outPng] = process.argv.slice(2);
   if (!mcapPath || !layoutPath || !outPng) {
-    console.log("FAIL: usage: driver.js MCAP_PATH LAYOUT_PATH OUT_PNG");
+    console.log("FAIL: usage: driver.js MCAP_PATH|WS_URL LAYOUT_PATH OUT_PNG");
     process.exit(2);
   }
   const started = Date.now();
   try {
-    const result = await run(path.resolve(mcapPath), path.resolve(layoutPath), path.resolve(outPng));
+    const source = /^wss?:\/\//.test(mcapPath) ? mcapPath : path.resolve(mcapPath);
+    const result = await run(source, path.resolve(layoutPath), path.resolve(outPng));
     console.log(`${result} (${((Date.now() - started) / 1000).toFixed(1)} s)`);
     process.exit(0);
   } catch (err) {

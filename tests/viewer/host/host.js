@@ -1,7 +1,7 @@
 // Mounts Foxglove Studio's <App> (from @foxglove/studio-base's bundle, see index.html) the way
 // the studio-web package does, but with an in-memory layout store holding the layout served at
 // /layout.json (id "viewer-test"), so a deep link `?layoutId=viewer-test&ds=remote-file&ds.url=...`
-// opens the log with that layout. The layout goes through the same migration as
+// opens the log with that layout (or `ds=foxglove-websocket&ds.url=ws://...` a live connection). The layout goes through the same migration as
 // "Import from file" (LayoutManager.saveNewLayout -> migratePanelsState).
 (async function main() {
   const studio = window;
@@ -52,7 +52,11 @@
 
   const props = {
     deepLinks: [window.location.href],
-    dataSources: [new studio.McapLocalDataSourceFactory(), new studio.RemoteDataSourceFactory()],
+    dataSources: [
+      new studio.McapLocalDataSourceFactory(),
+      new studio.RemoteDataSourceFactory(),
+      new studio.FoxgloveWebSocketDataSourceFactory(),
+    ],
     appConfiguration: new MemoryAppConfiguration(),
     layoutStorage: new MemoryLayoutStorage([layout]),
     extensionLoaders: [],

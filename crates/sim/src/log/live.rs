@@ -6,8 +6,10 @@
 //! Why not the `foxglove` SDK crate: its server speaks only `foxglove.sdk.v1`, which Foxglove
 //! Studio 1.48 and older Lichtblick releases reject; the protocol's server side that a live view
 //! needs is small: `serverInfo` and `advertise` (JSON text), the client's `subscribe` and
-//! `unsubscribe`, and binary `messageData` frames (opcode 1, subscription id as u32 LE, log time
-//! in ns as u64 LE, the message).
+//! `unsubscribe`, binary `messageData` frames (opcode 1, subscription id as u32 LE, log time in
+//! ns as u64 LE, the message) and, with the `time` capability, binary `time` frames (opcode 2,
+//! time in ns as u64 LE) that set the viewer's clock to simulation time, so its timeline reads
+//! as the MCAP file's.
 //!
 //! A [`LiveView`] carries the same channels and JSON messages as the MCAP log (the
 //! [`super::mcap_writer::RunLogger`] writes every message to both). Log times are simulation
@@ -249,13 +251,21 @@ impl LiveView {
         }
     }
 
-    /// Sleeps until simulation time `t` (s) is due on the wall clock: the first call starts the
-    /// clock, later ones keep `rate` simulated seconds per wall-clock second.
-    pub(super) fn pace(&mut self, t: f64) {
+    /// Sleeps until simulation time `t` (s) is due on the wall clock (the first call starts the
+    /// clock, later ones keep `rate` simulated seconds per wall-clock second), then sets the
+    /// clients' clock to `time` (ns, the log time of `t`).
+    pub(super) fn pace(&mut self, t: f64, time: u64) {
         let (start, t0) = *self.clock.get_or_insert((Instant::now(), t));
         let due = Duration::try_from_secs_f64((t - t0) / self.rate).unwrap_or(Duration::ZERO);
         if let Some(wait) = due.checked_sub(start.elapsed()) {
             std::thread::sleep(wait);
+        }
+        let mut frame = Vec::with_capacity(9);
+        frame.push(2);
+        frame.extend_from_slice(&time.to_le_bytes());
+        let message = Message::Binary(frame.into());
+        for client in &self.shared.lock().clients {
+            let _ = client.queue.try_send(message.clone());
         }
     }
 
@@ -361,7 +371,7 @@ fn serve_client(stream: TcpStream, shared: &Shared) {
         let info = json!({
             "op": "serverInfo",
             "name": concat!("sim ", env!("CARGO_PKG_VERSION")),
-            "capabilities": [],
+            "capabilities": ["time"],
             "supportedEncodings": [],
             "metadata": {},
             "sessionId": shared.session,
@@ -415,7 +425,7 @@ fn run_client(ws: &mut WebSocket<TcpStream>, outgoing: &Receiver<Message>, id: u
 }
 
 /// Handles a client's `subscribe` and `unsubscribe`; other requests are ignored (the server
-/// advertises no capabilities).
+/// advertises no capability that takes requests).
 fn handle_request(text: &str, id: u64, shared: &Shared) {
     let Ok(request) = serde_json::from_str::<Value>(text) else {
         return;

@@ -288,7 +288,7 @@ impl RunLogger {
             ));
         }
         if let Some(live) = &mut self.out.live {
-            live.pace(state.t);
+            live.pace(state.t, time);
         }
         let stamp = Time::from_ns(time);
         let transforms: Vec<FrameTransform> = (1..self.body_names.len())
