@@ -155,7 +155,10 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
                 end_event = Some((event, subscribed.elapsed()));
             }
         }
-        received.entry(topic.clone()).or_default().push((time, payload));
+        received
+            .entry(topic.clone())
+            .or_default()
+            .push((time, payload));
     }
     drop(ws);
     let status = child.wait().unwrap();
@@ -217,7 +220,10 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
     let cycles: Vec<u64> = file["/state"].iter().map(|(t, _)| *t).collect();
     assert_eq!(clock, cycles, "one time message per cycle");
     let first_event: Value = serde_json::from_slice(&received["/events"][0].1).unwrap();
-    assert!(first_event["message"].as_str().unwrap().starts_with("run: flat terrain"));
+    assert!(first_event["message"]
+        .as_str()
+        .unwrap()
+        .starts_with("run: flat terrain"));
     let (end, elapsed) = end_event.unwrap();
     assert!(end["message"].as_str().unwrap().starts_with("end: walked"));
     // Paced at RATE times real time.

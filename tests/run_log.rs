@@ -42,7 +42,7 @@ fn record(k: usize, t: f64, data: &Data) -> StateRecord {
     let s = (k as f64 * 0.05).sin();
     StateRecord {
         t,
-        t_control: (k >= SETTLE_CYCLES).then(|| t - 0.1),
+        t_control: (k >= SETTLE_CYCLES).then_some(t - 0.1),
         tau: t - 0.001 * k as f64 / 10.0,
         com: c,
         com_ref: [c[0] + 0.001, c[1] - 0.001],
@@ -340,7 +340,13 @@ fn log_reads_back_as_foxglove_channels() {
     // While settling: the measured values only, no pattern and no footstep targets.
     let (_, settling) = &topics["/state"][0];
     assert!(settling["com_x"].is_f64() && settling["fz_left"].is_f64());
-    for absent in ["tau", "tau_minus_t", "t_control", "zmp_ref_x", "foothold_left_x"] {
+    for absent in [
+        "tau",
+        "tau_minus_t",
+        "t_control",
+        "zmp_ref_x",
+        "foothold_left_x",
+    ] {
         assert!(settling.get(absent).is_none(), "{absent} while settling");
     }
     let ids = |m: &Value| -> Vec<String> {
@@ -612,7 +618,9 @@ fn validate(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
 /// JSON) and every message validates against its channel's schema. Returns the messages by
 /// topic.
 fn check_schemas_and_messages(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)>> {
-    let summary = mcap::Summary::read(bytes).unwrap().expect("file has a summary");
+    let summary = mcap::Summary::read(bytes)
+        .unwrap()
+        .expect("file has a summary");
     let mut schemas: BTreeMap<u16, Value> = BTreeMap::new();
     for channel in summary.channels.values() {
         let schema = channel.schema.as_ref().unwrap();
@@ -622,7 +630,13 @@ fn check_schemas_and_messages(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Value)
             let file = published_schemas().join(format!("{name}.json"));
             let published: Value =
                 serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-            assert_eq!(parsed, published, "{} differs from {}", schema.name, file.display());
+            assert_eq!(
+                parsed,
+                published,
+                "{} differs from {}",
+                schema.name,
+                file.display()
+            );
             assert_eq!(parsed["title"], schema.name.as_str());
         }
         schemas.insert(channel.id, parsed);
@@ -687,7 +701,12 @@ fn foxglove_channels_carry_the_published_schemas_and_every_message_validates() {
     let terrain = Terrain::random(2, 0.03, 0.3, 6).unwrap();
     let mut logger = RunLogger::create(LogOutputs::mcap(&path), &model, &terrain).unwrap();
     logger
-        .event(0.0, &LogEvent::Start { settings: "s".into() })
+        .event(
+            0.0,
+            &LogEvent::Start {
+                settings: "s".into(),
+            },
+        )
         .unwrap();
     run(&mut logger, &model, 100);
     logger
@@ -740,8 +759,16 @@ fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64
 fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
     let args = [
-        "--terrain", "random", "--seed", "5", "--steps", "3", "--mcap", "walk.mcap",
-        "--summary", "summary.json",
+        "--terrain",
+        "random",
+        "--seed",
+        "5",
+        "--steps",
+        "3",
+        "--mcap",
+        "walk.mcap",
+        "--summary",
+        "summary.json",
     ];
     let code = sim(dir.path(), &args);
     let bytes = std::fs::read(dir.path().join("walk.mcap")).unwrap();
@@ -758,7 +785,10 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         let times: Vec<u64> = topics[topic].iter().map(|(t, _)| *t).collect();
         assert_eq!(times[0], 0, "{topic} starts at t = 0");
         for pair in times.windows(2) {
-            assert!(pair[1].abs_diff(pair[0] + 5_000_000) <= 1, "{topic}: {pair:?}");
+            assert!(
+                pair[1].abs_diff(pair[0] + 5_000_000) <= 1,
+                "{topic}: {pair:?}"
+            );
         }
     }
     let state = &topics["/state"];
@@ -772,7 +802,10 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let first = control[0];
     assert!((first["t"].as_f64().unwrap() - settle).abs() < 1e-9);
     assert_eq!(first["t_control"], 0.0);
-    assert_eq!(first["tau_minus_t"], 0.0, "tau - t counts from the start of control");
+    assert_eq!(
+        first["tau_minus_t"], 0.0,
+        "tau - t counts from the start of control"
+    );
     // The plot of tau - t ends where the summary's time shift is (within one cycle).
     let last = control.last().unwrap();
     let shift = summary["time_shift"].as_f64().unwrap();
@@ -781,7 +814,10 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         "{} vs {shift}",
         last["tau_minus_t"]
     );
-    assert!(summary["resets"].as_u64().unwrap() > 0, "the walk has resets");
+    assert!(
+        summary["resets"].as_u64().unwrap() > 0,
+        "the walk has resets"
+    );
     assert!(shift < -0.01, "the resets shifted virtual time: {shift}");
 
     // The run metadata: the settings and the configuration, as the summary reports them.
@@ -822,7 +858,10 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         "{e0}"
     );
     let (time, message, level) = last_event(&topics);
-    assert!(message.starts_with("end: walked: 3 of 3 steps"), "{message}");
+    assert!(
+        message.starts_with("end: walked: 3 of 3 steps"),
+        "{message}"
+    );
     assert_eq!(level, 2);
     assert_eq!(time, state.last().unwrap().0);
 }
@@ -831,13 +870,23 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
 fn a_fall_ends_the_log_with_the_fall_and_the_outcome() {
     let dir = tempfile::tempdir().unwrap();
     // A waist drop of 0.1 mm counts as a fall at once.
-    let args = ["--steps", "2", "--set", "fall.waist_drop=0.0001", "--mcap", "fall.mcap"];
+    let args = [
+        "--steps",
+        "2",
+        "--set",
+        "fall.waist_drop=0.0001",
+        "--mcap",
+        "fall.mcap",
+    ];
     assert_eq!(sim(dir.path(), &args), Some(1));
     let bytes = std::fs::read(dir.path().join("fall.mcap")).unwrap();
     let topics = check_schemas_and_messages(&bytes);
     let events = &topics["/events"];
     let fall = &events[events.len() - 2].1;
-    assert!(fall["message"].as_str().unwrap().starts_with("fall: "), "{fall}");
+    assert!(
+        fall["message"].as_str().unwrap().starts_with("fall: "),
+        "{fall}"
+    );
     let (_, message, level) = last_event(&topics);
     assert!(message.starts_with("end: fell: at t = "), "{message}");
     assert_eq!(level, 4, "ERROR");
@@ -885,7 +934,10 @@ fn an_interrupted_or_failed_run_ends_the_log_with_its_outcome() {
     let topics = check_schemas_and_messages(&bytes);
     assert_eq!(topics["/state"].len(), 60, "the settling cycles");
     let (_, message, level) = last_event(&topics);
-    assert!(message.starts_with("end: interrupted: at t = 0.300 s, 0 of 2 steps"), "{message}");
+    assert!(
+        message.starts_with("end: interrupted: at t = 0.300 s, 0 of 2 steps"),
+        "{message}"
+    );
     assert_eq!(level, 3, "WARNING");
     assert_eq!(metadata(&bytes)["outcome"]["outcome"], "interrupted");
 

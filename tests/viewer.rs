@@ -1,13 +1,15 @@
 //! The real-viewer test: a fresh walk log, opened with `foxglove/layout.json` in Foxglove Studio
 //! 1.48 in headless Chromium (`tests/viewer/run.sh`), renders with an empty Problems list and no
 //! unknown panel, and the 3D panel is captured mid-walk. With `UPDATE_SCREENSHOT=1` the capture
-//! replaces `docs/figures/foxglove-3d.png` (the README's picture).
+//! replaces `docs/figures/foxglove-3d.png` (the README's picture). Then the same for the live
+//! view: Studio connects to `sim --live` (Foxglove WebSocket protocol) while the walk runs.
 //!
 //! The viewer must be set up (Debian's Chromium and `npm ci` in tests/viewer: `./install-deps.sh`
 //! or `tests/viewer/setup.sh`); without it the test fails and says so.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -33,7 +35,7 @@ fn missing_setup(viewer: &Path) -> Vec<String> {
 }
 
 #[test]
-fn foxglove_studio_opens_a_fresh_log_cleanly() {
+fn foxglove_studio_shows_a_fresh_log_and_the_live_view_cleanly() {
     let root = root();
     let viewer = root.join("tests/viewer");
     let missing = missing_setup(&viewer);
@@ -47,7 +49,15 @@ fn foxglove_studio_opens_a_fresh_log_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("walk.mcap");
     let out = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(["--terrain", "random", "--seed", "0", "--steps", "4", "--mcap"])
+        .args([
+            "--terrain",
+            "random",
+            "--seed",
+            "0",
+            "--steps",
+            "4",
+            "--mcap",
+        ])
         .arg(&log)
         .output()
         .unwrap();
@@ -82,4 +92,45 @@ fn foxglove_studio_opens_a_fresh_log_cleanly() {
         tmp.persist(&dest).unwrap();
         println!("updated {}", dest.display());
     }
+
+    // The live view, slowed down so that the walk outlasts the viewer's check (at most 120 s
+    // of wall clock for 12 s of walk); stopped by SIGTERM once the check is done.
+    let mut walk = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["--steps", "12", "--live", "127.0.0.1:0", "--rate", "0.1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(walk.stderr.take().unwrap()).lines();
+    let line = stderr.next().unwrap().unwrap();
+    let url = line
+        .strip_prefix("live view: ")
+        .and_then(|rest| rest.split(' ').next())
+        .unwrap_or_else(|| panic!("unexpected stderr: {line}"))
+        .to_owned();
+    let live_png = dir.path().join("foxglove-live-3d.png");
+    let out = Command::new(viewer.join("run.sh"))
+        .arg(&url)
+        .arg(root.join("foxglove/layout.json"))
+        .arg(&live_png)
+        .output()
+        .unwrap();
+    let killed = Command::new("kill")
+        .args(["-TERM", &walk.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = walk.wait().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.starts_with("PASS"),
+        "the viewer on the live view {url}: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("live: {}", stdout.trim());
+    assert_eq!(
+        status.code(),
+        Some(143),
+        "the walk was still running, stopped by SIGTERM"
+    );
 }

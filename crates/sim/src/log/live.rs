@@ -146,7 +146,11 @@ fn advertise(channels: &[ChannelInfo], first: usize) -> Message {
             })
         })
         .collect();
-    Message::Text(json!({ "op": "advertise", "channels": list }).to_string().into())
+    Message::Text(
+        json!({ "op": "advertise", "channels": list })
+            .to_string()
+            .into(),
+    )
 }
 
 /// A `messageData` frame.
@@ -330,10 +334,9 @@ fn negotiate(request: &Request, mut response: Response) -> Result<Response, Erro
         .collect();
     match SUBPROTOCOLS.iter().find(|p| offered.contains(p)) {
         Some(protocol) => {
-            response.headers_mut().insert(
-                "Sec-WebSocket-Protocol",
-                HeaderValue::from_static(protocol),
-            );
+            response
+                .headers_mut()
+                .insert("Sec-WebSocket-Protocol", HeaderValue::from_static(protocol));
             Ok(response)
         }
         None => {
@@ -396,7 +399,12 @@ fn serve_client(stream: TcpStream, shared: &Shared) {
 }
 
 /// Sends the client's queue and handles its requests until either side ends.
-fn run_client(ws: &mut WebSocket<TcpStream>, outgoing: &Receiver<Message>, id: u64, shared: &Shared) {
+fn run_client(
+    ws: &mut WebSocket<TcpStream>,
+    outgoing: &Receiver<Message>,
+    id: u64,
+    shared: &Shared,
+) {
     loop {
         loop {
             match outgoing.try_recv() {
@@ -461,9 +469,7 @@ fn handle_request(text: &str, id: u64, shared: &Shared) {
         Some("unsubscribe") => {
             for sub in request["subscriptionIds"].as_array().into_iter().flatten() {
                 if let Some(sub_id) = sub.as_u64() {
-                    client
-                        .subscriptions
-                        .retain(|_, s| u64::from(*s) != sub_id);
+                    client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
                 }
             }
         }

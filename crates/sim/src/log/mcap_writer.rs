@@ -223,11 +223,7 @@ impl RunLogger {
             .collect();
         out.write(&mut description, 0, &StringMessage { data: &urdf })?;
         out.write(&mut terrain_channel, 0, &terrain_scene(terrain))?;
-        out.write(
-            &mut geometry,
-            0,
-            &robot_geometry_scene(model, &body_names),
-        )?;
+        out.write(&mut geometry, 0, &robot_geometry_scene(model, &body_names))?;
         Ok(RunLogger {
             out,
             tf,
@@ -567,7 +563,12 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
         .chain(pattern.into_iter().flatten())
         .map(|(_, v)| v)
         .chain(footholds.iter().flatten().flatten().copied())
-        .chain(s.support_polygon[..s.support_polygon_len].iter().flatten().copied());
+        .chain(
+            s.support_polygon[..s.support_polygon_len]
+                .iter()
+                .flatten()
+                .copied(),
+        );
     match numbers.find(|v| !v.is_finite()) {
         Some(v) => Err(SimError::LogRecord(format!(
             "non-finite value {v} in the state record at t = {}",

@@ -232,11 +232,14 @@ fn run_loop(
     // kinematics are computed for it (this changes nothing the physics steps compute).
     data.forward();
     while data.time() < config.fall.settle_time {
-        if physics_steps % substeps as u64 == 0 {
-            observer.settle(&data, data.time())?;
+        observer.settle(&data, data.time())?;
+        for _ in 0..substeps {
+            if data.time() >= config.fall.settle_time {
+                break;
+            }
+            data.step();
+            physics_steps += 1;
         }
-        data.step();
-        physics_steps += 1;
     }
     data.forward();
     let waist_start = data.xpos()[robot.waist_body][2];
