@@ -12,6 +12,7 @@ use clap::Parser;
 use mujoco::Data;
 use serde_json::Value;
 use sim::cmd::cli::Cli;
+use sim::log::mcap_writer::LogOutputs;
 use sim::log::walk_log::WalkLog;
 use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
 use sim::SimError;
@@ -248,13 +249,19 @@ fn mcap_log_has_one_tf_and_state_per_cycle_and_is_reproducible() {
         state.last().unwrap().1["resets"].as_f64(),
         summary["resets"].as_f64()
     );
-    let polygon = &markers[0].1["entities"]
+    // The log starts at t = 0 with the settling; the controller starts at the first record with
+    // the pattern's fields.
+    let start = state
+        .iter()
+        .position(|(_, v)| v.get("tau").is_some())
+        .unwrap();
+    let polygon = &markers[start].1["entities"]
         .as_array()
         .unwrap()
         .iter()
         .find(|e| e["id"] == "support_polygon")
         .unwrap()["lines"][0]["points"];
-    // Both soles on the ground, side by side: a rectangle.
+    // Both soles on the ground, side by side, when the controller starts: a rectangle.
     assert_eq!(polygon.as_array().unwrap().len(), 4, "{polygon}");
     // Phase changes were logged as events.
     assert!(topics["/events"]
@@ -331,7 +338,7 @@ fn error_mid_run_leaves_a_complete_log() {
     let cli = Cli::try_parse_from(["sim", "--steps", "2"]).unwrap();
     let walk = prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap();
     let mut observer = FailingObserver {
-        log: WalkLog::create(&path, &walk.model, &walk.terrain).unwrap(),
+        log: WalkLog::create(LogOutputs::mcap(&path), &walk).unwrap(),
         cycles: 0,
         fail_at: 50,
     };

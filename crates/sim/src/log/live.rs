@@ -1,0 +1,478 @@
+//! The live view: a run served to Foxglove as it happens, over the Foxglove WebSocket protocol
+//! (server side of <https://github.com/foxglove/ws-protocol>, subprotocol
+//! `foxglove.websocket.v1`, also accepted under its newer name `foxglove.sdk.v1`), on
+//! `tungstenite` WebSockets.
+//!
+//! Why not the `foxglove` SDK crate: its server speaks only `foxglove.sdk.v1`, which Foxglove
+//! Studio 1.48 and older Lichtblick releases reject; the protocol's server side that a live view
+//! needs is small: `serverInfo` and `advertise` (JSON text), the client's `subscribe` and
+//! `unsubscribe`, binary `messageData` frames (opcode 1, subscription id as u32 LE, log time in
+//! ns as u64 LE, the message) and, with the `time` capability, binary `time` frames (opcode 2,
+//! time in ns as u64 LE) that set the viewer's clock to simulation time, so its timeline reads
+//! as the MCAP file's.
+//!
+//! A [`LiveView`] carries the same channels and JSON messages as the MCAP log (the
+//! [`super::mcap_writer::RunLogger`] writes every message to both). Log times are simulation
+//! times, as in the file. The messages written once at t = 0 (the URDF, the terrain, the robot
+//! geometry) are latched: a client that subscribes later gets the last one at once. The run is
+//! paced to real time times a rate ([`LiveView::pace`]).
+//!
+//! Threads: one accepts connections; one per client does its handshake, sends what is queued for
+//! it and reads its requests. The run only queues messages (a bounded queue per client; a slow
+//! client loses messages rather than slowing the run) and never waits on a socket.
+
+use std::collections::HashMap;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use serde_json::{json, Value};
+use tungstenite::handshake::server::{ErrorResponse, Request, Response};
+use tungstenite::http::HeaderValue;
+use tungstenite::{Message, WebSocket};
+
+use crate::SimError;
+
+/// The default address of `sim --live`.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// Largest `--rate` (simulated seconds per wall-clock second).
+pub const MAX_RATE: f64 = 100.0;
+
+/// The subprotocols served, preferred first (the same protocol under its two names).
+pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.websocket.v1", "foxglove.sdk.v1"];
+
+/// Messages queued per client; when full, new data messages for it are dropped.
+const QUEUE: usize = 4096;
+
+/// Time given to a viewer after its first subscription to subscribe to the rest of its topics
+/// before the run starts.
+const SUBSCRIBE_GRACE: Duration = Duration::from_millis(500);
+
+/// Longest wait, once the run is over, for the clients to be sent what is queued for them.
+const LINGER: Duration = Duration::from_secs(2);
+
+/// How often the waits and the client threads poll.
+const POLL: Duration = Duration::from_millis(2);
+
+/// Longest time a client may take for its WebSocket handshake.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Checks a `--rate`: finite and in `(0, MAX_RATE]`.
+pub fn check_rate(rate: f64) -> Result<(), SimError> {
+    if rate.is_finite() && rate > 0.0 && rate <= MAX_RATE {
+        Ok(())
+    } else {
+        Err(SimError::flag(
+            "--rate",
+            format!("must be in (0, {MAX_RATE}], got {rate}"),
+        ))
+    }
+}
+
+/// A Foxglove WebSocket server for one run; see the module documentation.
+pub struct LiveView {
+    shared: Arc<Shared>,
+    addr: SocketAddr,
+    accept: Option<JoinHandle<()>>,
+    rate: f64,
+    /// Wall-clock instant and simulation time of the first paced message.
+    clock: Option<(Instant, f64)>,
+}
+
+/// What the run and the server threads share.
+struct Shared {
+    state: Mutex<State>,
+    /// Set once a client subscribed to a channel.
+    subscribed: AtomicBool,
+    /// Set when the server stops.
+    stopping: AtomicBool,
+    /// Client threads still running.
+    active: AtomicUsize,
+    /// `serverInfo`'s session id: the server's start time.
+    session: String,
+}
+
+#[derive(Default)]
+struct State {
+    channels: Vec<ChannelInfo>,
+    /// Last message (log time, data) of each latched channel, by channel index.
+    latched: HashMap<usize, (u64, Vec<u8>)>,
+    clients: Vec<ClientEntry>,
+    next_client: u64,
+}
+
+struct ChannelInfo {
+    topic: String,
+    schema_name: String,
+    schema: String,
+}
+
+/// A connected client: its queue and subscriptions (channel index -> subscription id).
+struct ClientEntry {
+    id: u64,
+    queue: SyncSender<Message>,
+    subscriptions: HashMap<usize, u32>,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+/// Channel index as the protocol's channel id (ids start at 1).
+fn channel_id(index: usize) -> u64 {
+    index as u64 + 1
+}
+
+fn advertise(channels: &[ChannelInfo], first: usize) -> Message {
+    let list: Vec<Value> = channels
+        .iter()
+        .enumerate()
+        .skip(first)
+        .map(|(i, c)| {
+            json!({
+                "id": channel_id(i),
+                "topic": c.topic,
+                "encoding": "json",
+                "schemaName": c.schema_name,
+                "schema": c.schema,
+                "schemaEncoding": "jsonschema",
+            })
+        })
+        .collect();
+    Message::Text(
+        json!({ "op": "advertise", "channels": list })
+            .to_string()
+            .into(),
+    )
+}
+
+/// A `messageData` frame.
+fn message_data(subscription: u32, time: u64, data: &[u8]) -> Message {
+    let mut frame = Vec::with_capacity(13 + data.len());
+    frame.push(1);
+    frame.extend_from_slice(&subscription.to_le_bytes());
+    frame.extend_from_slice(&time.to_le_bytes());
+    frame.extend_from_slice(data);
+    Message::Binary(frame.into())
+}
+
+impl LiveView {
+    /// Starts the server on `addr` (port 0: any free port, see [`LiveView::addr`]) for a run
+    /// paced at `rate` times real time. Errors: [`SimError::Flag`] for a rate outside
+    /// [`check_rate`]'s bounds, [`SimError::LiveView`] if the server cannot listen on `addr`.
+    pub fn start(addr: SocketAddr, rate: f64) -> Result<LiveView, SimError> {
+        check_rate(rate)?;
+        let error = |e: std::io::Error| SimError::LiveView {
+            addr,
+            reason: e.to_string(),
+        };
+        let listener = TcpListener::bind(addr).map_err(error)?;
+        let local = listener.local_addr().map_err(error)?;
+        listener.set_nonblocking(true).map_err(error)?;
+        let started = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default();
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State::default()),
+            subscribed: AtomicBool::new(false),
+            stopping: AtomicBool::new(false),
+            active: AtomicUsize::new(0),
+            session: started.as_nanos().to_string(),
+        });
+        let accept = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new()
+                .name("live-accept".into())
+                .spawn(move || accept_loop(&listener, &shared))
+                .map_err(error)?
+        };
+        Ok(LiveView {
+            shared,
+            addr: local,
+            accept: Some(accept),
+            rate,
+            clock: None,
+        })
+    }
+
+    /// The address the server listens on (the port chosen when 0 was asked for).
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Waits until a client has subscribed to a channel (then a short grace for its other
+    /// subscriptions), or until `stop` is set.
+    pub fn wait_for_viewer(&self, stop: &AtomicBool) {
+        while !self.shared.subscribed.load(Ordering::SeqCst) {
+            if stop.load(Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep(POLL);
+        }
+        let until = Instant::now() + SUBSCRIBE_GRACE;
+        while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// Adds a channel of JSON messages with the JSON schema `schema` named `schema_name`,
+    /// advertised to every client; returns its index for [`LiveView::write`].
+    pub(super) fn add_channel(&mut self, topic: &str, schema_name: &str, schema: &[u8]) -> usize {
+        let mut state = self.shared.lock();
+        state.channels.push(ChannelInfo {
+            topic: topic.to_owned(),
+            schema_name: schema_name.to_owned(),
+            schema: String::from_utf8_lossy(schema).into_owned(),
+        });
+        let index = state.channels.len() - 1;
+        let message = advertise(&state.channels, index);
+        // A client too slow to take an advertisement is dropped.
+        state
+            .clients
+            .retain(|c| c.queue.try_send(message.clone()).is_ok());
+        index
+    }
+
+    /// Queues `data` on channel `index` at log time `time` (ns) for the subscribed clients; a
+    /// `latched` message is also kept for clients that subscribe later.
+    pub(super) fn write(&self, index: usize, time: u64, data: &[u8], latched: bool) {
+        let mut state = self.shared.lock();
+        if latched {
+            state.latched.insert(index, (time, data.to_vec()));
+        }
+        for client in &state.clients {
+            if let Some(&sub) = client.subscriptions.get(&index) {
+                // A full queue drops the message for this client only.
+                let _ = client.queue.try_send(message_data(sub, time, data));
+            }
+        }
+    }
+
+    /// Sleeps until simulation time `t` (s) is due on the wall clock (the first call starts the
+    /// clock, later ones keep `rate` simulated seconds per wall-clock second), then sets the
+    /// clients' clock to `time` (ns, the log time of `t`).
+    pub(super) fn pace(&mut self, t: f64, time: u64) {
+        let (start, t0) = *self.clock.get_or_insert((Instant::now(), t));
+        let due = Duration::try_from_secs_f64((t - t0) / self.rate).unwrap_or(Duration::ZERO);
+        if let Some(wait) = due.checked_sub(start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        let mut frame = Vec::with_capacity(9);
+        frame.push(2);
+        frame.extend_from_slice(&time.to_le_bytes());
+        let message = Message::Binary(frame.into());
+        for client in &self.shared.lock().clients {
+            let _ = client.queue.try_send(message.clone());
+        }
+    }
+
+    /// Stops the server: the clients are sent what is queued for them (for up to [`LINGER`]),
+    /// then their connections are closed.
+    pub(super) fn close(&mut self) {
+        let Some(accept) = self.accept.take() else {
+            return;
+        };
+        self.shared.stopping.store(true, Ordering::SeqCst);
+        // Dropping a client's queue lets its thread send the rest, close and end.
+        self.shared.lock().clients.clear();
+        let until = Instant::now() + LINGER;
+        while self.shared.active.load(Ordering::SeqCst) > 0 && Instant::now() < until {
+            std::thread::sleep(POLL);
+        }
+        // The accept loop polls the stop flag; it has nothing to send.
+        let _ = accept.join();
+    }
+}
+
+impl Drop for LiveView {
+    /// Stops the server if [`LiveView::close`] was not called.
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// Accepts connections until the server stops; each gets its own thread.
+fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
+    while !shared.stopping.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                shared.active.fetch_add(1, Ordering::SeqCst);
+                let shared_client = Arc::clone(shared);
+                let spawned = std::thread::Builder::new()
+                    .name("live-client".into())
+                    .spawn(move || {
+                        serve_client(stream, &shared_client);
+                        shared_client.active.fetch_sub(1, Ordering::SeqCst);
+                    });
+                if spawned.is_err() {
+                    shared.active.fetch_sub(1, Ordering::SeqCst);
+                }
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => std::thread::sleep(POLL),
+            // A connection that failed before it was accepted; keep listening.
+            Err(_) => std::thread::sleep(POLL),
+        }
+    }
+}
+
+/// Picks the first of [`SUBPROTOCOLS`] the client offers, or refuses the handshake.
+fn negotiate(request: &Request, mut response: Response) -> Result<Response, ErrorResponse> {
+    let offered: Vec<&str> = request
+        .headers()
+        .get_all("Sec-WebSocket-Protocol")
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+        .collect();
+    match SUBPROTOCOLS.iter().find(|p| offered.contains(p)) {
+        Some(protocol) => {
+            response
+                .headers_mut()
+                .insert("Sec-WebSocket-Protocol", HeaderValue::from_static(protocol));
+            Ok(response)
+        }
+        None => {
+            let mut refusal = ErrorResponse::new(Some(format!(
+                "expected the WebSocket subprotocol {}",
+                SUBPROTOCOLS.join(" or ")
+            )));
+            *refusal.status_mut() = tungstenite::http::StatusCode::BAD_REQUEST;
+            Err(refusal)
+        }
+    }
+}
+
+/// One client's connection: handshake, `serverInfo` and the channels, then its queue out and
+/// its requests in, until it disconnects or the server stops.
+fn serve_client(stream: TcpStream, shared: &Shared) {
+    // An accepted socket may inherit the listener's non-blocking mode.
+    if stream.set_nonblocking(false).is_err()
+        || stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT)).is_err()
+    {
+        return;
+    }
+    let Ok(mut ws) = tungstenite::accept_hdr(stream, negotiate) else {
+        return;
+    };
+    if ws.get_ref().set_read_timeout(Some(POLL)).is_err() {
+        return;
+    }
+    let (queue, outgoing) = mpsc::sync_channel(QUEUE);
+    let id = {
+        let mut state = shared.lock();
+        if shared.stopping.load(Ordering::SeqCst) {
+            return;
+        }
+        let info = json!({
+            "op": "serverInfo",
+            "name": concat!("sim ", env!("CARGO_PKG_VERSION")),
+            "capabilities": ["time"],
+            "supportedEncodings": [],
+            "metadata": {},
+            "sessionId": shared.session,
+        });
+        let _ = queue.try_send(Message::Text(info.to_string().into()));
+        if !state.channels.is_empty() {
+            let _ = queue.try_send(advertise(&state.channels, 0));
+        }
+        let id = state.next_client;
+        state.next_client += 1;
+        state.clients.push(ClientEntry {
+            id,
+            queue,
+            subscriptions: HashMap::new(),
+        });
+        id
+    };
+    run_client(&mut ws, &outgoing, id, shared);
+    shared.lock().clients.retain(|c| c.id != id);
+    let _ = ws.close(None);
+    let _ = ws.flush();
+}
+
+/// Sends the client's queue and handles its requests until either side ends.
+fn run_client(
+    ws: &mut WebSocket<TcpStream>,
+    outgoing: &Receiver<Message>,
+    id: u64,
+    shared: &Shared,
+) {
+    loop {
+        loop {
+            match outgoing.try_recv() {
+                Ok(message) => {
+                    if ws.write(message).is_err() {
+                        return;
+                    }
+                }
+                Err(TryRecvError::Empty) => break,
+                // The server stopped and everything queued was written.
+                Err(TryRecvError::Disconnected) => return,
+            }
+        }
+        if ws.flush().is_err() {
+            return;
+        }
+        match ws.read() {
+            Ok(Message::Text(text)) => handle_request(&text, id, shared),
+            Ok(Message::Close(_)) => return,
+            Ok(_) => {}
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(_) => return,
+        }
+    }
+}
+
+/// Handles a client's `subscribe` and `unsubscribe`; other requests are ignored (the server
+/// advertises no capability that takes requests).
+fn handle_request(text: &str, id: u64, shared: &Shared) {
+    let Ok(request) = serde_json::from_str::<Value>(text) else {
+        return;
+    };
+    let mut guard = shared.lock();
+    let state = &mut *guard;
+    let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
+        return;
+    };
+    match request["op"].as_str() {
+        Some("subscribe") => {
+            for sub in request["subscriptions"].as_array().into_iter().flatten() {
+                let (Some(sub_id), Some(channel)) = (sub["id"].as_u64(), sub["channelId"].as_u64())
+                else {
+                    continue;
+                };
+                let (Ok(sub_id), Some(index)) = (
+                    u32::try_from(sub_id),
+                    usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
+                ) else {
+                    continue;
+                };
+                if index >= state.channels.len() {
+                    continue;
+                }
+                client.subscriptions.insert(index, sub_id);
+                if let Some((time, data)) = state.latched.get(&index) {
+                    let _ = client.queue.try_send(message_data(sub_id, *time, data));
+                }
+                shared.subscribed.store(true, Ordering::SeqCst);
+            }
+        }
+        Some("unsubscribe") => {
+            for sub in request["subscriptionIds"].as_array().into_iter().flatten() {
+                if let Some(sub_id) = sub.as_u64() {
+                    client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
+                }
+            }
+        }
+        _ => {}
+    }
+}
