@@ -119,10 +119,10 @@ pub struct FiguresArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the random plates of the closed-loop walks (Figs. 15-18).
-    #[arg(long, default_value_t = FIGURES_SEED)]
+    #[arg(long, default_value_t = FIGURES_SEED, allow_negative_numbers = true)]
     pub seed: u64,
-    /// Number of steps of the closed-loop walks (default: `[plan].steps`).
-    #[arg(long)]
+    /// Number of steps of the closed-loop walks, [1, 1000] (default: `[plan].steps`).
+    #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<usize>,
     /// Directory of the paper's scenario files (default: the built-in copies of
     /// scenarios/paper).
@@ -151,14 +151,14 @@ pub struct WalkArgs {
     /// Ground: flat, or random plates of height uniform in [-amplitude, +amplitude].
     #[arg(long, value_enum, default_value_t = TerrainKind::Flat)]
     pub terrain: TerrainKind,
-    /// Seed of the plate heights (random terrain).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Plate height amplitude in metres, [0, 0.2] (random terrain).
-    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
-    pub amplitude: f64,
-    /// Number of steps, the closing step included (default: `[plan].steps`).
-    #[arg(long)]
+    /// Seed of the plate heights (random terrain) [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub seed: Option<u64>,
+    /// Plate height amplitude in metres, [0, 0.2] (random terrain) [default: 0.03].
+    #[arg(long, allow_negative_numbers = true)]
+    pub amplitude: Option<f64>,
+    /// Number of steps, the closing step included, [1, 1000] (default: `[plan].steps`).
+    #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<usize>,
     #[command(flatten)]
     pub variant: VariantFlags,

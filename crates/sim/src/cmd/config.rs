@@ -9,8 +9,22 @@ use crate::world::scene::RobotModel;
 use crate::SimError;
 
 impl ConfigFlags {
-    /// The configuration of `--config` and `--set`, with `--steps` when given, validated.
+    /// The configuration of `--config` and `--set`, with `--steps` when given, validated; and
+    /// the check that `--model`, when given, is a regular file (a device such as `/dev/zero`
+    /// or a FIFO would be read without end).
     pub fn load(&self, steps: Option<usize>) -> Result<WalkConfig, SimError> {
+        if let Some(path) = &self.model {
+            let meta = std::fs::metadata(path).map_err(|source| SimError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            if !meta.is_file() {
+                return Err(SimError::flag(
+                    "--model",
+                    format!("{} is not a regular file", path.display()),
+                ));
+            }
+        }
         let mut config = file::load(self.config.as_deref(), &self.set)?;
         if let Some(steps) = steps {
             config.plan.steps = steps;
@@ -19,6 +33,54 @@ impl ConfigFlags {
             }
         }
         Ok(config)
+    }
+
+    /// Warnings for the `--set` overrides that have no effect in `effective` (the
+    /// configuration with `variant` applied): a key of a section that is switched off, or an
+    /// `enabled` switch that the variant sets.
+    pub fn ineffective_overrides(&self, effective: &WalkConfig, variant: Variant) -> Vec<String> {
+        let by_variant = |section: &str| match (variant, section) {
+            (Variant::OpenLoop, "feedback") => " (--no-feedback)",
+            (Variant::OpenLoop | Variant::NoTau, "tau_adjust") => match variant {
+                Variant::NoTau => " (--no-tau-adjust)",
+                _ => " (--no-feedback)",
+            },
+            _ => "",
+        };
+        let mut warnings = Vec::new();
+        for text in &self.set {
+            let Ok((key, value)) = file::split_override(text) else {
+                continue;
+            };
+            let (section, name) = key.split_once('.').unwrap_or((&key, ""));
+            let on = match section {
+                "feedback" | "inverse" => effective.feedback.enabled,
+                "tau_adjust" => effective.tau_adjust.enabled,
+                "zmp_filter" => effective.zmp_filter.enabled,
+                "touchdown" => effective.touchdown.enabled,
+                "compliance" => effective.compliance.enabled,
+                _ => true,
+            };
+            // `inverse` turns the feedback's paux into uaux: off with the feedback.
+            let switch = if section == "inverse" {
+                "feedback"
+            } else {
+                section
+            };
+            let overruled = name == "enabled" && !by_variant(section).is_empty();
+            if overruled {
+                warnings.push(format!(
+                    "--set {key}={value} has no effect: the variant{} sets [{section}].enabled",
+                    by_variant(section)
+                ));
+            } else if !on && name != "enabled" {
+                warnings.push(format!(
+                    "--set {key}={value} has no effect: [{switch}] is off{}",
+                    by_variant(switch)
+                ));
+            }
+        }
+        warnings
     }
 
     /// The robot model of `--model`.
@@ -44,7 +106,14 @@ impl VariantFlags {
 
 /// Prints the effective configuration as TOML, with its short hash in a comment.
 pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
-    let config = args.variant.variant().apply(args.config.load(None)?);
+    let variant = args.variant.variant();
+    let config = variant.apply(args.config.load(None)?);
+    if args.config.model.is_some() {
+        eprintln!("warning: --model has no effect on `sim config` (the model is not part of the configuration)");
+    }
+    for warning in args.config.ineffective_overrides(&config, variant) {
+        eprintln!("warning: {warning}");
+    }
     println!(
         "# effective walk configuration, hash {}\n{}",
         file::short_hash(&config)?,

@@ -17,7 +17,10 @@
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
 //! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
-//! Every figure is computed and rendered in memory before `DIR` is written.
+//! `DIR` is checked first (a writable directory, or one that can be created), so a bad `--out`
+//! fails before any walk. Every figure is computed and rendered in memory before `DIR` is
+//! written; the PNGs are then written to temporary files and renamed once all are written
+//! ([`output::write_files`]).
 
 use std::sync::atomic::AtomicBool;
 
@@ -26,6 +29,7 @@ use plotters::style::RGBColor;
 use zmp_core::offline::OfflineRun;
 
 use crate::cmd::cli::FiguresArgs;
+use crate::cmd::output;
 use crate::config::{Variant, WalkConfig};
 use crate::control::gait::GaitPlan;
 use crate::offline::pattern::{self, run_scenario};
@@ -374,6 +378,7 @@ fn render(name: &str, figure: &Figure) -> Result<(String, Vec<u8>), SimError> {
 pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     let config = args.config.load(args.steps)?;
     let model = args.config.model();
+    output::check_dir("--out", &args.out)?;
     let mut pngs = Vec::new();
     for (file, scenario_file, number, caption) in OFFLINE {
         let scenario = scenario::load_paper(scenario_file, args.scenarios.as_deref())?;
@@ -416,14 +421,11 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     );
     pngs.push(render("fig18.png", &time_profile_figure(&no_tau, &fig18))?);
 
-    std::fs::create_dir_all(&args.out).map_err(|source| SimError::Io {
-        path: args.out.clone(),
-        source,
-    })?;
-    for (name, png) in &pngs {
-        let path = args.out.join(name);
-        std::fs::write(&path, png).map_err(|source| SimError::Io { path, source })?;
-    }
+    let files: Vec<(&str, &[u8])> = pngs
+        .iter()
+        .map(|(name, png)| (name.as_str(), png.as_slice()))
+        .collect();
+    output::write_files(&args.out, &files)?;
     println!(
         "wrote {} figures to {}; seed {}: with tau adjust {}, without {}",
         pngs.len(),

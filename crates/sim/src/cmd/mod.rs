@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod config;
 pub mod figures;
+pub mod output;
 pub mod pattern;
 pub mod signals;
 pub mod sweep;

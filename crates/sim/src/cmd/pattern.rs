@@ -1,14 +1,15 @@
 //! `sim pattern SCENARIO.toml --out DIR`: one axis of the pattern generator run offline (no
 //! physics), see [`crate::offline::pattern`].
 //!
-//! The scenario is parsed and validated and the whole run computed, and the three outputs are
-//! rendered in memory, before anything touches `DIR`; on any error `DIR` is neither created nor
-//! written. Then `DIR` is created if needed and receives `series.csv`, `summary.json` and
-//! `plot.png`.
-
-use std::path::Path;
+//! The scenario is parsed and validated and `DIR` checked (a writable directory, or one that
+//! can be created), then the whole run is computed and the three outputs are rendered in
+//! memory, before anything touches `DIR`; on any error `DIR` is neither created nor written.
+//! Then `DIR` is created if needed and receives `series.csv`, `summary.json` and `plot.png`,
+//! each written to a temporary file and renamed once all three are written
+//! ([`output::write_files`]), so no half-written file is ever left under these names.
 
 use crate::cmd::cli::PatternArgs;
+use crate::cmd::output;
 use crate::offline::pattern::{figure, run_scenario, series_csv, Summary};
 use crate::offline::scenario;
 use crate::plot;
@@ -17,6 +18,7 @@ use crate::SimError;
 /// Runs the command: validate and run everything, then write the three files.
 pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     let scenario = scenario::load(&args.scenario)?;
+    output::check_dir("--out", &args.out)?;
     let run = run_scenario(&scenario)?;
     let summary = Summary::new(&scenario, &run);
     let csv = series_csv(&run);
@@ -30,13 +32,15 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     })?;
 
     let out = &args.out;
-    std::fs::create_dir_all(out).map_err(|source| SimError::Io {
-        path: out.clone(),
-        source,
-    })?;
-    write(&out.join("series.csv"), csv.as_bytes())?;
-    write(&out.join("summary.json"), format!("{json}\n").as_bytes())?;
-    write(&out.join("plot.png"), &png)?;
+    let json = format!("{json}\n");
+    output::write_files(
+        out,
+        &[
+            ("series.csv", csv.as_bytes()),
+            ("summary.json", json.as_bytes()),
+            ("plot.png", &png),
+        ],
+    )?;
     println!(
         "{}: {} samples, finish {} (planned {:.3} s), max ZMP error after aux {:.3e} m; wrote {}",
         scenario.path.display(),
@@ -49,11 +53,4 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
         out.display()
     );
     Ok(())
-}
-
-fn write(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    std::fs::write(path, bytes).map_err(|source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    })
 }

@@ -2,9 +2,15 @@
 //! on stdout, optionally the summary as JSON and the run as an MCAP log. Exit status 0 walked,
 //! 1 fell, 2 bad input, 128 + N stopped by signal N.
 //!
-//! Every output file is opened before the simulation starts, so a path that cannot be written
-//! fails at once (exit status 2). A signal stops the walk at the next control cycle; the summary
-//! (outcome `interrupted`) and the MCAP file are still written completely.
+//! Every output path is checked before the simulation starts, so a path that cannot be written,
+//! or the same file given for `--mcap` and `--summary` (or an input), fails at once (exit status
+//! 2). The outputs are written through [`OutputFile`]: to a temporary file beside the final path,
+//! renamed once complete, so a failure or an interrupt never leaves a half-written file under
+//! the final name. A signal stops the walk at the next control cycle; the summary (outcome
+//! `interrupted`) and the MCAP file are still written completely.
+//!
+//! `--seed` and `--amplitude` describe random plates: given with `--terrain flat` they have no
+//! effect, and a warning on stderr says so.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -12,10 +18,12 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
+use crate::cmd::output::{self, OutputFile};
 use crate::cmd::signals;
 use crate::config::{file, WalkConfig};
 use crate::log::walk_log::WalkLog;
 use crate::run::outcome::{FallReason, Outcome};
+use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
 use crate::SimError;
 
@@ -78,14 +86,25 @@ impl Summary {
     }
 }
 
-/// The walk the flags describe.
+/// Default `--seed` of a walk.
+pub const DEFAULT_SEED: u64 = 0;
+/// Default `--amplitude` of a walk [m].
+pub const DEFAULT_AMPLITUDE: f64 = 0.03;
+
+/// The walk the flags describe. `--amplitude` is range-checked also on flat ground, where it
+/// has no effect; a negative zero amplitude is taken as 0 (it is printed and named as 0).
 pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
+    if let Some(a) = args.amplitude {
+        if !(a.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&a)) {
+            return Err(TerrainError::Amplitude(a).into());
+        }
+    }
     let config = args.config.load(args.steps)?;
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
         TerrainKind::Random => TerrainSpec::Random {
-            seed: args.seed,
-            amplitude: args.amplitude,
+            seed: args.seed.unwrap_or(DEFAULT_SEED),
+            amplitude: args.amplitude.unwrap_or(DEFAULT_AMPLITUDE) + 0.0,
         },
     };
     Ok(WalkSpec {
@@ -94,6 +113,24 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
         variant: args.variant.variant(),
         model: args.config.model(),
     })
+}
+
+/// Warnings about flags that the walk ignores: `--seed` and `--amplitude` on flat ground.
+pub fn ignored_flags(args: &WalkArgs) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if args.terrain == TerrainKind::Flat {
+        for (flag, given) in [
+            ("--seed", args.seed.is_some()),
+            ("--amplitude", args.amplitude.is_some()),
+        ] {
+            if given {
+                warnings.push(format!(
+                    "{flag} has no effect with --terrain flat (it sets the random plates)"
+                ));
+            }
+        }
+    }
+    warnings
 }
 
 /// The default `--mcap` file of a walk, relative to the current directory:
@@ -109,42 +146,80 @@ pub fn default_mcap_path(spec: &WalkSpec) -> PathBuf {
     ))
 }
 
+/// The output files of a walk, checked and started before the simulation.
+struct Outputs {
+    summary: Option<OutputFile>,
+    mcap: Option<OutputFile>,
+}
+
+impl Outputs {
+    /// Checks the output paths of `args` (distinct from each other and from the inputs,
+    /// writable) and starts their temporary files. The default `--mcap` directory `runs/` is
+    /// created here.
+    fn create(args: &WalkArgs, spec: &WalkSpec) -> Result<Outputs, SimError> {
+        let mcap_path = match &args.mcap {
+            None => None,
+            Some(Some(p)) => Some(p.clone()),
+            Some(None) => {
+                let p = default_mcap_path(spec);
+                if let Some(dir) = p.parent() {
+                    output::create_dir(dir)?;
+                }
+                Some(p)
+            }
+        };
+        let mut paths: Vec<(&str, &Path)> = Vec::new();
+        if let Some(p) = &args.config.config {
+            paths.push(("--config", p));
+        }
+        if let Some(p) = &args.config.model {
+            paths.push(("--model", p));
+        }
+        if let Some(p) = &mcap_path {
+            paths.push(("--mcap", p));
+        }
+        if let Some(p) = &args.summary {
+            paths.push(("--summary", p));
+        }
+        output::check_distinct(&paths)?;
+        Ok(Outputs {
+            summary: args.summary.as_deref().map(OutputFile::create).transpose()?,
+            mcap: mcap_path.as_deref().map(OutputFile::create).transpose()?,
+        })
+    }
+}
+
 pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     // Installed first, so a signal once the outputs exist always stops the walk cleanly.
     let signals = signals::install();
     let spec = spec(args)?;
-    let walk = prepare(&spec)?;
-    if let Some(path) = &args.summary {
-        check_writable(path)?;
+    let effective = spec.effective_config();
+    let warnings = ignored_flags(args)
+        .into_iter()
+        .chain(args.config.ineffective_overrides(&effective, spec.variant));
+    for warning in warnings {
+        eprintln!("warning: {warning}");
     }
-    let mut log = match &args.mcap {
+    let mut outputs = Outputs::create(args, &spec)?;
+    let walk = prepare(&spec)?;
+    let mut log = match &outputs.mcap {
         None => None,
-        Some(path) => {
-            let path = match path {
-                Some(p) => p.clone(),
-                None => {
-                    let p = default_mcap_path(&spec);
-                    if let Some(dir) = p.parent() {
-                        std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
-                            path: dir.to_path_buf(),
-                            source,
-                        })?;
-                    }
-                    p
-                }
-            };
-            Some(WalkLog::create(&path, &walk.model, &walk.terrain)?)
-        }
+        Some(file) => Some(WalkLog::create(file.write_path(), &walk.model, &walk.terrain)?),
     };
     let observer: &mut dyn WalkObserver = match &mut log {
         Some(log) => log,
         None => &mut NoObserver,
     };
-    // On an error the log is dropped, which still finalises the file.
-    let result = walk.run(observer, signals.stop_flag())?;
-    if let Some(log) = log {
-        log.finish()?;
+    let result = walk.run(observer, signals.stop_flag());
+    // The log is finished (complete and readable) and kept also when the run failed, so that
+    // the failure can be looked at; a log that cannot be finished is removed.
+    if let (Some(log), Some(file)) = (log, outputs.mcap.take()) {
+        let kept = log.finish().and_then(|()| file.commit());
+        if result.is_ok() {
+            kept?;
+        }
     }
+    let result = result?;
     let summary = Summary::new(&spec, &result)?;
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \
@@ -168,33 +243,16 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     if let (Some(t), Some(reason)) = (summary.fall_time, summary.fall_reason) {
         println!("fell at t = {t:.3} s ({})", reason.describe());
     }
-    if let Some(path) = &args.summary {
+    if let Some(file) = outputs.summary {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Encode {
             what: "summary",
             reason: e.to_string(),
         })?;
-        std::fs::write(path, json + "\n").map_err(|source| SimError::Io {
-            path: path.clone(),
-            source,
-        })?;
+        file.write_all_and_commit((json + "\n").as_bytes())?;
     }
     Ok(match result.outcome {
         Outcome::Walked => ExitCode::SUCCESS,
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
     })
-}
-
-/// Fails with a clear error, before any simulation, if `path` cannot be written.
-fn check_writable(path: &Path) -> Result<(), SimError> {
-    std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(path)
-        .map(drop)
-        .map_err(|source| SimError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
 }

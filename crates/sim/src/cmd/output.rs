@@ -1,0 +1,362 @@
+//! Output files that never appear half-written, and the checks of output paths that every
+//! command makes before any simulation.
+//!
+//! An [`OutputFile`] is written to a temporary file in the directory of its final path (named
+//! `.NAME.XXXXXX.part`, so it is hidden and says what it is) and renamed over the final path by
+//! [`OutputFile::commit`] once it is complete and synced to disk. If the command fails or is
+//! interrupted before that, the temporary file is removed when the `OutputFile` is dropped, and
+//! the final path keeps what it had before (nothing, or the previous complete file). Only a
+//! process killed outright (SIGKILL, power loss) can leave a `.part` file behind, never a
+//! truncated file under the final name.
+//!
+//! A final path that exists and is not a regular file (a device such as `/dev/null` or
+//! `/dev/stdout`, a FIFO) is written in place: there is no file to replace, and renaming over
+//! it would replace the device.
+//!
+//! The checks: [`OutputFile::create`] fails at once if the path is a directory or its directory
+//! does not exist or cannot be written; [`check_dir`] does the same for an output directory
+//! without creating it; [`check_distinct`] refuses the same file given for two outputs (or for
+//! an input and an output), comparing canonical paths, also for files that do not exist yet.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Component, Path, PathBuf};
+
+use tempfile::NamedTempFile;
+
+use crate::SimError;
+
+/// An output file being written; see the module doc.
+#[derive(Debug)]
+pub struct OutputFile {
+    /// The final path.
+    path: PathBuf,
+    target: Target,
+}
+
+#[derive(Debug)]
+enum Target {
+    /// A temporary file in the final path's directory, renamed over it on commit.
+    Temporary(NamedTempFile),
+    /// The final path itself, an existing file that is not a regular file (a device, a FIFO).
+    InPlace(File),
+}
+
+impl OutputFile {
+    /// Starts the output file `path`: checks that it is not a directory and that its directory
+    /// exists and is writable, and creates the temporary file there (or opens a device in
+    /// place). Errors: [`SimError::Io`] naming `path`.
+    pub fn create(path: &Path) -> Result<OutputFile, SimError> {
+        let io = |source| SimError::Io {
+            path: path.to_owned(),
+            source,
+        };
+        if path.as_os_str().is_empty() {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "empty output path",
+            )));
+        }
+        match std::fs::metadata(path) {
+            Ok(meta) if meta.is_dir() => {
+                return Err(io(std::io::Error::new(
+                    std::io::ErrorKind::IsADirectory,
+                    "is a directory, not a file",
+                )))
+            }
+            Ok(meta) if !meta.is_file() => {
+                let file = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(path)
+                    .map_err(io)?;
+                return Ok(OutputFile {
+                    path: path.to_owned(),
+                    target: Target::InPlace(file),
+                });
+            }
+            _ => {}
+        }
+        let name = path.file_name().ok_or_else(|| {
+            io(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "no file name",
+            ))
+        })?;
+        let temp = tempfile::Builder::new()
+            .prefix(&format!(".{}.", name.to_string_lossy()))
+            .suffix(".part")
+            .tempfile_in(parent_dir(path))
+            .map_err(io)?;
+        Ok(OutputFile {
+            path: path.to_owned(),
+            target: Target::Temporary(temp),
+        })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path to write to until [`OutputFile::commit`]: the temporary file (or the device).
+    /// A writer that opens files by name (such as the MCAP logger) opens this path.
+    pub fn write_path(&self) -> &Path {
+        match &self.target {
+            Target::Temporary(temp) => temp.path(),
+            Target::InPlace(_) => &self.path,
+        }
+    }
+
+    /// The open file behind [`OutputFile::write_path`], for writers that take a `File`
+    /// (`try_clone` it to hand over an owned handle).
+    pub fn file(&mut self) -> &mut File {
+        match &mut self.target {
+            Target::Temporary(temp) => temp.as_file_mut(),
+            Target::InPlace(file) => file,
+        }
+    }
+
+    /// Writes all of `bytes` (to the temporary file).
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<(), SimError> {
+        let path = self.path.clone();
+        self.file()
+            .write_all(bytes)
+            .map_err(|source| SimError::Io { path, source })
+    }
+
+    /// Writes all of `bytes` and commits: the whole file in one call.
+    pub fn write_all_and_commit(mut self, bytes: &[u8]) -> Result<(), SimError> {
+        self.write_all(bytes)?;
+        self.commit()
+    }
+
+    /// Completes the file: syncs what was written through [`OutputFile::file`] or
+    /// [`OutputFile::write_path`] to disk and renames the temporary file over the final path.
+    /// On an error nothing is left under the final path that was not there before.
+    pub fn commit(self) -> Result<(), SimError> {
+        let io = |source| SimError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        match self.target {
+            Target::Temporary(mut temp) => {
+                temp.as_file_mut().flush().map_err(io)?;
+                temp.as_file().sync_all().map_err(io)?;
+                temp.persist(&self.path).map_err(|e| io(e.error))?;
+                Ok(())
+            }
+            Target::InPlace(mut file) => file.flush().map_err(io),
+        }
+    }
+}
+
+/// The directory a file path lives in (`.` for a bare file name).
+fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Checks, without creating anything, that `dir` can receive the outputs of `flag`: it is a
+/// writable directory, or it does not exist and its nearest existing ancestor is a writable
+/// directory (it is then created with [`create_dir`] once the outputs are ready).
+pub fn check_dir(flag: &str, dir: &Path) -> Result<(), SimError> {
+    let mut existing = dir;
+    loop {
+        match std::fs::metadata(existing) {
+            Ok(meta) if meta.is_dir() => break,
+            Ok(_) => {
+                return Err(SimError::flag(
+                    flag,
+                    format!("{} exists and is not a directory", existing.display()),
+                ))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                existing = match existing.parent() {
+                    Some(p) if !p.as_os_str().is_empty() => p,
+                    _ => Path::new("."),
+                };
+            }
+            Err(source) => {
+                return Err(SimError::Io {
+                    path: existing.to_owned(),
+                    source,
+                })
+            }
+        }
+    }
+    // A probe file shows that the directory can be written (read-only file systems, modes).
+    tempfile::Builder::new()
+        .prefix(".sim-write-check.")
+        .tempfile_in(existing)
+        .map(drop)
+        .map_err(|source| SimError::Io {
+            path: existing.to_owned(),
+            source,
+        })
+}
+
+/// Creates the output directory `dir` (and its parents) if needed.
+pub fn create_dir(dir: &Path) -> Result<(), SimError> {
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
+        path: dir.to_owned(),
+        source,
+    })
+}
+
+/// Writes the files `(name, bytes)` into the directory `dir`, created if needed: every file is
+/// written to its temporary file first and all are committed only once all were written, so
+/// a full disk leaves none of them under its final name.
+pub fn write_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), SimError> {
+    create_dir(dir)?;
+    let mut outputs = Vec::with_capacity(files.len());
+    for (name, bytes) in files {
+        let mut file = OutputFile::create(&dir.join(name))?;
+        file.write_all(bytes)?;
+        outputs.push(file);
+    }
+    outputs.into_iter().try_for_each(OutputFile::commit)
+}
+
+/// The canonical form of `path`, also for a file that does not exist yet: `..` is resolved
+/// after the symbolic links of the part before it, and the longest existing prefix is
+/// canonicalised, with the rest (that does not exist) appended as written.
+pub fn canonical(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_owned());
+    let mut out = PathBuf::new();
+    for part in absolute.components() {
+        match part {
+            Component::ParentDir => {
+                if let Ok(p) = out.canonicalize() {
+                    out = p;
+                }
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    let mut rest = Vec::new();
+    let mut base = out.as_path();
+    loop {
+        if let Ok(mut p) = base.canonicalize() {
+            p.extend(rest.iter().rev());
+            return p;
+        }
+        match (base.file_name(), base.parent()) {
+            (Some(name), Some(parent)) => {
+                rest.push(name);
+                base = parent;
+            }
+            _ => return out,
+        }
+    }
+}
+
+/// Refuses two of `paths` (flag, path) that name the same file (exit status 2), e.g.
+/// `--mcap same.out --summary same.out`. Inputs may be listed too, so that no output
+/// overwrites an input.
+pub fn check_distinct(paths: &[(&str, &Path)]) -> Result<(), SimError> {
+    let canon: Vec<PathBuf> = paths.iter().map(|(_, p)| canonical(p)).collect();
+    for (i, (flag, path)) in paths.iter().enumerate() {
+        if let Some(j) = (0..i).find(|&j| canon[j] == canon[i]) {
+            return Err(SimError::flag(
+                *flag,
+                format!(
+                    "{} is the same file as {} {}",
+                    path.display(),
+                    paths[j].0,
+                    paths[j].1.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn the_file_appears_only_on_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.json");
+        let mut out = OutputFile::create(&path).unwrap();
+        out.file().write_all(b"half").unwrap();
+        assert!(!path.exists());
+        let temp = names(dir.path());
+        assert_eq!(temp.len(), 1);
+        assert!(temp[0].starts_with(".out.json.") && temp[0].ends_with(".part"));
+        out.commit().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"half");
+        assert_eq!(names(dir.path()), ["out.json"]);
+    }
+
+    #[test]
+    fn a_dropped_file_leaves_the_old_content() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.json");
+        std::fs::write(&path, "old").unwrap();
+        let mut out = OutputFile::create(&path).unwrap();
+        out.file().write_all(b"new, half written").unwrap();
+        drop(out);
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
+        assert_eq!(names(dir.path()), ["out.json"]);
+    }
+
+    #[test]
+    fn devices_are_written_in_place() {
+        let out = OutputFile::create(Path::new("/dev/null")).unwrap();
+        assert_eq!(out.write_path(), Path::new("/dev/null"));
+        out.write_all_and_commit(b"x").unwrap();
+        let full = OutputFile::create(Path::new("/dev/full")).unwrap();
+        let e = full.write_all_and_commit(&[0; 100]).unwrap_err();
+        assert!(e.to_string().starts_with("/dev/full: "), "{e}");
+        assert!(Path::new("/dev/full").exists());
+    }
+
+    #[test]
+    fn bad_paths_fail_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(OutputFile::create(dir.path()).is_err());
+        assert!(OutputFile::create(&dir.path().join("no/such/dir/x")).is_err());
+        let file = dir.path().join("file");
+        std::fs::write(&file, "").unwrap();
+        let e = check_dir("--out", &file).unwrap_err().to_string();
+        assert!(e.starts_with("--out: ") && e.ends_with("is not a directory"), "{e}");
+        assert!(check_dir("--out", &file.join("sub")).is_err());
+        check_dir("--out", &dir.path().join("new/deeper")).unwrap();
+        assert!(!dir.path().join("new").exists());
+        assert_eq!(names(dir.path()), ["file"]);
+    }
+
+    #[test]
+    fn the_same_file_is_found_through_different_spellings() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.out");
+        let b = dir.path().join("sub/../a.out");
+        std::fs::create_dir(dir.path().join("sub")).unwrap();
+        assert_eq!(canonical(&a), canonical(&b));
+        let e = check_distinct(&[("--mcap", &a), ("--summary", &b)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("--summary: ") && e.contains("same file as --mcap"), "{e}");
+        std::fs::write(&a, "").unwrap();
+        assert!(check_distinct(&[("--mcap", &a), ("--summary", &b)]).is_err());
+        check_distinct(&[("--mcap", &a), ("--summary", &dir.path().join("b.out"))]).unwrap();
+    }
+}

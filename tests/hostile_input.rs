@@ -1,0 +1,1 @@
+//! Hostile input and faults (placeholder, filled below).
