@@ -9,6 +9,9 @@
 //! process killed outright (SIGKILL, power loss) can leave a `.part` file behind, never a
 //! truncated file under the final name.
 //!
+//! The file gets the mode a plain `File::create` would give it (0666 less the umask), or keeps
+//! the mode of the file it replaces.
+//!
 //! A final path that exists and is not a regular file (a device such as `/dev/null` or
 //! `/dev/stdout`, a FIFO) is written in place: there is no file to replace, and renaming over
 //! it would replace the device.
@@ -18,8 +21,9 @@
 //! without creating it; [`check_distinct`] refuses the same file given for two outputs (or for
 //! an input and an output), comparing canonical paths, also for files that do not exist yet.
 
-use std::fs::File;
+use std::fs::{File, Permissions};
 use std::io::Write;
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Component, Path, PathBuf};
 
 use tempfile::NamedTempFile;
@@ -57,7 +61,10 @@ impl OutputFile {
                 "empty output path",
             )));
         }
+        // A new file gets the usual mode (0666 less the umask), a replaced one keeps its own.
+        let mut permissions = Permissions::from_mode(0o666);
         match std::fs::metadata(path) {
+            Ok(meta) if meta.is_file() => permissions = meta.permissions(),
             Ok(meta) if meta.is_dir() => {
                 return Err(io(std::io::Error::new(
                     std::io::ErrorKind::IsADirectory,
@@ -85,6 +92,7 @@ impl OutputFile {
         let temp = tempfile::Builder::new()
             .prefix(&format!(".{}.", name.to_string_lossy()))
             .suffix(".part")
+            .permissions(permissions)
             .tempfile_in(parent_dir(path))
             .map_err(io)?;
         Ok(OutputFile {
@@ -304,6 +312,26 @@ mod tests {
         out.commit().unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"half");
         assert_eq!(names(dir.path()), ["out.json"]);
+    }
+
+    #[test]
+    fn modes_are_those_of_a_plain_create_or_of_the_replaced_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain");
+        std::fs::File::create(&plain).unwrap();
+        let new = dir.path().join("new");
+        OutputFile::create(&new)
+            .unwrap()
+            .write_all_and_commit(b"")
+            .unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&new), mode(&plain));
+        std::fs::set_permissions(&plain, Permissions::from_mode(0o640)).unwrap();
+        OutputFile::create(&plain)
+            .unwrap()
+            .write_all_and_commit(b"x")
+            .unwrap();
+        assert_eq!(mode(&plain), 0o640);
     }
 
     #[test]
