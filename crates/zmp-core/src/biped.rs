@@ -26,7 +26,7 @@ use crate::generator::AxisGenerator;
 use crate::inverse::InverseSystem;
 use crate::preview::PreviewGains;
 use crate::reference::ReferenceTrack;
-use crate::virtual_time::{preview_input, TauOutcome, TauSearch};
+use crate::virtual_time::{preview_input, TauOutcome, TauSearch, MAX_TAU_WINDOW};
 use crate::CartState;
 
 /// How the auxiliary ZMP is realised.
@@ -104,10 +104,10 @@ impl BipedPattern {
             ("tau_window", config.tau_window),
             ("tau_backward", config.tau_backward),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
+            if !(v.is_finite() && (0.0..=MAX_TAU_WINDOW).contains(&v)) {
                 return Err(ZmpError::InvalidParameter {
                     name,
-                    reason: format!("must be finite and non-negative, got {v}"),
+                    reason: format!("must be in [0, {MAX_TAU_WINDOW}] s, got {v}"),
                 });
             }
         }

@@ -14,7 +14,10 @@ pub enum ZmpError {
     )]
     RiccatiNotConverged { iterations: usize, residual: f64 },
     /// The Riccati solution does not stabilise the cart-table (closed loop of eq. 10).
-    #[error("closed loop A = A0 - b0 K is not stable (spectral radius {spectral_radius})")]
+    #[error(
+        "no stabilising preview controller for these g, zc, dt, q, r: the closed loop \
+         A = A0 - b0 K has spectral radius {spectral_radius} (raise q / r)"
+    )]
     UnstableClosedLoop { spectral_radius: f64 },
     /// A requested pole of the stabilised inverse system (eq. 23) is not strictly inside the
     /// unit circle.

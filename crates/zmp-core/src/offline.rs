@@ -8,7 +8,11 @@ use crate::inverse::InverseSystem;
 use crate::params::PreviewParams;
 use crate::preview::PreviewGains;
 use crate::reference::{ReferenceTrack, StepPlan};
-use crate::virtual_time::{preview_input, TauOutcome, TauSearch};
+use crate::virtual_time::{preview_input, TauOutcome, TauSearch, MAX_TAU_WINDOW};
+
+/// Largest number of samples of an offline run (`duration / dt`): memory and time grow with
+/// it (about 330 bytes and, at the paper's horizon, 4 us per sample).
+pub const MAX_SAMPLES: usize = 1_000_000;
 
 /// Time after the end of the auxiliary ZMP from which the ZMP error is measured [s].
 pub const ERROR_SETTLING: f64 = 0.05;
@@ -205,6 +209,15 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
     positive("duration", cfg.duration)?;
     cfg.aux.validate()?;
     let dt = cfg.params.dt;
+    if cfg.duration / dt > MAX_SAMPLES as f64 {
+        return Err(invalid(
+            "duration",
+            format!(
+                "{} s at dt = {dt} s is more than {MAX_SAMPLES} samples",
+                cfg.duration
+            ),
+        ));
+    }
 
     let (poles, reset_at, search) = match cfg.inverse {
         InverseMode::None | InverseMode::Plain => (None, None, None),
@@ -220,7 +233,7 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
             poles,
             Some(finite("inverse.reset_at", reset_at)?),
             Some(TauSearch {
-                window: positive("inverse.window", window)?,
+                window: window_in_range(window)?,
                 backward: 0.0,
             }),
         ),
@@ -234,6 +247,18 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
     let window = search.map_or(0.0, |s| s.window);
     let span = cfg.duration + (cfg.params.horizon as f64 + 2.0) * dt + window;
     let plan = cfg.plan;
+    if !(plan.planned_finish_time() <= span) {
+        // The track would end before the plan does, and its final value would not be the
+        // plan's: the finish time would be wrong.
+        return Err(invalid(
+            "duration",
+            format!(
+                "the plan ends at {} s, after the {span} s of reference the run previews \
+                 (duration + horizon + window)",
+                plan.planned_finish_time()
+            ),
+        ));
+    }
     let track = ReferenceTrack::from_fn(dt, span, |t| plan.sagittal(t))?;
     let final_value = track.final_value();
     let p0 = track.value(0.0);
@@ -334,4 +359,16 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
         resets,
         tau_adjust_failures,
     })
+}
+
+/// The tau search window: finite, `> 0` and at most [`MAX_TAU_WINDOW`].
+fn window_in_range(window: f64) -> Result<f64, ZmpError> {
+    positive("inverse.window", window)?;
+    if window > MAX_TAU_WINDOW {
+        return Err(invalid(
+            "inverse.window",
+            format!("must be at most {MAX_TAU_WINDOW} s, got {window}"),
+        ));
+    }
+    Ok(window)
 }

@@ -1,6 +1,10 @@
 //! Parameters of the preview controller (Section III.A, the table after eq. 9).
 
-use crate::error::{invalid, non_negative, positive, ZmpError};
+use crate::error::{invalid, positive, ZmpError};
+
+/// Largest preview horizon `N` [samples] (the paper's 320 is 1.6 s at 5 ms; 4000 is 20 s at
+/// 5 ms). The gains, and the work of every sample, grow with `N`.
+pub const MAX_HORIZON: usize = 4000;
 
 /// Physical and controller parameters of one axis of the preview pattern generator.
 ///
@@ -45,16 +49,21 @@ impl Default for PreviewParams {
 impl PreviewParams {
     /// Checks every field; the error names the first offending one.
     ///
-    /// `g`, `zc`, `dt` and `r` must be finite and `> 0`, `q` finite and `>= 0`,
-    /// `horizon >= 1`.
+    /// `g`, `zc`, `dt`, `q` and `r` must be finite and `> 0`, `1 <= horizon <=`
+    /// [`MAX_HORIZON`]. `Q = 0` is refused: the cost of eq. (6) would weigh only the input, and
+    /// the Riccati equation then has no solution that stabilises the cart-table (its pole at 1,
+    /// the ZMP integrator, is not seen by the cost).
     pub fn validate(&self) -> Result<(), ZmpError> {
         positive("g", self.g)?;
         positive("zc", self.zc)?;
         positive("dt", self.dt)?;
-        non_negative("q", self.q)?;
+        positive("q", self.q)?;
         positive("r", self.r)?;
-        if self.horizon == 0 {
-            return Err(invalid("horizon", "must be at least 1"));
+        if !(1..=MAX_HORIZON).contains(&self.horizon) {
+            return Err(invalid(
+                "horizon",
+                format!("must be in [1, {MAX_HORIZON}], got {}", self.horizon),
+            ));
         }
         Ok(())
     }

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
 use crate::config::{file, Variant, WalkConfig};
 use crate::world::scene::RobotModel;
+use zmp_core::PreviewGains;
 use crate::SimError;
 
 impl ConfigFlags {
@@ -32,7 +33,32 @@ impl ConfigFlags {
                 return Err(SimError::flag("--steps", e.reason));
             }
         }
+        self.check_preview(&config)?;
         Ok(config)
+    }
+
+    /// The keys of `[preview]` can each be in range and still admit no stabilising preview
+    /// controller (a tiny `q / r`): the gains are computed once here, and a failure is named
+    /// where `[preview]` was set (the last `--set preview.*`, else the `--config` file).
+    fn check_preview(&self, config: &WalkConfig) -> Result<(), SimError> {
+        let Err(e) = PreviewGains::new(&config.preview) else {
+            return Ok(());
+        };
+        let reason = e.to_string();
+        if let Some(o) = self.set.iter().rev().find(|o| o.trim().starts_with("preview.")) {
+            return Err(SimError::Override {
+                key: o.clone(),
+                reason,
+            });
+        }
+        Err(match &self.config {
+            Some(path) => SimError::InputFile {
+                path: path.clone(),
+                location: "[preview]".into(),
+                reason,
+            },
+            None => SimError::Zmp(e),
+        })
     }
 
     /// Warnings for the `--set` overrides that have no effect in `effective` (the

@@ -61,7 +61,27 @@ pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<WalkConfig, Sim
         source.overrides.push((key, value));
     }
     config.validate().map_err(|e| source.error(e))?;
-    Ok(config)
+    without_negative_zeros(&config)
+}
+
+/// `config` with every `-0.0` replaced by `0.0`: the same walk, so it prints, and hashes, as
+/// the same configuration.
+fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, SimError> {
+    fn positive_zeros(v: &mut toml::Value) {
+        match v {
+            toml::Value::Float(f) => *f += 0.0,
+            toml::Value::Array(a) => a.iter_mut().for_each(positive_zeros),
+            toml::Value::Table(t) => t.iter_mut().for_each(|(_, v)| positive_zeros(v)),
+            _ => {}
+        }
+    }
+    let encode = |e: String| SimError::Encode {
+        what: "configuration",
+        reason: e,
+    };
+    let mut tree = toml::Value::try_from(config).map_err(|e| encode(e.to_string()))?;
+    positive_zeros(&mut tree);
+    tree.try_into().map_err(|e: toml::de::Error| encode(e.to_string()))
 }
 
 /// Parses configuration text (types and unknown keys; ranges are [`WalkConfig::validate`]'s).
@@ -234,6 +254,14 @@ mod tests {
         );
         let c = load(Some(&path.with_file_name("none.toml")), &[]);
         assert!(matches!(c, Err(SimError::Io { .. })));
+    }
+
+    #[test]
+    fn negative_zero_is_zero() {
+        let zero = load(None, &["swing.clearance=0.0".into()]).unwrap();
+        let negative = load(None, &["swing.clearance=-0.0".into()]).unwrap();
+        assert!(negative.swing.clearance.is_sign_positive());
+        assert_eq!(short_hash(&zero).unwrap(), short_hash(&negative).unwrap());
     }
 
     #[test]

@@ -28,10 +28,10 @@ use zmp_core::{AuxConfig, PreviewParams};
 
 /// Largest number of steps of a walk.
 pub const MAX_STEPS: usize = 1000;
-/// Largest preview horizon `N` [samples].
-pub const MAX_HORIZON: usize = 4000;
-/// Largest tau search window, forward or backward [s].
-pub const MAX_TAU_WINDOW: f64 = 5.0;
+/// Largest preview horizon `N` [samples] (zmp-core's limit).
+pub const MAX_HORIZON: usize = zmp_core::params::MAX_HORIZON;
+/// Largest tau search window, forward or backward [s] (zmp-core's limit).
+pub const MAX_TAU_WINDOW: f64 = zmp_core::virtual_time::MAX_TAU_WINDOW;
 
 /// Every parameter of a walk. See the module doc for the sections.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -136,6 +136,7 @@ impl FeedbackConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct InverseConfig {
     /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three).
+    #[serde(deserialize_with = "exactly_three")]
     pub poles: [f64; 3],
 }
 
@@ -144,6 +145,26 @@ impl Default for InverseConfig {
         InverseConfig {
             poles: [0.95, 0.951, 0.0],
         }
+    }
+}
+
+/// Three numbers, from an array of exactly three (a TOML document would otherwise drop the
+/// extra entries of a longer array without a word).
+fn exactly_three<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    let n = v.len();
+    v.try_into().map_err(|_| {
+        serde::de::Error::custom(format!("expected exactly 3 poles, got {n}"))
+    })
+}
+
+/// Shows a number in messages: as written for ordinary magnitudes, in exponent form for
+/// huge or tiny ones (so that `1e308` does not print 309 digits).
+pub fn number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-5..1e16).contains(&v.abs()) {
+        format!("{}", v + 0.0)
+    } else {
+        format!("{v:e}")
     }
 }
 
@@ -364,7 +385,7 @@ fn in_range(key: &str, value: f64, lo: f64, hi: f64, open_lo: bool) -> Result<()
         let lo_bracket = if open_lo { '(' } else { '[' };
         Err(KeyError {
             key: key.to_owned(),
-            reason: format!("must be in {lo_bracket}{lo}, {hi}], got {value}"),
+            reason: format!("must be in {lo_bracket}{lo}, {hi}], got {}", number(value)),
         })
     }
 }
@@ -406,7 +427,10 @@ impl WalkConfig {
             if !(pole.is_finite() && pole.abs() < 1.0) {
                 return Err(KeyError {
                     key: "inverse.poles".into(),
-                    reason: format!("pole {i} must lie inside the unit circle, got {pole}"),
+                    reason: format!(
+                        "pole {i} must lie inside the unit circle, got {}",
+                        number(*pole)
+                    ),
                 });
             }
         }

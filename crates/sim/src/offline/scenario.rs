@@ -4,32 +4,35 @@
 //!
 //! ```toml
 //! [preview]            # optional; every key optional, defaults are the paper's table
-//! g = 9.8              # m/s^2, > 0
-//! zc = 0.8             # CoM height z_h in m, > 0
-//! dt = 0.005           # sampling time in s, > 0
-//! q = 1.0              # weight Q of eq. (6), >= 0
-//! r = 1e-10            # weight R of eq. (6), > 0
-//! horizon = 320        # preview samples N, >= 1
+//! g = 9.8              # m/s^2, (0, 100]
+//! zc = 0.8             # CoM height z_h in m, (0, 10]
+//! dt = 0.005           # sampling time in s, [1e-4, 0.1]
+//! q = 1.0              # weight Q of eq. (6), (0, 1e12]
+//! r = 1e-10            # weight R of eq. (6), (0, 1e12]
+//! horizon = 320        # preview samples N, [1, 4000]
 //! [reference]          # required, all keys required (SPEC section 4)
-//! start = 0.8          # s before the first step, >= 0
-//! single_support = 0.7 # s, > 0
-//! double_support = 0.1 # s, >= 0
-//! step_length = 0.3    # m, any finite value
-//! steps = 2            # >= 1
-//! duration = 5.0       # s of simulated time, >= dt
+//! start = 0.8          # s before the first step, [0, duration)
+//! single_support = 0.7 # s, (0, 10]
+//! double_support = 0.1 # s, [0, 10]
+//! step_length = 0.3    # m, [-10, 10], not 0
+//! steps = 2            # [1, 1000]
+//! duration = 5.0       # s of simulated time, >= dt, at most 1e6 samples (duration / dt),
+//!                      # and >= the plan's end, start + steps (single + double support)
 //! [aux]                # optional; kind = "none" | "step" | "sine"
 //! kind = "step"
-//! start = 1.0          # s; the auxiliary ZMP is applied on [start, end)
-//! end = 1.3
-//! magnitude = -0.05    # m; the amplitude for "sine"
-//! frequency = 50.0     # rad/s, "sine" only: paux = magnitude * sin(frequency * t)
+//! start = 1.0          # s, >= 0; the auxiliary ZMP is applied on [start, end)
+//! end = 1.3            # s, > start
+//! magnitude = -0.05    # m, [-1, 1]; the amplitude for "sine"
+//! frequency = 50.0     # rad/s, [-1e4, 1e4], "sine" only: paux = magnitude * sin(frequency * t)
 //! [inverse]            # optional (missing = mode "none")
 //! mode = "tau"         # "none" | "plain" | "stabilized" | "reset" | "tau"
-//! reset_at = 1.3       # "reset" and "tau": reset the inverse system (eq. 24) at this time
+//! reset_at = 1.3       # "reset" and "tau": reset the inverse system (eq. 24) at this time,
+//!                      # in (0, duration)
 //! poles = [0.95, 0.951, 0.0]  # "stabilized" (required); "reset"/"tau" (optional): the
-//!                      # poles of eq. (23) used until the reset, otherwise the plain inverse
-//! tau_window = 1.0     # "tau" only, optional (default 1.0 s): how far forward from tau the
-//!                      # search for tau* of eq. (28) looks
+//!                      # poles of eq. (23) used until the reset, otherwise the plain inverse;
+//!                      # exactly three, each |pole| < 1
+//! tau_window = 1.0     # "tau" only, optional (default 1.0 s), (0, 5]: how far forward from
+//!                      # tau the search for tau* of eq. (28) looks
 //! ```
 //!
 //! Rules:
@@ -39,6 +42,13 @@
 //!   in the scenario, so it is rejected with a message saying which kind/mode it belongs to.
 //! - Every error reads `SCENARIO_PATH: [section].key: reason` (TOML syntax errors:
 //!   `SCENARIO_PATH: line L, column C: reason`), and maps to exit status 2.
+//! - Every number has the range above, checked before any work. `q = 0` is refused: the cost
+//!   of eq. (6) would weigh only the input, and no preview controller stabilises the
+//!   cart-table then. The plan must end within `duration` (a plan that starts after the end of
+//!   the run has no finish time to report). `-0` is taken as 0.
+//! - Keys in range can still describe no controller (a tiny `q / r`) or poles that cannot be
+//!   placed: the gains and the inverse system are computed during validation, and their
+//!   failures name `[preview]` and `[inverse].poles`.
 //! - Range checks here name the scenario key; the pattern generator's own validation
 //!   ([`zmp_core::PreviewParams::validate`] and the checks of [`zmp_core::offline::run`]) runs
 //!   afterwards as a second line of defence.
@@ -47,8 +57,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use zmp_core::offline::{AuxSignal, InverseMode, OfflineConfig};
-use zmp_core::{PreviewParams, StepPlan};
+use zmp_core::{InverseSystem, PreviewGains, PreviewParams, StepPlan};
 
+use crate::config::{number, MAX_HORIZON, MAX_STEPS, MAX_TAU_WINDOW};
 use crate::toml_input;
 use crate::SimError;
 
@@ -56,8 +67,20 @@ use crate::SimError;
 pub const DEFAULT_TAU_WINDOW: f64 = 1.0;
 
 /// Largest number of samples a scenario may ask for (`duration / dt`), to keep a typo from
-/// exhausting memory.
-pub const MAX_SAMPLES: f64 = 1e7;
+/// exhausting memory (zmp-core's limit).
+pub const MAX_SAMPLES: usize = zmp_core::offline::MAX_SAMPLES;
+
+/// Largest `|[aux].magnitude|` [m].
+pub const MAX_AUX_MAGNITUDE: f64 = 1.0;
+
+/// Largest `|[aux].frequency|` [rad/s].
+pub const MAX_AUX_FREQUENCY: f64 = 1e4;
+
+/// Largest `|[reference].step_length|` [m].
+pub const MAX_STEP_LENGTH: f64 = 10.0;
+
+/// Largest `[reference].single_support` and `double_support` [s].
+pub const MAX_PHASE: f64 = 10.0;
 
 /// The paper's scenarios (`scenarios/paper/`), built into the binary: (file name, text).
 pub const PAPER: [(&str, &str); 6] = [
@@ -128,11 +151,18 @@ pub fn parse(path: &Path, text: &str) -> Result<Scenario, SimError> {
             location,
             reason,
         })?;
-    config.params.validate().map_err(|e| SimError::InputFile {
+    let error = |location: &str, e: zmp_core::ZmpError| SimError::InputFile {
         path: path.to_owned(),
-        location: "[preview]".into(),
+        location: location.into(),
         reason: e.to_string(),
-    })?;
+    };
+    let gains = PreviewGains::new(&config.params).map_err(|e| error("[preview]", e))?;
+    if let InverseMode::Stabilized { poles: p }
+    | InverseMode::Reset { poles: Some(p), .. }
+    | InverseMode::Tau { poles: Some(p), .. } = config.inverse
+    {
+        InverseSystem::stabilized(&gains, p).map_err(|e| error("[inverse].poles", e))?;
+    }
     Ok(Scenario {
         path: path.to_owned(),
         config,
@@ -203,7 +233,7 @@ enum Mode {
 struct InverseSection {
     mode: Mode,
     reset_at: Option<f64>,
-    poles: Option<[f64; 3]>,
+    poles: Option<Vec<f64>>,
     tau_window: Option<f64>,
 }
 
@@ -214,7 +244,7 @@ fn key_error(section: &str, key: &str, reason: impl Into<String>) -> KeyError {
     (format!("[{section}].{key}"), reason.into())
 }
 
-/// A finite value satisfying `ok`, described by `what` ("> 0", ">= 0", ...).
+/// A finite value satisfying `ok`, described by `what` ("> 0", ">= 0", ...); `-0` becomes 0.
 fn check(
     section: &str,
     key: &str,
@@ -226,29 +256,48 @@ fn check(
         return Err(key_error(
             section,
             key,
-            format!("must be finite, got {value}"),
+            format!("must be finite, got {}", number(value)),
         ));
     }
     if !ok(value) {
         return Err(key_error(
             section,
             key,
-            format!("must be {what}, got {value}"),
+            format!("must be {what}, got {}", number(value)),
         ));
     }
-    Ok(value)
+    Ok(value + 0.0)
 }
 
-fn positive(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
-    check(section, key, value, "> 0", |v| v > 0.0)
+/// A finite value in `(lo, hi]` (`open_lo`) or `[lo, hi]`.
+fn within(
+    section: &str,
+    key: &str,
+    value: f64,
+    (lo, hi): (f64, f64),
+    open_lo: bool,
+) -> Result<f64, KeyError> {
+    let bracket = if open_lo { '(' } else { '[' };
+    check(section, key, value, &format!("in {bracket}{lo}, {hi}]"), |v| {
+        (if open_lo { v > lo } else { v >= lo }) && v <= hi
+    })
 }
 
 fn non_negative(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
     check(section, key, value, ">= 0", |v| v >= 0.0)
 }
 
-fn finite(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
-    check(section, key, value, "finite", |_| true)
+/// A count in `[lo, hi]`.
+fn count(section: &str, key: &str, value: usize, lo: usize, hi: usize) -> Result<usize, KeyError> {
+    if (lo..=hi).contains(&value) {
+        Ok(value)
+    } else {
+        Err(key_error(
+            section,
+            key,
+            format!("must be in [{lo}, {hi}], got {value}"),
+        ))
+    }
 }
 
 fn required<T>(section: &str, key: &str, value: Option<T>, context: &str) -> Result<T, KeyError> {
@@ -299,17 +348,22 @@ impl PreviewSection {
     fn params(self) -> Result<PreviewParams, KeyError> {
         const S: &str = "preview";
         let d = PreviewParams::default();
-        let horizon = self.horizon.unwrap_or(d.horizon);
-        if horizon == 0 {
-            return Err(key_error(S, "horizon", "must be at least 1, got 0"));
+        let q = self.q.unwrap_or(d.q);
+        if q == 0.0 {
+            return Err(key_error(
+                S,
+                "q",
+                "must be > 0, got 0: with Q = 0 the cost of eq. (6) weighs only the input, and \
+                 no preview controller stabilises the cart-table",
+            ));
         }
         Ok(PreviewParams {
-            g: positive(S, "g", self.g.unwrap_or(d.g))?,
-            zc: positive(S, "zc", self.zc.unwrap_or(d.zc))?,
-            dt: positive(S, "dt", self.dt.unwrap_or(d.dt))?,
-            q: non_negative(S, "q", self.q.unwrap_or(d.q))?,
-            r: positive(S, "r", self.r.unwrap_or(d.r))?,
-            horizon,
+            g: within(S, "g", self.g.unwrap_or(d.g), (0.0, 100.0), true)?,
+            zc: within(S, "zc", self.zc.unwrap_or(d.zc), (0.0, 10.0), true)?,
+            dt: within(S, "dt", self.dt.unwrap_or(d.dt), (1e-4, 0.1), false)?,
+            q: within(S, "q", q, (0.0, 1e12), true)?,
+            r: within(S, "r", self.r.unwrap_or(d.r), (0.0, 1e12), true)?,
+            horizon: count(S, "horizon", self.horizon.unwrap_or(d.horizon), 1, MAX_HORIZON)?,
         })
     }
 }
@@ -317,9 +371,7 @@ impl PreviewSection {
 impl ReferenceSection {
     fn plan(self, dt: f64) -> Result<(StepPlan, f64), KeyError> {
         const S: &str = "reference";
-        if self.steps == 0 {
-            return Err(key_error(S, "steps", "must be at least 1, got 0"));
-        }
+        let steps = count(S, "steps", self.steps, 1, MAX_STEPS)?;
         let duration = check(
             S,
             "duration",
@@ -327,20 +379,63 @@ impl ReferenceSection {
             "at least one sample (>= dt)",
             |v| v >= dt,
         )?;
-        if duration / dt > MAX_SAMPLES {
+        if duration / dt > MAX_SAMPLES as f64 {
             return Err(key_error(
                 S,
                 "duration",
-                format!("{duration} s at dt = {dt} s is more than {MAX_SAMPLES:e} samples"),
+                format!(
+                    "{} s at dt = {dt} s is more than the limit of {MAX_SAMPLES} samples",
+                    number(duration)
+                ),
+            ));
+        }
+        let start = non_negative(S, "start", self.start)?;
+        if start >= duration {
+            return Err(key_error(
+                S,
+                "start",
+                format!(
+                    "must be < [reference].duration ({duration} s), got {start}: the run would \
+                     end before the first step"
+                ),
             ));
         }
         let plan = StepPlan {
-            start: non_negative(S, "start", self.start)?,
-            single_support: positive(S, "single_support", self.single_support)?,
-            double_support: non_negative(S, "double_support", self.double_support)?,
-            step_length: finite(S, "step_length", self.step_length)?,
-            steps: self.steps,
+            start,
+            single_support: within(
+                S,
+                "single_support",
+                self.single_support,
+                (0.0, MAX_PHASE),
+                true,
+            )?,
+            double_support: within(
+                S,
+                "double_support",
+                self.double_support,
+                (0.0, MAX_PHASE),
+                false,
+            )?,
+            step_length: check(
+                S,
+                "step_length",
+                self.step_length,
+                &format!("non-zero and in [-{MAX_STEP_LENGTH}, {MAX_STEP_LENGTH}] (a plan without motion has no finish time)"),
+                |v| v != 0.0 && v.abs() <= MAX_STEP_LENGTH,
+            )?,
+            steps,
         };
+        let end = plan.planned_finish_time();
+        if end > duration {
+            return Err(key_error(
+                S,
+                "duration",
+                format!(
+                    "must cover the plan, which ends at start + steps (single_support + \
+                     double_support) = {end} s, got {duration}"
+                ),
+            ));
+        }
         Ok((plan, duration))
     }
 }
@@ -363,10 +458,12 @@ impl AuxSection {
         let start = non_negative(S, "start", required(S, "start", self.start, context)?)?;
         let end = required(S, "end", self.end, context)?;
         let end = check(S, "end", end, &format!("> start ({start})"), |v| v > start)?;
-        let magnitude = finite(
+        let magnitude = within(
             S,
             "magnitude",
             required(S, "magnitude", self.magnitude, context)?,
+            (-MAX_AUX_MAGNITUDE, MAX_AUX_MAGNITUDE),
+            false,
         )?;
         if !is_sine {
             not_applicable(S, "frequency", &self.frequency, context)?;
@@ -381,7 +478,13 @@ impl AuxSection {
                 start,
                 end,
                 amplitude: magnitude,
-                frequency: finite(S, "frequency", frequency)?,
+                frequency: within(
+                    S,
+                    "frequency",
+                    frequency,
+                    (-MAX_AUX_FREQUENCY, MAX_AUX_FREQUENCY),
+                    false,
+                )?,
             })
         }
     }
@@ -391,11 +494,19 @@ impl InverseSection {
     fn mode(self, duration: f64) -> Result<InverseMode, KeyError> {
         const S: &str = "inverse";
         let poles = |context: &str| -> Result<Option<[f64; 3]>, KeyError> {
-            let Some(poles) = self.poles else {
+            let Some(poles) = &self.poles else {
                 return Ok(None);
             };
+            if poles.len() != 3 {
+                return Err(key_error(
+                    S,
+                    "poles",
+                    format!("must have exactly 3 entries, got {}", poles.len()),
+                ));
+            }
+            let mut checked = [0.0; 3];
             for (i, &pole) in poles.iter().enumerate() {
-                check(
+                checked[i] = check(
                     S,
                     &format!("poles[{i}]"),
                     pole,
@@ -403,7 +514,7 @@ impl InverseSection {
                     |v| v.abs() < 1.0,
                 )?;
             }
-            Ok(Some(poles))
+            Ok(Some(checked))
         };
         let reset_at = |context: &str| -> Result<f64, KeyError> {
             let reset_at = required(S, "reset_at", self.reset_at, context)?;
@@ -450,7 +561,7 @@ impl InverseSection {
                 Ok(InverseMode::Tau {
                     reset_at: reset_at(context)?,
                     poles: poles(context)?,
-                    window: positive(S, "tau_window", window)?,
+                    window: within(S, "tau_window", window, (0.0, MAX_TAU_WINDOW), true)?,
                 })
             }
         }
