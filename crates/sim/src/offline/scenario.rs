@@ -623,14 +623,38 @@ duration = 5.0
     #[test]
     fn out_of_range_values_name_key() {
         let e = error(&format!("[preview]\ndt = -1\n{GOOD}"));
-        assert_eq!(e, "s.toml: [preview].dt: must be > 0, got -1");
+        assert_eq!(e, "s.toml: [preview].dt: must be in [0.0001, 0.1], got -1");
         let e = error(&GOOD.replace("steps = 2", "steps = 0"));
-        assert_eq!(e, "s.toml: [reference].steps: must be at least 1, got 0");
+        assert_eq!(e, "s.toml: [reference].steps: must be in [1, 1000], got 0");
         let e = error(&format!(
             "{GOOD}[inverse]\nmode = \"stabilized\"\npoles = [0.9, 1.5, 0]\n"
         ));
         assert!(
             e.starts_with("s.toml: [inverse].poles[1]: must be inside"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn runs_that_cannot_report_a_finish_are_rejected() {
+        // A plan that starts after the run ends, or ends after it (issue 11).
+        let e = error(&GOOD.replace("start = 0.8", "start = 10.0"));
+        assert!(
+            e.starts_with("s.toml: [reference].start: must be < [reference].duration (5 s)"),
+            "{e}"
+        );
+        let e = error(&GOOD.replace("duration = 5.0", "duration = 2.0"));
+        assert!(e.starts_with("s.toml: [reference].duration: must cover the plan, which ends at"));
+        assert!(e.ends_with("= 2.4 s, got 2"), "{e}");
+    }
+
+    #[test]
+    fn q_zero_and_unstabilisable_weights_name_the_preview() {
+        let e = error(&format!("[preview]\nq = 0.0\n{GOOD}"));
+        assert!(e.starts_with("s.toml: [preview].q: must be > 0, got 0: with Q = 0"), "{e}");
+        let e = error(&format!("[preview]\nq = 1e-300\n{GOOD}"));
+        assert!(
+            e.starts_with("s.toml: [preview]: no stabilising preview controller"),
             "{e}"
         );
     }
