@@ -137,11 +137,11 @@ fn wrong_type_is_rejected() {
 fn out_of_range_values_are_rejected() {
     assert_rejected(
         &format!("[preview]\ndt = -1\n{REFERENCE}"),
-        "[preview].dt: must be > 0, got -1",
+        "[preview].dt: must be in [0.0001, 0.1], got -1",
     );
     assert_rejected(
         &REFERENCE.replace("steps = 2", "steps = 0"),
-        "[reference].steps: must be at least 1",
+        "[reference].steps: must be in [1, 1000], got 0",
     );
     assert_rejected(
         &format!("{REFERENCE}[inverse]\nmode = \"stabilized\"\npoles = [0.95, 1.2, 0.0]\n"),

@@ -1,12 +1,11 @@
 //! The walk command (`sim` without a subcommand): exit status and messages for bad input, the
-//! JSON summary, determinism, the `--mcap` run log, Ctrl-C, and a log that survives an error in
-//! the middle of a run.
+//! JSON summary, determinism, the `--mcap` run log, and a log that survives an error in the
+//! middle of a run. Signals (SIGINT, SIGTERM, SIGHUP) are tested in `hostile_input.rs`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
-use std::time::{Duration, Instant};
 
 use clap::Parser;
 use mujoco::Data;
@@ -265,40 +264,6 @@ fn mcap_log_has_one_tf_and_state_per_cycle_and_is_reproducible() {
     let out = sim_in(dir.path(), &args2);
     assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr(&out));
     assert!(std::fs::read(&again).unwrap() == bytes, "logs differ");
-}
-
-#[test]
-fn ctrl_c_stops_the_walk_and_finishes_the_log() {
-    let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("run.mcap");
-    let summary = dir.path().join("summary.json");
-    // A long walk on flat ground (open loop, which stands and walks there), interrupted once
-    // its log exists (the Ctrl-C handler is installed before the log is created).
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(["--steps", "60", "--no-feedback", "--mcap"])
-        .arg(&log)
-        .arg("--summary")
-        .arg(&summary)
-        .current_dir(dir.path())
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while !log.exists() {
-        assert!(start.elapsed() < Duration::from_secs(30), "no log created");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let kill = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130));
-    assert_eq!(read_json(&summary)["outcome"], "interrupted");
-    let topics = complete_mcap(&std::fs::read(&log).unwrap());
-    assert!(!topics["/state"].is_empty());
 }
 
 /// Forwards to a [`WalkLog`] and fails at cycle `fail_at`.

@@ -155,7 +155,7 @@ pub struct WalkArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Plate height amplitude in metres, [0, 0.2] (random terrain) [default: 0.03].
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub amplitude: Option<f64>,
     /// Number of steps, the closing step included, [1, 1000] (default: `[plan].steps`).
     #[arg(long, allow_negative_numbers = true)]

@@ -136,7 +136,7 @@ impl FeedbackConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct InverseConfig {
     /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three).
-    #[serde(deserialize_with = "exactly_three")]
+    #[serde(deserialize_with = "exactly")]
     pub poles: [f64; 3],
 }
 
@@ -148,14 +148,13 @@ impl Default for InverseConfig {
     }
 }
 
-/// Three numbers, from an array of exactly three (a TOML document would otherwise drop the
-/// extra entries of a longer array without a word).
-fn exactly_three<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+/// `N` numbers, from an array of exactly `N` (a TOML document would otherwise drop the extra
+/// entries of a longer array without a word).
+fn exactly<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
     let v = Vec::<f64>::deserialize(d)?;
     let n = v.len();
-    v.try_into().map_err(|_| {
-        serde::de::Error::custom(format!("expected exactly 3 poles, got {n}"))
-    })
+    v.try_into()
+        .map_err(|_| serde::de::Error::custom(format!("expected exactly {N} numbers, got {n}")))
 }
 
 /// Shows a number in messages: as written for ordinary magnitudes, in exponent form for
@@ -270,6 +269,7 @@ pub struct ComplianceConfig {
     pub ankle_limit: f64,
     /// Half-extent `[x, y]` of the sole region where the desired pressure is kept [m], each
     /// in [0, 0.2] (the sole is 0.24 by 0.14 m).
+    #[serde(deserialize_with = "exactly")]
     pub cop_margin: [f64; 2],
 }
 

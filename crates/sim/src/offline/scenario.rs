@@ -20,8 +20,8 @@
 //!                      # and >= the plan's end, start + steps (single + double support)
 //! [aux]                # optional; kind = "none" | "step" | "sine"
 //! kind = "step"
-//! start = 1.0          # s, >= 0; the auxiliary ZMP is applied on [start, end)
-//! end = 1.3            # s, > start
+//! start = 1.0          # s, [0, duration); the auxiliary ZMP is applied on [start, end)
+//! end = 1.3            # s, > start (finite)
 //! magnitude = -0.05    # m, [-1, 1]; the amplitude for "sine"
 //! frequency = 50.0     # rad/s, [-1e4, 1e4], "sine" only: paux = magnitude * sin(frequency * t)
 //! [inverse]            # optional (missing = mode "none")
@@ -327,7 +327,7 @@ impl ScenarioFile {
             .map_or(Ok(PreviewParams::default()), |p| p.params())?;
         let (plan, duration) = self.reference.plan(params.dt)?;
         let aux = match self.aux {
-            Some(aux) => aux.signal()?,
+            Some(aux) => aux.signal(duration)?,
             None => AuxSignal::None,
         };
         let inverse = match self.inverse {
@@ -441,7 +441,7 @@ impl ReferenceSection {
 }
 
 impl AuxSection {
-    fn signal(self) -> Result<AuxSignal, KeyError> {
+    fn signal(self, duration: f64) -> Result<AuxSignal, KeyError> {
         const S: &str = "aux";
         let (context, is_sine) = match self.kind {
             AuxKind::None => {
@@ -455,7 +455,13 @@ impl AuxSection {
             AuxKind::Step => ("with kind = \"step\"", false),
             AuxKind::Sine => ("with kind = \"sine\"", true),
         };
-        let start = non_negative(S, "start", required(S, "start", self.start, context)?)?;
+        let start = check(
+            S,
+            "start",
+            required(S, "start", self.start, context)?,
+            &format!(">= 0 and < [reference].duration ({duration} s)"),
+            |v| v >= 0.0 && v < duration,
+        )?;
         let end = required(S, "end", self.end, context)?;
         let end = check(S, "end", end, &format!("> start ({start})"), |v| v > start)?;
         let magnitude = within(
