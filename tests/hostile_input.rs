@@ -88,7 +88,11 @@ const fn count(lo: f64, hi: f64) -> Range {
 impl Range {
     /// Whether the number `v` is inside.
     fn contains(&self, v: f64) -> bool {
-        (if self.open_lo { v > self.lo } else { v >= self.lo }) && v <= self.hi
+        (if self.open_lo {
+            v > self.lo
+        } else {
+            v >= self.lo
+        }) && v <= self.hi
     }
 }
 
@@ -119,7 +123,14 @@ fn candidates(range: Range) -> Vec<(String, bool)> {
         }
         return v;
     }
-    for s in ["nan", "inf", "-inf", "1e308", "-1e308", "1.7976931348623157e308"] {
+    for s in [
+        "nan",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1e308",
+        "1.7976931348623157e308",
+    ] {
         v.push((s.into(), true));
     }
     v.push((format!("{:?}", range.hi.next_up()), true));
@@ -215,7 +226,13 @@ const CONFIG_ARRAYS: &[(&str, &[&str])] = &[
     ),
     (
         "compliance.cop_margin",
-        &["[0.3, 0.0]", "[0.0, nan]", "[-0.1, 0.0]", "[0.1, 0.1, 5.0]", "[0.1]"],
+        &[
+            "[0.3, 0.0]",
+            "[0.0, nan]",
+            "[-0.1, 0.0]",
+            "[0.1, 0.1, 5.0]",
+            "[0.1]",
+        ],
     ),
 ];
 
@@ -234,9 +251,7 @@ fn with_value(text: &str, section: &str, key: &str, value: &str) -> (String, usi
             let content = line.split('#').next().unwrap().trim();
             if let Some(h) = content.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
                 current = h.to_owned();
-            } else if current == section
-                && content.split('=').next().map(str::trim) == Some(key)
-            {
+            } else if current == section && content.split('=').next().map(str::trim) == Some(key) {
                 found = Some(i + 1);
                 return format!("{key} = {value}");
             }
@@ -262,7 +277,15 @@ fn every_numeric_walk_flag_refuses_hostile_values() {
         cases.push((vec!["--steps"], value.clone(), "--steps", *limit));
     }
     // The seed is any u64: only values that are not one are hostile.
-    for value in ["-1", "-0", "18446744073709551616", "1e308", "1.5", "nan", "inf"] {
+    for value in [
+        "-1",
+        "-0",
+        "18446744073709551616",
+        "1e308",
+        "1.5",
+        "nan",
+        "inf",
+    ] {
         cases.push((vec!["--seed"], value.into(), "--seed", false));
     }
     // The amplitude is checked on both terrains (on flat ground it has no effect).
@@ -401,10 +424,20 @@ const SCENARIO_KEYS: &[(&str, &str, Range, &[&str])] = &[
     ("preview", "r", float(0.0, 1e12, true), &[]),
     ("preview", "horizon", count(1.0, 4000.0), &["1000000000000"]),
     // [0, duration): 5.0 and 10.0 start at or after the end of the run.
-    ("reference", "start", float(0.0, 5.0, false), &["5.0", "10.0"]),
+    (
+        "reference",
+        "start",
+        float(0.0, 5.0, false),
+        &["5.0", "10.0"],
+    ),
     ("reference", "single_support", float(0.0, 10.0, true), &[]),
     ("reference", "double_support", float(0.0, 10.0, false), &[]),
-    ("reference", "step_length", float(-10.0, 10.0, false), &["0.0", "-0.0"]),
+    (
+        "reference",
+        "step_length",
+        float(-10.0, 10.0, false),
+        &["0.0", "-0.0"],
+    ),
     ("reference", "steps", count(1.0, 1000.0), &[]),
     // >= dt, at most 1e6 samples, and covering the plan (which ends at 2.4 s).
     (
@@ -414,13 +447,23 @@ const SCENARIO_KEYS: &[(&str, &str, Range, &[&str])] = &[
         &["0.001", "2.0", "1e7"],
     ),
     // [0, duration).
-    ("aux", "start", float(0.0, 4.999999999999999, false), &["5.0", "7.0"]),
+    (
+        "aux",
+        "start",
+        float(0.0, 4.999999999999999, false),
+        &["5.0", "7.0"],
+    ),
     // > start (1.0), finite.
     ("aux", "end", float(1.0, f64::MAX, true), &["0.5"]),
     ("aux", "magnitude", float(-1.0, 1.0, false), &[]),
     ("aux", "frequency", float(-1e4, 1e4, false), &[]),
     // (0, duration).
-    ("inverse", "reset_at", float(0.0, 4.999999999999999, true), &["5.0", "7.0"]),
+    (
+        "inverse",
+        "reset_at",
+        float(0.0, 4.999999999999999, true),
+        &["5.0", "7.0"],
+    ),
     (
         "inverse",
         "tau_window",
@@ -468,7 +511,10 @@ fn every_numeric_scenario_key_refuses_hostile_values() {
         let out = sim_in(dir.path(), &["pattern", "s.toml", "--out", "out"]);
         let place = format!("s.toml: [{section}].{key}");
         assert_bad_input(&out, &[&place], &format!("[{section}].{key} = {value}"));
-        assert!(!out_dir.exists(), "[{section}].{key} = {value}: out/ created");
+        assert!(
+            !out_dir.exists(),
+            "[{section}].{key} = {value}: out/ created"
+        );
     }
 }
 
@@ -524,7 +570,11 @@ fn the_same_file_for_two_outputs_is_refused() {
     // An output over an input.
     std::fs::write(dir.path().join("c.toml"), "[plan]\nsteps = 2\n").unwrap();
     let out = sim_in(dir.path(), &["--config", "c.toml", "--summary", "c.toml"]);
-    assert_bad_input(&out, &["--summary: c.toml is the same file as --config"], "config");
+    assert_bad_input(
+        &out,
+        &["--summary: c.toml is the same file as --config"],
+        "config",
+    );
     // An existing file, the same through a symbolic link.
     std::fs::write(dir.path().join("real.out"), "keep").unwrap();
     std::os::unix::fs::symlink("real.out", dir.path().join("link.out")).unwrap();
@@ -543,11 +593,19 @@ fn bad_output_directories_fail_before_any_walk() {
     std::fs::write(dir.path().join("file"), "").unwrap();
     let start = Instant::now();
     let out = sim_in(dir.path(), &["figures", "--out", "file"]);
-    assert_bad_input(&out, &["--out: file exists and is not a directory"], "figures");
+    assert_bad_input(
+        &out,
+        &["--out: file exists and is not a directory"],
+        "figures",
+    );
     let out = sim_in(dir.path(), &["figures", "--out", "file/sub"]);
     assert_bad_input(&out, &["file/sub"], "figures under a file");
     // The figures' walks take seconds: failing this fast means none ran.
-    assert!(start.elapsed() < Duration::from_secs(2), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        start.elapsed()
+    );
     let out = sim_in(
         dir.path(),
         &["pattern", "/nonexistent.toml", "--out", "file"],
@@ -555,7 +613,11 @@ fn bad_output_directories_fail_before_any_walk() {
     assert_eq!(out.status.code(), Some(2));
     std::fs::write(dir.path().join("s.toml"), SCENARIO).unwrap();
     let out = sim_in(dir.path(), &["pattern", "s.toml", "--out", "file"]);
-    assert_bad_input(&out, &["--out: file exists and is not a directory"], "pattern");
+    assert_bad_input(
+        &out,
+        &["--out: file exists and is not a directory"],
+        "pattern",
+    );
     let out = sim_in(dir.path(), &["--summary", "."]);
     assert_bad_input(&out, &["is a directory"], "summary");
     assert_eq!(names(dir.path()), ["file", "s.toml"]);
@@ -579,7 +641,14 @@ fn a_full_device_leaves_no_partial_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = sim_in(
         dir.path(),
-        &["--steps", "1", "--summary", "new.json", "--mcap", "/dev/full"],
+        &[
+            "--steps",
+            "1",
+            "--summary",
+            "new.json",
+            "--mcap",
+            "/dev/full",
+        ],
     );
     assert_failed_cleanly(&out, dir.path(), &[], "--mcap /dev/full");
     assert!(stderr(&out).contains("/dev/full"), "{}", stderr(&out));

@@ -89,7 +89,10 @@ fn bad_amplitude_is_one_clear_line() {
     let dir = tempfile::tempdir().unwrap();
     for value in ["-0.01", "nan", "inf"] {
         let out = sim_in(dir.path(), &["--terrain", "random", "--amplitude", value]);
-        assert_bad_input(&out, "--amplitude: plate height amplitude must be in [0, 0.2] m");
+        assert_bad_input(
+            &out,
+            "--amplitude: plate height amplitude must be in [0, 0.2] m",
+        );
     }
 }
 

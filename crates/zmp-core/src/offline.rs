@@ -247,15 +247,15 @@ pub fn run(cfg: &OfflineConfig) -> Result<OfflineRun, ZmpError> {
     let window = search.map_or(0.0, |s| s.window);
     let span = cfg.duration + (cfg.params.horizon as f64 + 2.0) * dt + window;
     let plan = cfg.plan;
-    if !(plan.planned_finish_time() <= span) {
+    let plan_end = plan.planned_finish_time();
+    if plan_end.is_nan() || plan_end > span {
         // The track would end before the plan does, and its final value would not be the
         // plan's: the finish time would be wrong.
         return Err(invalid(
             "duration",
             format!(
-                "the plan ends at {} s, after the {span} s of reference the run previews \
-                 (duration + horizon + window)",
-                plan.planned_finish_time()
+                "the plan ends at {plan_end} s, after the {span} s of reference the run \
+                 previews (duration + horizon + window)"
             ),
         ));
     }

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
 use crate::config::{file, Variant, WalkConfig};
 use crate::world::scene::RobotModel;
-use zmp_core::PreviewGains;
 use crate::SimError;
+use zmp_core::PreviewGains;
 
 impl ConfigFlags {
     /// The configuration of `--config` and `--set`, with `--steps` when given, validated; and
@@ -45,7 +45,12 @@ impl ConfigFlags {
             return Ok(());
         };
         let reason = e.to_string();
-        if let Some(o) = self.set.iter().rev().find(|o| o.trim().starts_with("preview.")) {
+        if let Some(o) = self
+            .set
+            .iter()
+            .rev()
+            .find(|o| o.trim().starts_with("preview."))
+        {
             return Err(SimError::Override {
                 key: o.clone(),
                 reason,

@@ -365,7 +365,10 @@ mod tests {
         let file = dir.path().join("file");
         std::fs::write(&file, "").unwrap();
         let e = check_dir("--out", &file).unwrap_err().to_string();
-        assert!(e.starts_with("--out: ") && e.ends_with("is not a directory"), "{e}");
+        assert!(
+            e.starts_with("--out: ") && e.ends_with("is not a directory"),
+            "{e}"
+        );
         assert!(check_dir("--out", &file.join("sub")).is_err());
         check_dir("--out", &dir.path().join("new/deeper")).unwrap();
         assert!(!dir.path().join("new").exists());
@@ -382,7 +385,10 @@ mod tests {
         let e = check_distinct(&[("--mcap", &a), ("--summary", &b)])
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("--summary: ") && e.contains("same file as --mcap"), "{e}");
+        assert!(
+            e.starts_with("--summary: ") && e.contains("same file as --mcap"),
+            "{e}"
+        );
         std::fs::write(&a, "").unwrap();
         assert!(check_distinct(&[("--mcap", &a), ("--summary", &b)]).is_err());
         check_distinct(&[("--mcap", &a), ("--summary", &dir.path().join("b.out"))]).unwrap();

@@ -23,8 +23,8 @@ use crate::cmd::signals;
 use crate::config::{file, WalkConfig};
 use crate::log::walk_log::WalkLog;
 use crate::run::outcome::{FallReason, Outcome};
-use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
+use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::SimError;
 
 /// The JSON summary of a walk (`--summary`).
@@ -183,7 +183,11 @@ impl Outputs {
         }
         output::check_distinct(&paths)?;
         Ok(Outputs {
-            summary: args.summary.as_deref().map(OutputFile::create).transpose()?,
+            summary: args
+                .summary
+                .as_deref()
+                .map(OutputFile::create)
+                .transpose()?,
             mcap: mcap_path.as_deref().map(OutputFile::create).transpose()?,
         })
     }
@@ -204,7 +208,11 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     let walk = prepare(&spec)?;
     let mut log = match &outputs.mcap {
         None => None,
-        Some(file) => Some(WalkLog::create(file.write_path(), &walk.model, &walk.terrain)?),
+        Some(file) => Some(WalkLog::create(
+            file.write_path(),
+            &walk.model,
+            &walk.terrain,
+        )?),
     };
     let observer: &mut dyn WalkObserver = match &mut log {
         Some(log) => log,

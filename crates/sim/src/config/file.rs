@@ -81,7 +81,8 @@ fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, SimError> {
     };
     let mut tree = toml::Value::try_from(config).map_err(|e| encode(e.to_string()))?;
     positive_zeros(&mut tree);
-    tree.try_into().map_err(|e: toml::de::Error| encode(e.to_string()))
+    tree.try_into()
+        .map_err(|e: toml::de::Error| encode(e.to_string()))
 }
 
 /// Parses configuration text (types and unknown keys; ranges are [`WalkConfig::validate`]'s).

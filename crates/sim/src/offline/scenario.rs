@@ -278,9 +278,13 @@ fn within(
     open_lo: bool,
 ) -> Result<f64, KeyError> {
     let bracket = if open_lo { '(' } else { '[' };
-    check(section, key, value, &format!("in {bracket}{lo}, {hi}]"), |v| {
-        (if open_lo { v > lo } else { v >= lo }) && v <= hi
-    })
+    check(
+        section,
+        key,
+        value,
+        &format!("in {bracket}{lo}, {hi}]"),
+        |v| (if open_lo { v > lo } else { v >= lo }) && v <= hi,
+    )
 }
 
 fn non_negative(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
@@ -363,7 +367,13 @@ impl PreviewSection {
             dt: within(S, "dt", self.dt.unwrap_or(d.dt), (1e-4, 0.1), false)?,
             q: within(S, "q", q, (0.0, 1e12), true)?,
             r: within(S, "r", self.r.unwrap_or(d.r), (0.0, 1e12), true)?,
-            horizon: count(S, "horizon", self.horizon.unwrap_or(d.horizon), 1, MAX_HORIZON)?,
+            horizon: count(
+                S,
+                "horizon",
+                self.horizon.unwrap_or(d.horizon),
+                1,
+                MAX_HORIZON,
+            )?,
         })
     }
 }
@@ -657,7 +667,10 @@ duration = 5.0
     #[test]
     fn q_zero_and_unstabilisable_weights_name_the_preview() {
         let e = error(&format!("[preview]\nq = 0.0\n{GOOD}"));
-        assert!(e.starts_with("s.toml: [preview].q: must be > 0, got 0: with Q = 0"), "{e}");
+        assert!(
+            e.starts_with("s.toml: [preview].q: must be > 0, got 0: with Q = 0"),
+            "{e}"
+        );
         let e = error(&format!("[preview]\nq = 1e-300\n{GOOD}"));
         assert!(
             e.starts_with("s.toml: [preview]: no stabilising preview controller"),
