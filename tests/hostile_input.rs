@@ -584,6 +584,18 @@ fn the_same_file_for_two_outputs_is_refused() {
         std::fs::read_to_string(dir.path().join("real.out")).unwrap(),
         "keep"
     );
+    // A scenario in the pattern's output directory, under an output's name.
+    std::fs::write(dir.path().join("sub/series.csv"), SCENARIO).unwrap();
+    let out = sim_in(dir.path(), &["pattern", "sub/series.csv", "--out", "sub"]);
+    assert_bad_input(
+        &out,
+        &["--out: ", "is the same file as SCENARIO"],
+        "pattern",
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("sub/series.csv")).unwrap(),
+        SCENARIO
+    );
     assert_eq!(names(dir.path()), ["c.toml", "link.out", "real.out", "sub"]);
 }
 

@@ -15,10 +15,17 @@ use crate::offline::scenario;
 use crate::plot;
 use crate::SimError;
 
+/// The files written into `--out`.
+const FILES: [&str; 3] = ["series.csv", "summary.json", "plot.png"];
+
 /// Runs the command: validate and run everything, then write the three files.
 pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     let scenario = scenario::load(&args.scenario)?;
     output::check_dir("--out", &args.out)?;
+    let outputs = FILES.map(|name| args.out.join(name));
+    let mut paths = vec![("SCENARIO", args.scenario.as_path())];
+    paths.extend(outputs.iter().map(|p| ("--out", p.as_path())));
+    output::check_distinct(&paths)?;
     let run = run_scenario(&scenario)?;
     let summary = Summary::new(&scenario, &run);
     let csv = series_csv(&run);
@@ -33,12 +40,13 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
 
     let out = &args.out;
     let json = format!("{json}\n");
+    let [csv_name, json_name, png_name] = FILES;
     output::write_files(
         out,
         &[
-            ("series.csv", csv.as_bytes()),
-            ("summary.json", json.as_bytes()),
-            ("plot.png", &png),
+            (csv_name, csv.as_bytes()),
+            (json_name, json.as_bytes()),
+            (png_name, &png),
         ],
     )?;
     println!(

@@ -193,6 +193,9 @@ impl Outputs {
     }
 }
 
+/// Runs the command: checks the flags and output paths, walks, prints the summary line and
+/// writes the outputs; the exit status follows the outcome (0 walked, 1 fell, 128 + N on a
+/// signal).
 pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     // Installed first, so a signal once the outputs exist always stops the walk cleanly.
     let signals = signals::install();
