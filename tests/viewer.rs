@@ -8,6 +8,7 @@
 //! or `tests/viewer/setup.sh`); without it the test fails and says so.
 
 use std::io::{BufRead, BufReader};
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
@@ -89,6 +90,7 @@ fn foxglove_studio_shows_a_fresh_log_and_the_live_view_cleanly() {
         let dest = root.join("docs/figures/foxglove-3d.png");
         let tmp = tempfile::NamedTempFile::new_in(dest.parent().unwrap()).unwrap();
         std::fs::write(tmp.path(), &image).unwrap();
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644)).unwrap();
         tmp.persist(&dest).unwrap();
         println!("updated {}", dest.display());
     }

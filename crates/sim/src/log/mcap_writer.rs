@@ -122,7 +122,6 @@ pub enum LogEvent {
 }
 
 /// Where a [`RunLogger`] writes: an MCAP file, a live view, or both.
-#[derive(Default)]
 pub struct LogOutputs<'a> {
     /// The MCAP file to create.
     pub mcap: Option<&'a Path>,
