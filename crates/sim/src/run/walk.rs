@@ -5,10 +5,9 @@
 //!
 //! The robot starts in the `half_sitting` keyframe and settles under its servos for
 //! `[fall].settle_time` before the controller takes over with virtual time 0 (observers see the
-//! settling too, [`WalkObserver::settle`]). The run ends
-//! when the robot falls ([`crate::run::outcome::fall`]), or when virtual time has passed the
-//! end of the plan by `[fall].stand_after` (then it "walked" if every planned step was
-//! completed).
+//! settling too, [`WalkObserver::settle`]). The run ends when the robot falls
+//! ([`crate::run::outcome::fall`]), or when virtual time has passed the end of the plan by
+//! `[fall].stand_after` (then it "walked" if every planned step was completed).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
