@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 const RUNS_HEADER: &str = "amplitude,seed,variant,outcome,fall_time,steps_completed,time_shift,\
-                           resets,max_zmp_error,error";
+                           resets,ss_zmp_error_median,error";
 const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {

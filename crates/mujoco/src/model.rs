@@ -346,6 +346,11 @@ impl Model {
         actuator_forcerange: [f64; 2], nu;
         /// Gear of each actuator (first entry scales joint transmissions).
         actuator_gear: [f64; 6], nu;
+        /// Gain parameters of each actuator (`mjNGAIN` = 10 in MuJoCo 2.2).
+        actuator_gainprm: [f64; 10], nu;
+        /// Bias parameters of each actuator (`mjNBIAS` = 10 in MuJoCo 2.2): for a position
+        /// servo `[0, -kp, -kv, ...]`.
+        actuator_biasprm: [f64; 10], nu;
     }
 
     /// Type of joint `id`; `None` if out of range.

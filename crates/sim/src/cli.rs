@@ -78,6 +78,32 @@ pub struct FiguresArgs {
     pub scenarios: Option<PathBuf>,
 }
 
+/// A controller addition beyond eq. (29) that `--disable` can switch off (the fields of
+/// [`crate::controller::ControllerConfig`] of the same names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Addition {
+    /// The multibody correction of the reference ZMP.
+    MultibodyCorrection,
+    /// The ankle compliance (foot damping control).
+    Compliance,
+    /// Touchdown handling.
+    Touchdown,
+    /// The velocity feed-forward to the position servos.
+    ServoFeedforward,
+}
+
+impl Addition {
+    /// Switches this addition off in `config`.
+    pub fn disable(self, config: &mut crate::controller::ControllerConfig) {
+        match self {
+            Addition::MultibodyCorrection => config.multibody_correction = None,
+            Addition::Compliance => config.compliance = None,
+            Addition::Touchdown => config.touchdown = false,
+            Addition::ServoFeedforward => config.servo_feedforward = false,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TerrainKind {
     Flat,
@@ -104,6 +130,10 @@ pub struct WalkArgs {
     /// Switch the eq. (29) feedback off (open-loop pattern).
     #[arg(long)]
     pub no_feedback: bool,
+    /// Switch off controller additions beyond the paper's method (for measurements; every
+    /// variant has them on by default), comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub disable: Vec<Addition>,
     /// Write the run's summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,

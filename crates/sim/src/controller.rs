@@ -25,6 +25,7 @@ use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTr
 use crate::compliance::{ComplianceGains, FootCompliance};
 use crate::gait::{GaitParams, GaitPlan, Phase};
 use crate::kinematics::{leg_ik_limited, LegGeometry, Side};
+use crate::multibody::MultibodyZmp;
 use crate::robot::RobotIndex;
 use crate::sensing::Measurement;
 use crate::swing::{swing_height, swing_horizontal};
@@ -75,6 +76,36 @@ pub struct ControllerConfig {
     pub search_speed: f64,
     /// Lowest sole height [m] the touchdown search goes to.
     pub search_depth: f64,
+    /// Multibody correction of the reference ZMP; `None` switches it off.
+    ///
+    /// The cart-table model leaves out the swing leg and the links' motion relative to the CoM,
+    /// so the whole-body motion that follows the pattern has another ZMP than the cart's. Before
+    /// the walk, the planned motion (the pattern without feedback, footholds and swing feet on
+    /// flat ground, the waist solve of every cycle) is computed on the kinematics-only model,
+    /// and its multibody ZMP `p_mb` ([`crate::multibody`]) compared with the reference. The
+    /// reference given to the preview controller becomes `pref - c` with
+    /// `c <- c + (p_mb - pref)`, repeated `iterations` times, so that the multibody ZMP of the
+    /// planned motion lies on `pref`. This is the second stage of Kajita et al., "Biped walking
+    /// pattern generation by using preview control of zero-moment point" (ICRA 2003), done
+    /// offline on the whole plan instead of with a second preview controller. The correction
+    /// is a function of virtual time, so it follows the jumps of eq. (28); the reference ZMP
+    /// of eq. (29), of the compliance and of the reports stays `pref`.
+    pub multibody_correction: Option<MultibodyCorrection>,
+    /// Velocity feed-forward to the position servos: the servo force `kp (ctrl - q) - kv q'`
+    /// of the model brakes every moving joint by `kv q'`, so a joint that follows a moving
+    /// target lags it by `kv / kp` (15 ms for the legs) and, on the stance leg, the braking
+    /// torque of the ankle moves the centre of pressure (a forward-rotating shank pushes the
+    /// toe down). With this on, the servos get `ctrl = q_ref + (kv / kp) q_ref'` (`q_ref'` the
+    /// backward difference of the joint targets over one cycle), which makes the servo force
+    /// `kp (q_ref - q) + kv (q_ref' - q')`: a PD servo on the moving target.
+    pub servo_feedforward: bool,
+}
+
+/// Settings of [`ControllerConfig::multibody_correction`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MultibodyCorrection {
+    /// Number of fixed-point iterations `c <- c + (p_mb - pref)`.
+    pub iterations: usize,
 }
 
 impl Default for ControllerConfig {
@@ -100,6 +131,8 @@ impl Default for ControllerConfig {
             touchdown_force: 60.0,
             search_speed: 0.3,
             search_depth: 0.06,
+            multibody_correction: Some(MultibodyCorrection { iterations: 3 }),
+            servo_feedforward: true,
         }
     }
 }
@@ -125,6 +158,13 @@ pub struct CycleReport {
     pub footholds: [[f64; 3]; 2],
     /// A reset happened this cycle (with its tau jump).
     pub reset: Option<zmp_core::Reset>,
+    /// Whole-body CoM `[x, y]` of the commanded configuration (kinematics-only model): what
+    /// the waist solve achieved for `com_ref`.
+    pub com_cmd: [f64; 2],
+    /// Multibody ZMP `[x, y]` of the commanded whole-body motion at this cycle's sample
+    /// ([`crate::multibody`], from the commanded configurations of the last, this and the next
+    /// sample); `None` for the first two cycles.
+    pub zmp_model: Option<[f64; 2]>,
 }
 
 /// Per-foot touchdown state.
@@ -163,7 +203,13 @@ pub struct WalkController {
     last_swing: Option<(usize, Side)>,
     /// Joint targets in [`crate::robot::JOINT_NAMES`] order.
     targets: [f64; 30],
+    /// Joint targets of the last cycle.
+    last_targets: [f64; 30],
+    /// What the servos get: `targets` with the velocity feed-forward.
+    servo_targets: [f64; 30],
     ik_clamps: usize,
+    /// ZMP of the commanded whole-body motion (diagnostic).
+    model_zmp: MultibodyZmp,
 }
 
 impl WalkController {
@@ -197,7 +243,8 @@ impl WalkController {
         }
         let mut scratch = Data::new(model);
         scratch.qpos_mut().copy_from_slice(data.qpos());
-        Ok(WalkController {
+        let correction = config.multibody_correction;
+        let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
             waist_height,
             feet: [FootState {
@@ -211,14 +258,72 @@ impl WalkController {
             zmp_filtered: None,
             last_swing: None,
             targets,
+            last_targets: targets,
+            servo_targets: targets,
             ik_clamps: 0,
+            model_zmp: MultibodyZmp::new(model, dt),
             config,
             robot,
             legs: LegGeometry::default(),
             plan,
             pattern,
             scratch,
-        })
+        };
+        if let Some(c) = correction {
+            controller.correct_reference(c.iterations, [com[0], com[1]])?;
+        }
+        Ok(controller)
+    }
+
+    /// The multibody correction of the reference ZMP (see
+    /// [`ControllerConfig::multibody_correction`]): replaces the pattern by one whose preview
+    /// tracks are `pref - c`. Runs before the walk (allocates); leaves the controller's state
+    /// as it was.
+    fn correct_reference(&mut self, iterations: usize, com: [f64; 2]) -> Result<(), SimError> {
+        let dt = self.config.preview.dt;
+        let gains = PreviewGains::new(&self.config.preview)?;
+        let original: [Vec<f64>; 2] = [0, 1].map(|a| self.pattern.tracks()[a].samples().to_vec());
+        let samples = ((self.plan.end_time() + 2.0) / dt).ceil() as usize;
+        let samples = samples.min(original[0].len());
+        let mut correction = [vec![0.0; original[0].len()], vec![0.0; original[1].len()]];
+        let saved = (self.targets, self.waist_offset);
+        let dry_aux = AuxConfig {
+            tau_adjust: None,
+            ..self.config.aux
+        };
+        let mut tracks = self.pattern.tracks().clone();
+        for _ in 0..iterations {
+            let mut pattern = BipedPattern::new(gains.clone(), tracks.clone(), com, dry_aux)?;
+            self.model_zmp.clear();
+            for k in 0..samples {
+                let out = pattern.step([0.0; 2]);
+                let footholds = planned_soles(&self.plan, pattern.tau(), self.config.swing_clearance);
+                let com_ref = [out.next[0].x, out.next[1].x];
+                self.solve_whole_body(com_ref, self.waist_height, &footholds, &[[0.0; 2]; 2])?;
+                // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).
+                if let (Some(z), true) = (self.model_zmp.push(self.scratch.xipos(), 0.0), k >= 1) {
+                    for axis in 0..2 {
+                        correction[axis][k] += z[axis] - original[axis][k];
+                    }
+                }
+            }
+            let next = [0, 1].map(|a| {
+                let v: Vec<f64> = original[a]
+                    .iter()
+                    .zip(&correction[a])
+                    .map(|(p, c)| p - c)
+                    .collect();
+                ReferenceTrack::from_samples(dt, v)
+            });
+            let [x, y] = next;
+            tracks = [x?, y?];
+        }
+        self.pattern = BipedPattern::new(gains, tracks, com, self.config.aux)?;
+        self.model_zmp.clear();
+        (self.targets, self.waist_offset) = saved;
+        self.last_targets = self.targets;
+        self.ik_clamps = 0;
+        Ok(())
     }
 
     /// The footstep plan.
@@ -231,9 +336,15 @@ impl WalkController {
         &self.pattern
     }
 
-    /// Joint targets for the servos, in [`crate::robot::JOINT_NAMES`] order.
+    /// Joint targets (the commanded posture), in [`crate::robot::JOINT_NAMES`] order.
     pub fn targets(&self) -> &[f64; 30] {
         &self.targets
+    }
+
+    /// Controls for the position servos, in [`crate::robot::JOINT_NAMES`] order: the joint
+    /// targets with the velocity feed-forward ([`ControllerConfig::servo_feedforward`]).
+    pub fn servo_targets(&self) -> &[f64; 30] {
+        &self.servo_targets
     }
 
     /// Number of IK targets clamped to reach or to joint limits so far.
@@ -319,8 +430,20 @@ impl WalkController {
                 footholds[0][2] + w * (footholds[1][2] - footholds[0][2])
             }
         };
-        self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        let com_cmd =
+            self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        let zmp_model = self.model_zmp.push(self.scratch.xipos(), support_z);
         self.last_footholds = footholds;
+        let dt = self.config.preview.dt;
+        for i in 0..self.targets.len() {
+            let lead = if self.config.servo_feedforward {
+                self.robot.servo_lag[i] * (self.targets[i] - self.last_targets[i]) / dt
+            } else {
+                0.0
+            };
+            self.servo_targets[i] = self.targets[i] + lead;
+        }
+        self.last_targets = self.targets;
         Ok(CycleReport {
             tau: out.tau,
             tau_next,
@@ -331,6 +454,8 @@ impl WalkController {
             com_ref,
             footholds,
             reset: out.reset,
+            com_cmd,
+            zmp_model,
         })
     }
 
@@ -418,19 +543,21 @@ impl WalkController {
     }
 
     /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
-    /// waist height `waist_z`, and the leg joint targets for the sole targets.
+    /// waist height `waist_z`, and the leg joint targets for the sole targets. Returns the
+    /// whole-body CoM `[x, y]` of the final configuration, which stays in the scratch model.
     fn solve_whole_body(
         &mut self,
         com_ref: [f64; 2],
         waist_z: f64,
         footholds: &[[f64; 3]; 2],
         tilts: &[[f64; 2]; 2],
-    ) -> Result<(), SimError> {
+    ) -> Result<[f64; 2], SimError> {
         const ITERATIONS: usize = 2;
         let mut waist = [
             com_ref[0] + self.waist_offset[0],
             com_ref[1] + self.waist_offset[1],
         ];
+        let mut achieved = com_ref;
         for iteration in 0..=ITERATIONS {
             let pose = Isometry3::from_parts(
                 Translation3::new(waist[0], waist[1], waist_z),
@@ -451,16 +578,17 @@ impl WalkController {
                 clamped |= ik.clamped;
                 self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
+            let com = self.scratch_com(&pose);
+            achieved = [com[0], com[1]];
             if iteration == ITERATIONS {
                 self.ik_clamps += usize::from(clamped);
                 break;
             }
-            let com = self.scratch_com(&pose);
             waist[0] += com_ref[0] - com[0];
             waist[1] += com_ref[1] - com[1];
         }
         self.waist_offset = [waist[0] - com_ref[0], waist[1] - com_ref[1]];
-        Ok(())
+        Ok(achieved)
     }
 
     /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets.
@@ -481,6 +609,29 @@ impl WalkController {
         self.scratch.kinematics_and_com();
         self.scratch.subtree_com()[self.robot.waist_body]
     }
+}
+
+/// Sole-centre targets `[right, left]` of the plan at virtual time `tau` on flat ground (what
+/// [`WalkController::foot_targets`] commands when every touchdown happens as planned).
+fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> [[f64; 3]; 2] {
+    let phase = plan.phase(tau);
+    let done = phase.steps_done();
+    [Side::Right, Side::Left].map(|side| match phase {
+        Phase::Single { step, swing, s } if swing == side => {
+            let from = plan.foothold(side, step - 1);
+            let to = plan.foothold(side, step);
+            let h = swing_horizontal(s);
+            [
+                from.x + (to.x - from.x) * h,
+                from.y + (to.y - from.y) * h,
+                swing_height(s, 0.0, clearance, 0.0),
+            ]
+        }
+        _ => {
+            let hold = plan.foothold(side, done);
+            [hold.x, hold.y, 0.0]
+        }
+    })
 }
 
 /// Fraction of the support on the left foot implied by the reference ZMP's lateral position

@@ -9,9 +9,10 @@
 //! inverse kinematics; [`compliance`] the foot compliance (ankle damping and foot force
 //! difference control); [`sensing`] measures the ZMP, foot forces and body lean; [`controller`]
 //! combines them with eq. (29) and the pattern generator every 5 ms; [`walk`] runs the
-//! closed loop with fall detection and sums it up; [`run_log`] writes a run to an MCAP file
-//! for Foxglove (poses, geometry, terrain, markers, state, events), and [`walk_log`] feeds it
-//! from a walk.
+//! closed loop with fall detection and sums it up; [`tracking`] judges how well it realised
+//! its ZMP plan (SPEC section 7); [`multibody`] computes the ZMP of a whole-body motion;
+//! [`run_log`] writes a run to an MCAP file for Foxglove (poses, geometry, terrain, markers,
+//! state, events), and [`walk_log`] feeds it from a walk.
 //!
 //! The command line: [`cli`] holds the argument definitions, [`error`] the error type and exit
 //! status; [`pattern_cmd`] runs one axis offline (`sim pattern`) from a [`scenario`] file and
@@ -26,6 +27,7 @@ pub mod error;
 pub mod figures;
 pub mod gait;
 pub mod kinematics;
+pub mod multibody;
 pub mod pattern_cmd;
 pub mod plot;
 pub mod robot;
@@ -36,6 +38,7 @@ pub mod sensing;
 pub mod sweep;
 pub mod swing;
 pub mod terrain;
+pub mod tracking;
 pub mod walk;
 pub mod walk_cmd;
 pub mod walk_log;

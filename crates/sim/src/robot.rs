@@ -71,6 +71,9 @@ pub struct RobotIndex {
     pub half_sitting: [f64; 30],
     /// Joint limits `[lo, hi]` in [`JOINT_NAMES`] order.
     pub joint_range: [[f64; 2]; 30],
+    /// `kv / kp` of each joint's position servo [s], in [`JOINT_NAMES`] order: the servo force
+    /// `kp (ctrl - q) - kv q'` lags a moving target by this time (0 for another actuator kind).
+    pub servo_lag: [f64; 30],
 }
 
 impl RobotIndex {
@@ -80,11 +83,20 @@ impl RobotIndex {
         let mut joint_qpos = [0; 30];
         let mut actuator = [0; 30];
         let mut joint_range = [[0.0; 2]; 30];
+        let mut servo_lag = [0.0; 30];
         for (i, name) in JOINT_NAMES.iter().enumerate() {
             let j = id(ObjType::Joint, name)?;
             joint_qpos[i] = to_index(model.jnt_qposadr()[j])?;
             joint_range[i] = model.jnt_range()[j];
             actuator[i] = id(ObjType::Actuator, name)?;
+            let (gain, bias) = (
+                model.actuator_gainprm()[actuator[i]],
+                model.actuator_biasprm()[actuator[i]],
+            );
+            let kp = gain[0];
+            if kp > 0.0 && bias[1] == -kp && bias[2] <= 0.0 {
+                servo_lag[i] = -bias[2] / kp;
+            }
         }
         let root = id(ObjType::Joint, "root")?;
         let key = id(ObjType::Key, "half_sitting")?;
@@ -115,6 +127,7 @@ impl RobotIndex {
             half_sitting_key: key,
             half_sitting,
             joint_range,
+            servo_lag,
         })
     }
 

@@ -45,7 +45,7 @@ use crate::SimError;
 
 /// Header row of `runs.csv`.
 pub const RUNS_HEADER: &str = "amplitude,seed,variant,outcome,fall_time,steps_completed,\
-                               time_shift,resets,max_zmp_error,error";
+                               time_shift,resets,ss_zmp_error_median,error";
 
 /// Header row of `success.csv`.
 pub const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
@@ -267,10 +267,14 @@ pub fn runs_csv(rows: &[RunRow]) -> String {
                     Outcome::Fell { time, .. } => ("fell", time.to_string()),
                     _ => ("walked", String::new()),
                 };
+                let median = r
+                    .tracking
+                    .ss_zmp_error_median
+                    .map_or(String::new(), |v| v.to_string());
                 writeln!(
                     csv,
-                    "{outcome},{fall_time},{},{},{},{},",
-                    r.steps_completed, r.time_shift, r.resets, r.max_zmp_error
+                    "{outcome},{fall_time},{},{},{},{median},",
+                    r.steps_completed, r.time_shift, r.resets
                 )
             }
             Err(e) => writeln!(csv, "error,,,,,,{}", csv_field(e)),
@@ -539,7 +543,10 @@ mod tests {
             time_shift: -0.25,
             resets: 4,
             tau_adjust_failures: 0,
-            max_zmp_error: 0.125,
+            tracking: crate::tracking::TrackingMetrics {
+                ss_zmp_error_median: Some(0.125),
+                ..Default::default()
+            },
             ik_clamps: 0,
             physics_steps: 3000,
             wall_time_s: 0.1,

@@ -19,6 +19,7 @@ use crate::controller::{ControllerConfig, CycleReport, WalkController};
 use crate::gait::Phase;
 use crate::robot::RobotIndex;
 use crate::sensing::{measure, Measurement};
+use crate::tracking::{Tracking, TrackingMetrics};
 use crate::SimError;
 
 /// Time the robot stands under its servos before the controller starts [s].
@@ -73,6 +74,16 @@ pub enum FallReason {
     WaistDropped,
     BodyTilted,
     BodyOnGround,
+}
+
+impl std::fmt::Display for FallReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FallReason::WaistDropped => "the waist dropped below its limit",
+            FallReason::BodyTilted => "the body tilted past its limit",
+            FallReason::BodyOnGround => "a body other than a sole touched the ground",
+        })
+    }
 }
 
 /// How a run ended.
@@ -136,9 +147,8 @@ pub struct WalkResult {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    /// Largest distance between the measured ZMP and the expected ZMP `pref + paux` (eq. 1)
-    /// over the run [m].
-    pub max_zmp_error: f64,
+    /// How well the walk realised its ZMP plan (SPEC section 7), see [`crate::tracking`].
+    pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
     pub physics_steps: u64,
     pub wall_time_s: f64,
@@ -162,6 +172,7 @@ pub fn run_walk(
         )));
     }
     let substeps = substeps as usize;
+    let config_steps = config.gait.steps;
     let mut data = Data::new(model);
     data.reset_keyframe(robot.half_sitting_key)?;
     for (i, act) in robot.actuator.iter().enumerate() {
@@ -178,8 +189,10 @@ pub fn run_walk(
     let end = controller.plan().end_time() + STAND_AFTER;
     let t0 = data.time();
 
+    // Room for every cycle of the plan run at half speed (virtual time may run slow).
+    let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
+    let mut tracking = Tracking::new(model, &robot, config_steps, max_cycles)?;
     let mut steps_completed = 0;
-    let mut max_zmp_error: f64 = 0.0;
     let mut last_phase: Option<Phase> = None;
     let outcome = loop {
         if stop.load(Ordering::Relaxed) {
@@ -189,17 +202,15 @@ pub fn run_walk(
         let m = measure(&data, &robot);
         let report = controller.cycle(&m)?;
         for (i, act) in robot.actuator.iter().enumerate() {
-            data.ctrl_mut()[*act] = controller.targets()[i];
+            data.ctrl_mut()[*act] = controller.servo_targets()[i];
         }
-        if let Some(p) = m.zmp {
-            let e = [0, 1].map(|a| p[a] - report.pref[a] - report.paux[a]);
-            max_zmp_error = max_zmp_error.max(e[0].hypot(e[1]));
-        }
+        let com = data.subtree_com()[robot.waist_body];
+        tracking.record(&data, &m, com, &report);
         let record = CycleRecord {
             t,
             measurement: m,
             report,
-            com: data.subtree_com()[robot.waist_body],
+            com,
             resets: controller.pattern().resets(),
         };
         observer.cycle(&data, &record)?;
@@ -251,7 +262,7 @@ pub fn run_walk(
         time_shift: controller.pattern().tau() - (data.time() - t0),
         resets: controller.pattern().resets(),
         tau_adjust_failures: controller.pattern().tau_adjust_failures(),
-        max_zmp_error,
+        tracking: tracking.finish(),
         ik_clamps: controller.ik_clamps(),
         physics_steps,
         wall_time_s: wall.elapsed().as_secs_f64(),

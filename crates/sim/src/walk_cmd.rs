@@ -16,6 +16,7 @@ use crate::controller::ControllerConfig;
 use crate::run_log::install_interrupt_flag;
 use crate::scene::{default_model_path, load_scene};
 use crate::terrain::Terrain;
+use crate::tracking::TrackingMetrics;
 use crate::walk::{run_walk, NoObserver, Outcome, Variant, WalkObserver, WalkResult};
 use crate::walk_log::WalkLog;
 use crate::SimError;
@@ -37,7 +38,11 @@ pub struct Summary {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    pub max_zmp_error: f64,
+    /// SPEC section 7: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
+    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`
+    /// and the attribution diagnostics (see [`crate::tracking`]).
+    #[serde(flatten)]
+    pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
@@ -64,7 +69,7 @@ impl Summary {
             time_shift: r.time_shift,
             resets: r.resets,
             tau_adjust_failures: r.tau_adjust_failures,
-            max_zmp_error: r.max_zmp_error,
+            tracking: r.tracking.clone(),
             ik_clamps: r.ik_clamps,
             terrain: match args.terrain {
                 TerrainKind::Flat => "flat",
@@ -127,6 +132,9 @@ pub fn setup(args: &WalkArgs) -> Result<WalkSetup, SimError> {
     let model = load_scene(&default_model_path(), &terrain)?;
     let mut config = ControllerConfig::default();
     config.gait.steps = args.steps;
+    for addition in &args.disable {
+        addition.disable(&mut config);
+    }
     Ok(WalkSetup {
         variant,
         config: variant.apply(config),
@@ -190,7 +198,8 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     let summary = Summary::new(args, variant, &setup.terrain, &result);
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m): {} of {} steps, sim time {:.2} s, \
-         time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, {:.0} physics steps/s",
+         time shift {:+.3} s, {} resets, single-support ZMP error median {} p95 {}, CoP on the \
+         sole edge {}, CoM drift first/last 10 steps {} / {}, {} IK clamps, {:.0} physics steps/s",
         summary.outcome,
         summary.variant,
         summary.terrain,
@@ -201,12 +210,16 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         summary.sim_time,
         summary.time_shift,
         summary.resets,
-        summary.max_zmp_error,
+        metres(summary.tracking.ss_zmp_error_median),
+        metres(summary.tracking.ss_zmp_error_p95),
+        percent(summary.tracking.sole_edge_fraction),
+        metres(summary.tracking.com_drift_first),
+        metres(summary.tracking.com_drift_last),
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );
-    if let Some(t) = summary.fall_time {
-        println!("fell at t = {t:.3} s ({:?})", summary.fall_reason);
+    if let (Some(t), Outcome::Fell { reason, .. }) = (summary.fall_time, result.outcome) {
+        println!("fell at t = {t:.3} s: {reason}");
     }
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)
@@ -221,6 +234,16 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
     })
+}
+
+/// `0.012 m`, or `n/a`.
+fn metres(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{v:.3} m"))
+}
+
+/// `12.5 %`, or `n/a`.
+fn percent(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v))
 }
 
 /// Fails with a clear error, before any simulation, if `path` cannot be written.

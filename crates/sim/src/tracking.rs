@@ -1,0 +1,310 @@
+//! How well a walk realises its own ZMP plan (SPEC section 7), computed inside the run.
+//!
+//! Per control cycle (allocation-free: every buffer is preallocated from the plan's length
+//! before the loop; [`Tracking::finish`] sorts once at the end):
+//! - **single support**: one foot carries more than [`SINGLE_SUPPORT_SHARE`] of the total
+//!   vertical ground force and the total is above [`SINGLE_SUPPORT_FORCE`];
+//! - **ZMP tracking error**: in single support, the horizontal distance between the measured
+//!   centre of pressure and the commanded ZMP `pref + paux`. The commanded ZMP of a sample is
+//!   `pref(tau[k]) + paux[k-1]`: the inverse system realises `paux[k-1]` at sample `k`
+//!   (eq. 19-22). Both are compared in the frame of the plan: the leg kinematics only command
+//!   the feet relative to the waist, so the real feet drift from the planned footholds; the
+//!   measured centre of pressure is taken relative to the loaded soles and put back on their
+//!   commanded footholds (as the controller does for eq. 29);
+//! - **sole-edge fraction**: share of single-support cycles whose stance-foot centre of
+//!   pressure lies within [`EDGE_MARGIN`] of the sole's edge, in the sole's own frame
+//!   (orientation from the sole site's `site_xmat`, half-size from the sole geom's size);
+//! - **drift**: per step, the largest horizontal distance between the measured whole-body CoM
+//!   (in the frame of the plan, as above) and the pattern CoM commanded for that sample; step
+//!   `i` runs from the lift-off of swing `i` to the lift-off of swing `i + 1` (the last one
+//!   includes the final standing). Reported as the largest of the first and of the last
+//!   [`DRIFT_WINDOW`] steps, and per step.
+//!
+//! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
+//! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
+//!   ([`crate::multibody`], on the controller's kinematics-only model) against `pref + paux`:
+//!   what the cart-table model misses;
+//! - `ss_cop_model_error_median`: the measured centre of pressure against that multibody ZMP:
+//!   what servo tracking, compliance and feedback add;
+//! - `com_solve_error_max`: commanded kinematic CoM against the pattern CoM (waist solve);
+//! - `com_servo_error_*`: measured CoM against the commanded kinematic CoM (servo tracking).
+
+use mujoco::{Data, Model};
+use serde::Serialize;
+
+use crate::controller::CycleReport;
+use crate::gait::Phase;
+use crate::robot::RobotIndex;
+use crate::sensing::Measurement;
+use crate::SimError;
+
+/// Share of the vertical force on one foot above which a cycle is single support.
+pub const SINGLE_SUPPORT_SHARE: f64 = 0.9;
+/// Total vertical force [N] above which a cycle can be single support.
+pub const SINGLE_SUPPORT_FORCE: f64 = 100.0;
+/// Distance from the sole edge [m] within which the centre of pressure counts as on the edge.
+pub const EDGE_MARGIN: f64 = 0.01;
+/// Number of steps at the start and at the end of a walk compared for drift.
+pub const DRIFT_WINDOW: usize = 10;
+
+/// The numbers of SPEC section 7 for one run (and the attribution diagnostics).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct TrackingMetrics {
+    /// Number of single-support cycles.
+    pub ss_cycles: usize,
+    /// Median of the single-support ZMP tracking error [m] (`None` without single support).
+    pub ss_zmp_error_median: Option<f64>,
+    /// 95th percentile of the single-support ZMP tracking error [m].
+    pub ss_zmp_error_p95: Option<f64>,
+    /// Share of single-support cycles with the centre of pressure within 1 cm of the sole edge.
+    pub sole_edge_fraction: Option<f64>,
+    /// Largest per-step drift |CoM - pattern CoM| over the first [`DRIFT_WINDOW`] steps [m].
+    pub com_drift_first: Option<f64>,
+    /// Largest per-step drift over the last [`DRIFT_WINDOW`] steps [m].
+    pub com_drift_last: Option<f64>,
+    /// Per-step maximum of |CoM - pattern CoM| [m], steps 1.. (0 for a step not reached).
+    pub com_drift_per_step: Vec<f64>,
+    /// Largest |measured ZMP - (pref + paux)| over every cycle with support, double support
+    /// included (world frame, same sample) [m].
+    pub max_zmp_error_all_phases: f64,
+    /// Median, single support, |multibody ZMP of the commanded motion - (pref + paux)| [m].
+    pub ss_model_zmp_error_median: Option<f64>,
+    /// 95th percentile of the same [m].
+    pub ss_model_zmp_error_p95: Option<f64>,
+    /// Median, single support, |measured CoP - multibody ZMP of the commanded motion| [m].
+    pub ss_cop_model_error_median: Option<f64>,
+    /// Largest |commanded kinematic CoM - pattern CoM| [m].
+    pub com_solve_error_max: f64,
+    /// Median |measured CoM - commanded kinematic CoM| (plan frame) [m].
+    pub com_servo_error_median: Option<f64>,
+    /// Largest |measured CoM - commanded kinematic CoM| (plan frame) [m].
+    pub com_servo_error_max: f64,
+    /// Single-support samples not stored because the preallocated buffers were full.
+    pub samples_dropped: usize,
+}
+
+/// What the previous cycle commanded for this one.
+#[derive(Debug, Clone, Copy)]
+struct Commanded {
+    /// `pref(tau[k]) + paux[k-1]` is formed from this cycle's `pref` and this `paux`.
+    paux: [f64; 2],
+    com_ref: [f64; 2],
+    com_cmd: [f64; 2],
+    footholds: [[f64; 3]; 2],
+}
+
+/// Accumulates the metrics over a run.
+#[derive(Debug)]
+pub struct Tracking {
+    sole_site: [usize; 2],
+    /// Half-size `[x, y]` of each sole.
+    sole_half: [[f64; 2]; 2],
+    errors: Vec<f64>,
+    model_errors: Vec<f64>,
+    cop_model_errors: Vec<f64>,
+    servo_errors: Vec<f64>,
+    edge_cycles: usize,
+    ss_cycles: usize,
+    dropped: usize,
+    /// Per-step drift, index = step (0 = standing before the first lift-off).
+    drift: Vec<f64>,
+    max_all: f64,
+    solve_max: f64,
+    servo_max: f64,
+    prev: Option<Commanded>,
+}
+
+impl Tracking {
+    /// Buffers for a walk of `steps` steps of at most `max_cycles` control cycles.
+    pub fn new(
+        model: &Model,
+        robot: &RobotIndex,
+        steps: usize,
+        max_cycles: usize,
+    ) -> Result<Tracking, SimError> {
+        let sizes = model.geom_size();
+        let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
+        if sole_half.iter().flatten().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(SimError::BadInput(format!(
+                "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
+            )));
+        }
+        Ok(Tracking {
+            sole_site: robot.sole_site,
+            sole_half,
+            errors: Vec::with_capacity(max_cycles),
+            model_errors: Vec::with_capacity(max_cycles),
+            cop_model_errors: Vec::with_capacity(max_cycles),
+            servo_errors: Vec::with_capacity(max_cycles),
+            edge_cycles: 0,
+            ss_cycles: 0,
+            dropped: 0,
+            drift: vec![0.0; steps + 1],
+            max_all: 0.0,
+            solve_max: 0.0,
+            servo_max: 0.0,
+            prev: None,
+        })
+    }
+
+    /// One cycle: the measurement `m` and the measured CoM `com` at the start of the cycle,
+    /// and what the controller decided in it. Allocation-free.
+    pub fn record(&mut self, data: &Data, m: &Measurement, com: [f64; 3], report: &CycleReport) {
+        if let Some(p) = m.zmp {
+            let e = [0, 1].map(|a| p[a] - report.pref[a] - report.paux[a]);
+            self.max_all = self.max_all.max(e[0].hypot(e[1]));
+        }
+        let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
+        self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
+        if let Some(prev) = self.prev {
+            let offset = plan_offset(m, &prev.footholds);
+            let com_plan = [com[0] + offset[0], com[1] + offset[1]];
+            let drift = dist(com_plan, prev.com_ref);
+            let step = match report.phase {
+                Phase::Single { step, .. } | Phase::Double { step } => step,
+            };
+            if let Some(d) = self.drift.get_mut(step) {
+                *d = d.max(drift);
+            }
+            let servo = dist(com_plan, prev.com_cmd);
+            self.servo_max = self.servo_max.max(servo);
+            let total = m.foot_fz[0] + m.foot_fz[1];
+            let stance = (0..2).find(|&f| m.foot_fz[f] > SINGLE_SUPPORT_SHARE * total);
+            if let (Some(f), Some(p), true) = (stance, m.zmp, total > SINGLE_SUPPORT_FORCE) {
+                self.ss_cycles += 1;
+                let cop = [p[0] + offset[0], p[1] + offset[1]];
+                let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
+                if std::env::var_os("SIM_TRACE_TMP").is_some() {
+                    let z = report.zmp_model.unwrap_or([0.0; 2]);
+                    eprintln!("TR {:.3} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}", report.tau, f, cop[0], cop[1], cmd[0], cmd[1], z[0], z[1], com_plan[0], com_plan[1], prev.com_ref[0], prev.com_ref[1], m.lean[0], m.lean[1]);
+                }
+                if self.errors.len() < self.errors.capacity() {
+                    self.errors.push(dist(cop, cmd));
+                    self.servo_errors.push(servo);
+                    if let Some(z) = report.zmp_model {
+                        self.model_errors.push(dist(z, cmd));
+                        self.cop_model_errors.push(dist(cop, z));
+                    }
+                } else {
+                    self.dropped += 1;
+                }
+                if self.on_edge(data, m, f) {
+                    self.edge_cycles += 1;
+                }
+            }
+        }
+        self.prev = Some(Commanded {
+            paux: report.paux,
+            com_ref: report.com_ref,
+            com_cmd: report.com_cmd,
+            footholds: report.footholds,
+        });
+    }
+
+    /// Whether the centre of pressure of `foot` is within [`EDGE_MARGIN`] of its sole's edge,
+    /// in the sole's frame.
+    fn on_edge(&self, data: &Data, m: &Measurement, foot: usize) -> bool {
+        let Some(cop) = m.foot_cop[foot] else {
+            return false;
+        };
+        let site = self.sole_site[foot];
+        let centre = data.site_xpos()[site];
+        let r = data.site_xmat()[site];
+        let dz = m.foot_ground_z[foot].map_or(0.0, |z| z - centre[2]);
+        let d = [cop[0], cop[1], dz];
+        // Row-major world-from-site matrix: local = R^T d.
+        let local = [0, 1].map(|c| r[c] * d[0] + r[3 + c] * d[1] + r[6 + c] * d[2]);
+        let half = self.sole_half[foot];
+        let margin = (half[0] - local[0].abs()).min(half[1] - local[1].abs());
+        margin < EDGE_MARGIN
+    }
+
+    /// The metrics of the run (sorts the samples once).
+    pub fn finish(mut self) -> TrackingMetrics {
+        let (median, p95) = quantiles(&mut self.errors);
+        let (model_median, model_p95) = quantiles(&mut self.model_errors);
+        let (cop_model_median, _) = quantiles(&mut self.cop_model_errors);
+        let (servo_median, _) = quantiles(&mut self.servo_errors);
+        let per_step: Vec<f64> = self.drift.iter().skip(1).copied().collect();
+        let window = |s: &[f64]| s.iter().copied().reduce(f64::max);
+        let first = window(&per_step[..per_step.len().min(DRIFT_WINDOW)]);
+        let last = window(&per_step[per_step.len().saturating_sub(DRIFT_WINDOW)..]);
+        TrackingMetrics {
+            ss_cycles: self.ss_cycles,
+            ss_zmp_error_median: median,
+            ss_zmp_error_p95: p95,
+            sole_edge_fraction: (self.ss_cycles > 0)
+                .then(|| self.edge_cycles as f64 / self.ss_cycles as f64),
+            com_drift_first: first,
+            com_drift_last: last,
+            com_drift_per_step: per_step,
+            max_zmp_error_all_phases: self.max_all,
+            ss_model_zmp_error_median: model_median,
+            ss_model_zmp_error_p95: model_p95,
+            ss_cop_model_error_median: cop_model_median,
+            com_solve_error_max: self.solve_max,
+            com_servo_error_median: servo_median,
+            com_servo_error_max: self.servo_max,
+            samples_dropped: self.dropped,
+        }
+    }
+}
+
+/// What to add to a measured world position to put it in the frame of the plan: the commanded
+/// footholds minus the measured sole centres, weighted by the vertical force on each foot.
+pub fn plan_offset(m: &Measurement, footholds: &[[f64; 3]; 2]) -> [f64; 2] {
+    let total = m.foot_fz[0] + m.foot_fz[1];
+    if total <= 0.0 {
+        return [0.0; 2];
+    }
+    let mut out = [0.0; 2];
+    for foot in 0..2 {
+        let w = m.foot_fz[foot].max(0.0) / total;
+        for (axis, o) in out.iter_mut().enumerate() {
+            *o += w * (footholds[foot][axis] - m.sole_xy[foot][axis]);
+        }
+    }
+    out
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Median and 95th percentile (nearest rank) of `v`, sorting it; `None` for no samples.
+pub fn quantiles(v: &mut [f64]) -> (Option<f64>, Option<f64>) {
+    if v.is_empty() {
+        return (None, None);
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = |q: f64| {
+        let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+        v[i]
+    };
+    (Some(rank(0.5)), Some(rank(0.95)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_by_nearest_rank() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        assert_eq!(quantiles(&mut v), (Some(50.0), Some(95.0)));
+        assert_eq!(quantiles(&mut []), (None, None));
+        assert_eq!(quantiles(&mut [3.0]), (Some(3.0), Some(3.0)));
+    }
+
+    #[test]
+    fn plan_offset_puts_the_loaded_foot_on_its_foothold() {
+        let m = Measurement {
+            foot_fz: [0.0, 500.0],
+            sole_xy: [[0.0, -0.1], [0.32, 0.09]],
+            ..Default::default()
+        };
+        let holds = [[0.0, -0.08, 0.0], [0.3, 0.08, 0.0]];
+        let o = plan_offset(&m, &holds);
+        assert!((o[0] + 0.02).abs() < 1e-12 && (o[1] + 0.01).abs() < 1e-12);
+    }
+}
