@@ -90,6 +90,8 @@ pub enum Addition {
     Touchdown,
     /// The velocity feed-forward to the position servos.
     ServoFeedforward,
+    /// The first-order hold of the servo controls.
+    ServoInterpolation,
 }
 
 impl Addition {
@@ -100,6 +102,7 @@ impl Addition {
             Addition::Compliance => config.compliance = None,
             Addition::Touchdown => config.touchdown = false,
             Addition::ServoFeedforward => config.servo_feedforward = false,
+            Addition::ServoInterpolation => config.servo_interpolation = false,
         }
     }
 }

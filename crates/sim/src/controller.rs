@@ -99,6 +99,13 @@ pub struct ControllerConfig {
     /// backward difference of the joint targets over one cycle), which makes the servo force
     /// `kp (q_ref - q) + kv (q_ref' - q')`: a PD servo on the moving target.
     pub servo_feedforward: bool,
+    /// First-order hold of the servo controls: between two control cycles the controls ramp
+    /// linearly, physics step by physics step, from the last cycle's targets to this cycle's
+    /// (which are the targets for the next cycle's time), as a servo loop running faster than
+    /// the pattern interpolates its references. Without it (zero-order hold) the targets jump
+    /// every 5 ms: with 20000 N m/rad leg servos every jump is a torque impulse, and the contact
+    /// forces (and the measured centre of pressure) ring with the control period.
+    pub servo_interpolation: bool,
 }
 
 /// Settings of [`ControllerConfig::multibody_correction`].
@@ -133,6 +140,7 @@ impl Default for ControllerConfig {
             search_depth: 0.06,
             multibody_correction: Some(MultibodyCorrection { iterations: 3 }),
             servo_feedforward: true,
+            servo_interpolation: true,
         }
     }
 }
@@ -413,9 +421,10 @@ impl WalkController {
             let mut cop_ref = [[0.0; 2]; 2];
             if let Phase::Single { swing, .. } = phase {
                 let stance = swing.other().index();
+                let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
                 cop_ref[stance] = [
-                    (next_pref.0 - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
-                    (next_pref.1 - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
+                    (want[0] - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
+                    (want[1] - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
                 ];
             }
             self.compliance

@@ -34,6 +34,7 @@ use serde::Serialize;
 
 use crate::controller::CycleReport;
 use crate::gait::Phase;
+use crate::multibody::MultibodyZmp;
 use crate::robot::RobotIndex;
 use crate::sensing::Measurement;
 use crate::SimError;
@@ -75,6 +76,13 @@ pub struct TrackingMetrics {
     pub ss_cop_model_error_median: Option<f64>,
     /// Largest |commanded kinematic CoM - pattern CoM| [m].
     pub com_solve_error_max: f64,
+    /// Median, single support, |measured CoP - multibody ZMP of the measured motion| [m]
+    /// (link poses of the simulated robot, 5 ms finite differences): how far the contact
+    /// forces are from the rigid-link dynamics of the motion (a check of the diagnostics).
+    pub ss_cop_actual_error_median: Option<f64>,
+    /// Median, single support, |multibody ZMP of the measured motion - multibody ZMP of the
+    /// commanded motion| [m]: what the servos' tracking of the commanded motion misses.
+    pub ss_actual_model_error_median: Option<f64>,
     /// Median |measured CoM - commanded kinematic CoM| (plan frame) [m].
     pub com_servo_error_median: Option<f64>,
     /// Largest |measured CoM - commanded kinematic CoM| (plan frame) [m].
@@ -103,6 +111,11 @@ pub struct Tracking {
     model_errors: Vec<f64>,
     cop_model_errors: Vec<f64>,
     servo_errors: Vec<f64>,
+    actual_errors: Vec<f64>,
+    actual_model_errors: Vec<f64>,
+    actual_zmp: MultibodyZmp,
+    /// Last cycle's world CoP, commanded-motion ZMP and single-support flag.
+    last_sample: Option<([f64; 2], Option<[f64; 2]>, [f64; 2])>,
     edge_cycles: usize,
     ss_cycles: usize,
     dropped: usize,
@@ -121,6 +134,7 @@ impl Tracking {
         robot: &RobotIndex,
         steps: usize,
         max_cycles: usize,
+        dt: f64,
     ) -> Result<Tracking, SimError> {
         let sizes = model.geom_size();
         let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
@@ -136,6 +150,10 @@ impl Tracking {
             model_errors: Vec::with_capacity(max_cycles),
             cop_model_errors: Vec::with_capacity(max_cycles),
             servo_errors: Vec::with_capacity(max_cycles),
+            actual_errors: Vec::with_capacity(max_cycles),
+            actual_model_errors: Vec::with_capacity(max_cycles),
+            actual_zmp: MultibodyZmp::new(model, dt),
+            last_sample: None,
             edge_cycles: 0,
             ss_cycles: 0,
             dropped: 0,
@@ -150,6 +168,25 @@ impl Tracking {
     /// One cycle: the measurement `m` and the measured CoM `com` at the start of the cycle,
     /// and what the controller decided in it. Allocation-free.
     pub fn record(&mut self, data: &Data, m: &Measurement, com: [f64; 3], report: &CycleReport) {
+        // The ZMP of the measured motion is that of the previous sample (central differences).
+        let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
+        let actual = self.actual_zmp.push(data.xipos(), ground);
+        if let (Some(a), Some((cop, model, offset))) = (actual, self.last_sample) {
+            if self.actual_errors.len() < self.actual_errors.capacity() {
+                self.actual_errors.push(dist(a, cop));
+                if let Some(z) = model {
+                    let a_plan = [a[0] + offset[0], a[1] + offset[1]];
+                    self.actual_model_errors.push(dist(a_plan, z));
+                }
+            }
+        }
+        if std::env::var_os("SIM_TRACE_TMP").is_some() && report.tau < 0.9 {
+            if let (Some(a), Some(p)) = (actual, m.zmp) {
+                let fyc: f64 = data.contacts().map(|c| c.world_force()[1] * if data.model().geom_bodyid()[c.geom1] == 0 { 1.0 } else { -1.0 }).sum();
+                eprintln!("DS {:.3} act {:.4} {:.4} cop {:.4} {:.4} com {:.4} {:.4} dbg {:?} fz {:.1} fyc {:.2}", report.tau, a[0], a[1], p[0], p[1], com[0], com[1], self.actual_zmp.dbg, m.foot_fz[0]+m.foot_fz[1], fyc);
+            }
+        }
+        self.last_sample = None;
         if let Some(p) = m.zmp {
             let e = [0, 1].map(|a| p[a] - report.pref[a] - report.paux[a]);
             self.max_all = self.max_all.max(e[0].hypot(e[1]));
@@ -176,7 +213,8 @@ impl Tracking {
                 let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
                 if std::env::var_os("SIM_TRACE_TMP").is_some() {
                     let z = report.zmp_model.unwrap_or([0.0; 2]);
-                    eprintln!("TR {:.3} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}", report.tau, f, cop[0], cop[1], cmd[0], cmd[1], z[0], z[1], com_plan[0], com_plan[1], prev.com_ref[0], prev.com_ref[1], m.lean[0], m.lean[1]);
+                    let a = actual.unwrap_or([0.0; 2]);
+                    eprintln!("TR {:.3} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}", report.tau, f, cop[0], cop[1], cmd[0], cmd[1], z[0], z[1], com_plan[0], com_plan[1], prev.com_ref[0], prev.com_ref[1], m.lean[0], m.lean[1], a[0]+offset[0], a[1]+offset[1], p[0], p[1]);
                 }
                 if self.errors.len() < self.errors.capacity() {
                     self.errors.push(dist(cop, cmd));
@@ -188,6 +226,7 @@ impl Tracking {
                 } else {
                     self.dropped += 1;
                 }
+                self.last_sample = Some((p, report.zmp_model, offset));
                 if self.on_edge(data, m, f) {
                     self.edge_cycles += 1;
                 }
@@ -225,6 +264,8 @@ impl Tracking {
         let (model_median, model_p95) = quantiles(&mut self.model_errors);
         let (cop_model_median, _) = quantiles(&mut self.cop_model_errors);
         let (servo_median, _) = quantiles(&mut self.servo_errors);
+        let (actual_median, _) = quantiles(&mut self.actual_errors);
+        let (actual_model_median, _) = quantiles(&mut self.actual_model_errors);
         let per_step: Vec<f64> = self.drift.iter().skip(1).copied().collect();
         let window = |s: &[f64]| s.iter().copied().reduce(f64::max);
         let first = window(&per_step[..per_step.len().min(DRIFT_WINDOW)]);
@@ -243,6 +284,8 @@ impl Tracking {
             ss_model_zmp_error_p95: model_p95,
             ss_cop_model_error_median: cop_model_median,
             com_solve_error_max: self.solve_max,
+            ss_cop_actual_error_median: actual_median,
+            ss_actual_model_error_median: actual_model_median,
             com_servo_error_median: servo_median,
             com_servo_error_max: self.servo_max,
             samples_dropped: self.dropped,

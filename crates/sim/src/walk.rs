@@ -173,6 +173,7 @@ pub fn run_walk(
     }
     let substeps = substeps as usize;
     let config_steps = config.gait.steps;
+    let config_interpolate = config.servo_interpolation;
     let mut data = Data::new(model);
     data.reset_keyframe(robot.half_sitting_key)?;
     for (i, act) in robot.actuator.iter().enumerate() {
@@ -191,8 +192,13 @@ pub fn run_walk(
 
     // Room for every cycle of the plan run at half speed (virtual time may run slow).
     let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
-    let mut tracking = Tracking::new(model, &robot, config_steps, max_cycles)?;
+    let mut tracking = Tracking::new(model, &robot, config_steps, max_cycles, dt)?;
     let mut steps_completed = 0;
+    let interpolate = config_interpolate;
+    let mut previous_ctrl = robot.half_sitting;
+    for (q, act) in previous_ctrl.iter_mut().zip(&robot.actuator) {
+        *q = data.ctrl()[*act];
+    }
     let mut last_phase: Option<Phase> = None;
     let outcome = loop {
         if stop.load(Ordering::Relaxed) {
@@ -201,9 +207,6 @@ pub fn run_walk(
         let t = data.time();
         let m = measure(&data, &robot);
         let report = controller.cycle(&m)?;
-        for (i, act) in robot.actuator.iter().enumerate() {
-            data.ctrl_mut()[*act] = controller.servo_targets()[i];
-        }
         let com = data.subtree_com()[robot.waist_body];
         tracking.record(&data, &m, com, &report);
         let record = CycleRecord {
@@ -244,9 +247,19 @@ pub fn run_walk(
             // Past the plan's end every step is done: the phase is the final double support.
             break Outcome::Walked;
         }
-        for _ in 0..substeps {
+        // Between two cycles the servo controls go from the last cycle's to this cycle's
+        // targets (the targets are for the next cycle's time), or jump at once (zero-order
+        // hold) without `servo_interpolation`.
+        let servo = controller.servo_targets();
+        let from = if interpolate { &previous_ctrl } else { servo };
+        for j in 0..substeps {
+            let s = (j + 1) as f64 / substeps as f64;
+            for (i, act) in robot.actuator.iter().enumerate() {
+                data.ctrl_mut()[*act] = from[i] + s * (servo[i] - from[i]);
+            }
             data.step();
         }
+        previous_ctrl = *servo;
         physics_steps += substeps as u64;
         if data.diverged() {
             return Err(SimError::Failed(format!(
