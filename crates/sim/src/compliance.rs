@@ -24,8 +24,8 @@ pub struct ComplianceGains {
 impl Default for ComplianceGains {
     fn default() -> Self {
         ComplianceGains {
-            ankle_damping: std::env::var("TMP_D").ok().and_then(|v| v.parse().ok()).unwrap_or(200.0),
-            ankle_return: std::env::var("TMP_T").ok().and_then(|v| v.parse().ok()).unwrap_or(0.1),
+            ankle_damping: std::env::var("TMP_D").ok().and_then(|v| v.parse().ok()).unwrap_or(1000.0),
+            ankle_return: std::env::var("TMP_T").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5),
             ankle_limit: 0.2,
         }
     }

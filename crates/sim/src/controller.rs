@@ -416,17 +416,18 @@ impl WalkController {
         let next_pref = self.plan.reference_zmp(tau_next);
         let mut tilts = [[0.0; 2]; 2];
         if let Some(gains) = &self.config.compliance {
-            // Desired pressure: under the reference ZMP on a single stance foot (kept inside
-            // the sole), at the sole centres in double support.
-            let mut cop_ref = [[0.0; 2]; 2];
-            if let Phase::Single { swing, .. } = phase {
-                let stance = swing.other().index();
-                let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
-                cop_ref[stance] = [
-                    (want[0] - footholds[stance][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
-                    (want[1] - footholds[stance][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
-                ];
-            }
+            // Desired pressure of each foot: the point of its sole (within COP_MARGIN of the
+            // centre) nearest the commanded ZMP pref + paux. On a single stance foot that is
+            // the commanded ZMP itself (kept inside the sole); in double support each foot's
+            // pressure goes to its side towards the commanded ZMP between the feet, so that
+            // the stance foot of the next single support already has its reference.
+            let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
+            let cop_ref = [0, 1].map(|foot| {
+                [
+                    (want[0] - footholds[foot][0]).clamp(-COP_MARGIN[0], COP_MARGIN[0]),
+                    (want[1] - footholds[foot][1]).clamp(-COP_MARGIN[1], COP_MARGIN[1]),
+                ]
+            });
             self.compliance
                 .update(gains, self.config.preview.dt, m, cop_ref);
             tilts = [0, 1].map(|foot| self.compliance.tilt(foot));
