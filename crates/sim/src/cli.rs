@@ -105,6 +105,24 @@ impl Addition {
             Addition::ServoInterpolation => config.servo_interpolation = false,
         }
     }
+
+    /// Switches this addition on in `config` (with its default settings).
+    pub fn enable(self, config: &mut crate::controller::ControllerConfig) {
+        let defaults = crate::controller::ControllerConfig::default();
+        match self {
+            Addition::MultibodyCorrection => {
+                config.multibody_correction = Some(defaults.multibody_correction.unwrap_or(
+                    crate::controller::MultibodyCorrection { iterations: 3 },
+                ))
+            }
+            Addition::Compliance => {
+                config.compliance = Some(defaults.compliance.unwrap_or_default())
+            }
+            Addition::Touchdown => config.touchdown = true,
+            Addition::ServoFeedforward => config.servo_feedforward = true,
+            Addition::ServoInterpolation => config.servo_interpolation = true,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -137,6 +155,9 @@ pub struct WalkArgs {
     /// variant has them on by default), comma-separated.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub disable: Vec<Addition>,
+    /// Switch on controller additions that are off by default, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub enable: Vec<Addition>,
     /// Write the run's summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,

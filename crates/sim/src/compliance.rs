@@ -5,8 +5,16 @@
 //! Ankle damping control, per foot in contact: the sole target is tilted about its pitch and
 //! roll axes by angles that integrate the error between the measured and the desired ankle
 //! torque and relax back to zero, `d angle/dt = (tau - tau_ref) / D - angle / T`. The torque is
-//! that of the foot's centre of pressure about the sole centre, so the foot yields where the
-//! pressure goes too far towards an edge and stays flat on the ground.
+//! that of the foot's centre of pressure about the sole centre; the desired torque puts the
+//! centre of pressure at the commanded ZMP `pref + paux` (the point of the sole nearest it, see
+//! [`crate::controller`]), so the foot yields where the pressure strays from where the
+//! pattern wants it and stays flat on the ground.
+//!
+//! Gains (measured on flat ground, 10 steps, README "Walk quality"): with `D = 200 N m s/rad`
+//! the loop rings at the control period (the commanded tilt makes the 20000 N m/rad ankle
+//! servo's torque jump; the centre of pressure alternated between toe and mid-sole every 5 ms)
+//! and the centre of pressure sat on a sole edge most of single support; `D = 1000` with
+//! `T = 0.5 s` is well damped.
 
 use crate::sensing::Measurement;
 
@@ -24,8 +32,8 @@ pub struct ComplianceGains {
 impl Default for ComplianceGains {
     fn default() -> Self {
         ComplianceGains {
-            ankle_damping: std::env::var("TMP_D").ok().and_then(|v| v.parse().ok()).unwrap_or(1000.0),
-            ankle_return: std::env::var("TMP_T").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5),
+            ankle_damping: 1000.0,
+            ankle_return: 0.5,
             ankle_limit: 0.2,
         }
     }

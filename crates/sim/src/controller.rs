@@ -98,6 +98,11 @@ pub struct ControllerConfig {
     /// toe down). With this on, the servos get `ctrl = q_ref + (kv / kp) q_ref'` (`q_ref'` the
     /// backward difference of the joint targets over one cycle), which makes the servo force
     /// `kp (q_ref - q) + kv (q_ref' - q')`: a PD servo on the moving target.
+    ///
+    /// Off by default (measured, README "Walk quality"): it halves the servo CoM error on
+    /// flat ground (6 to 3 mm) but does not reduce the centre-of-pressure error, and on
+    /// plates the target jumps of touchdown handling and of tau adjust become velocity
+    /// spikes (seeds 0..30 at ±30 mm: 23/30 walked with it, 29/30 without).
     pub servo_feedforward: bool,
     /// First-order hold of the servo controls: between two control cycles the controls ramp
     /// linearly, physics step by physics step, from the last cycle's targets to this cycle's
@@ -139,7 +144,7 @@ impl Default for ControllerConfig {
             search_speed: 0.3,
             search_depth: 0.06,
             multibody_correction: Some(MultibodyCorrection { iterations: 3 }),
-            servo_feedforward: true,
+            servo_feedforward: false,
             servo_interpolation: true,
         }
     }
@@ -305,7 +310,8 @@ impl WalkController {
             self.model_zmp.clear();
             for k in 0..samples {
                 let out = pattern.step([0.0; 2]);
-                let footholds = planned_soles(&self.plan, pattern.tau(), self.config.swing_clearance);
+                let footholds =
+                    planned_soles(&self.plan, pattern.tau(), self.config.swing_clearance);
                 let com_ref = [out.next[0].x, out.next[1].x];
                 self.solve_whole_body(com_ref, self.waist_height, &footholds, &[[0.0; 2]; 2])?;
                 // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).

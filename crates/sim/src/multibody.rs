@@ -29,8 +29,6 @@ pub struct MultibodyZmp {
     count: usize,
     dt: f64,
     g: f64,
-    /// TEMP
-    pub dbg: [f64; 4],
 }
 
 impl MultibodyZmp {
@@ -44,7 +42,6 @@ impl MultibodyZmp {
             count: 0,
             dt,
             g: -model.gravity()[2],
-            dbg: [0.0; 4],
         }
     }
 
@@ -79,16 +76,6 @@ impl MultibodyZmp {
             num_x += w * r[0] - m * acc[0] * (r[2] - z0);
             num_y += w * r[1] - m * acc[1] * (r[2] - z0);
         }
-        let mut fy = 0.0;
-        let mut stat = 0.0;
-        let mut mt = 0.0;
-        for i in 0..n {
-            let (a, r, c) = (self.history[0][i], self.history[1][i], self.history[2][i]);
-            fy += self.mass[i] * (c[1] - 2.0 * r[1] + a[1]) * inv_dt2;
-            stat += self.mass[i] * r[1];
-            mt += self.mass[i];
-        }
-        self.dbg = [den, fy, stat / mt, mt];
         (den > 0.0).then(|| [num_x / den, num_y / den])
     }
 }

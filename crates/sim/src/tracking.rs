@@ -101,6 +101,17 @@ struct Commanded {
     footholds: [[f64; 3]; 2],
 }
 
+/// A single-support sample kept for the next cycle, whose measured motion gives its ZMP.
+#[derive(Debug, Clone, Copy)]
+struct LastSample {
+    /// Measured centre of pressure (world).
+    cop: [f64; 2],
+    /// Multibody ZMP of the commanded motion (plan frame).
+    model: Option<[f64; 2]>,
+    /// World-to-plan offset of the sample.
+    offset: [f64; 2],
+}
+
 /// Accumulates the metrics over a run.
 #[derive(Debug)]
 pub struct Tracking {
@@ -114,8 +125,8 @@ pub struct Tracking {
     actual_errors: Vec<f64>,
     actual_model_errors: Vec<f64>,
     actual_zmp: MultibodyZmp,
-    /// Last cycle's world CoP, commanded-motion ZMP and single-support flag.
-    last_sample: Option<([f64; 2], Option<[f64; 2]>, [f64; 2])>,
+    /// Last cycle's sample, if it was single support.
+    last_sample: Option<LastSample>,
     edge_cycles: usize,
     ss_cycles: usize,
     dropped: usize,
@@ -138,7 +149,11 @@ impl Tracking {
     ) -> Result<Tracking, SimError> {
         let sizes = model.geom_size();
         let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
-        if sole_half.iter().flatten().any(|v| !(v.is_finite() && *v > 0.0)) {
+        if sole_half
+            .iter()
+            .flatten()
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
             return Err(SimError::BadInput(format!(
                 "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
             )));
@@ -171,19 +186,13 @@ impl Tracking {
         // The ZMP of the measured motion is that of the previous sample (central differences).
         let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
         let actual = self.actual_zmp.push(data.xipos(), ground);
-        if let (Some(a), Some((cop, model, offset))) = (actual, self.last_sample) {
+        if let (Some(a), Some(LastSample { cop, model, offset })) = (actual, self.last_sample) {
             if self.actual_errors.len() < self.actual_errors.capacity() {
                 self.actual_errors.push(dist(a, cop));
                 if let Some(z) = model {
                     let a_plan = [a[0] + offset[0], a[1] + offset[1]];
                     self.actual_model_errors.push(dist(a_plan, z));
                 }
-            }
-        }
-        if std::env::var_os("SIM_TRACE_TMP").is_some() && report.tau < 0.9 {
-            if let (Some(a), Some(p)) = (actual, m.zmp) {
-                let fyc: f64 = data.contacts().map(|c| c.world_force()[1] * if data.model().geom_bodyid()[c.geom1] == 0 { 1.0 } else { -1.0 }).sum();
-                eprintln!("DS {:.3} act {:.4} {:.4} cop {:.4} {:.4} com {:.4} {:.4} dbg {:?} fz {:.1} fyc {:.2}", report.tau, a[0], a[1], p[0], p[1], com[0], com[1], self.actual_zmp.dbg, m.foot_fz[0]+m.foot_fz[1], fyc);
             }
         }
         self.last_sample = None;
@@ -211,11 +220,6 @@ impl Tracking {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
                 let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
-                if std::env::var_os("SIM_TRACE_TMP").is_some() {
-                    let z = report.zmp_model.unwrap_or([0.0; 2]);
-                    let a = actual.unwrap_or([0.0; 2]);
-                    eprintln!("TR {:.3} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}", report.tau, f, cop[0], cop[1], cmd[0], cmd[1], z[0], z[1], com_plan[0], com_plan[1], prev.com_ref[0], prev.com_ref[1], m.lean[0], m.lean[1], a[0]+offset[0], a[1]+offset[1], p[0], p[1]);
-                }
                 if self.errors.len() < self.errors.capacity() {
                     self.errors.push(dist(cop, cmd));
                     self.servo_errors.push(servo);
@@ -226,7 +230,11 @@ impl Tracking {
                 } else {
                     self.dropped += 1;
                 }
-                self.last_sample = Some((p, report.zmp_model, offset));
+                self.last_sample = Some(LastSample {
+                    cop: p,
+                    model: report.zmp_model,
+                    offset,
+                });
                 if self.on_edge(data, m, f) {
                     self.edge_cycles += 1;
                 }
@@ -301,10 +309,10 @@ pub fn plan_offset(m: &Measurement, footholds: &[[f64; 3]; 2]) -> [f64; 2] {
         return [0.0; 2];
     }
     let mut out = [0.0; 2];
-    for foot in 0..2 {
-        let w = m.foot_fz[foot].max(0.0) / total;
+    for ((fz, hold), sole) in m.foot_fz.iter().zip(footholds).zip(&m.sole_xy) {
+        let w = fz.max(0.0) / total;
         for (axis, o) in out.iter_mut().enumerate() {
-            *o += w * (footholds[foot][axis] - m.sole_xy[foot][axis]);
+            *o += w * (hold[axis] - sole[axis]);
         }
     }
     out

@@ -132,6 +132,9 @@ pub fn setup(args: &WalkArgs) -> Result<WalkSetup, SimError> {
     let model = load_scene(&default_model_path(), &terrain)?;
     let mut config = ControllerConfig::default();
     config.gait.steps = args.steps;
+    for addition in &args.enable {
+        addition.enable(&mut config);
+    }
     for addition in &args.disable {
         addition.disable(&mut config);
     }
