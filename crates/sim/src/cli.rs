@@ -111,9 +111,11 @@ impl Addition {
         let defaults = crate::controller::ControllerConfig::default();
         match self {
             Addition::MultibodyCorrection => {
-                config.multibody_correction = Some(defaults.multibody_correction.unwrap_or(
-                    crate::controller::MultibodyCorrection { iterations: 3 },
-                ))
+                config.multibody_correction = Some(
+                    defaults
+                        .multibody_correction
+                        .unwrap_or(crate::controller::MultibodyCorrection { iterations: 3 }),
+                )
             }
             Addition::Compliance => {
                 config.compliance = Some(defaults.compliance.unwrap_or_default())
