@@ -80,7 +80,7 @@ use files::{Expected, Journal};
 
 /// Columns of `runs.csv` after `run_id`, the amplitude and the swept keys.
 pub const RUNS_COLUMNS: &str = "seed,variant,outcome,fall_time,steps_completed,time_shift,\
-                                resets,max_zmp_error,error";
+                                resets,ss_zmp_error_median,error";
 
 /// Columns of `success.csv` after the amplitude and the swept keys.
 pub const SUCCESS_COLUMNS: &str = "variant,runs,walked,rate,ci_low,ci_high";
@@ -971,7 +971,10 @@ mod tests {
             time_shift: -0.25,
             resets: 4,
             tau_adjust_failures: 0,
-            max_zmp_error: 0.125,
+            tracking: crate::run::tracking::TrackingMetrics {
+                ss_zmp_error_median: Some(0.125),
+                ..Default::default()
+            },
             ik_clamps: 0,
             physics_steps: 3000,
             wall_time_s: 0.1,

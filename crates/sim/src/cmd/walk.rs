@@ -27,6 +27,7 @@ use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
 use crate::run::outcome::{FallReason, Outcome};
+use crate::run::tracking::TrackingMetrics;
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
 use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::SimError;
@@ -43,7 +44,11 @@ pub struct Summary {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    pub max_zmp_error: f64,
+    /// SPEC section 7: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
+    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`
+    /// and the attribution diagnostics (see [`crate::run::tracking`]).
+    #[serde(flatten)]
+    pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
@@ -76,7 +81,7 @@ impl Summary {
             time_shift: result.time_shift,
             resets: result.resets,
             tau_adjust_failures: result.tau_adjust_failures,
-            max_zmp_error: result.max_zmp_error,
+            tracking: result.tracking.clone(),
             ik_clamps: result.ik_clamps,
             terrain: spec.terrain.name(),
             seed: spec.terrain.seed().unwrap_or(0),
@@ -257,7 +262,8 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     let summary = Summary::new(&spec, &result)?;
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \
-         time {:.2} s, time shift {:+.3} s, {} resets, max ZMP error {:.3} m, {} IK clamps, \
+         time {:.2} s, time shift {:+.3} s, {} resets, single-support ZMP error median {} p95 \
+         {}, CoP on the sole edge {}, CoM drift first/last 10 steps {} / {}, {} IK clamps, \
          {:.0} physics steps/s",
         summary.outcome,
         summary.variant,
@@ -270,7 +276,11 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         summary.sim_time,
         summary.time_shift,
         summary.resets,
-        summary.max_zmp_error,
+        metres(summary.tracking.ss_zmp_error_median),
+        metres(summary.tracking.ss_zmp_error_p95),
+        percent(summary.tracking.sole_edge_fraction),
+        metres(summary.tracking.com_drift_first),
+        metres(summary.tracking.com_drift_last),
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );
@@ -289,4 +299,14 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
     })
+}
+
+/// `0.012 m`, or `n/a`.
+fn metres(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{v:.3} m"))
+}
+
+/// `12.5 %`, or `n/a`.
+fn percent(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v))
 }

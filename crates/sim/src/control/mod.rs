@@ -6,4 +6,5 @@
 pub mod compliance;
 pub mod controller;
 pub mod gait;
+pub mod multibody;
 pub mod swing;

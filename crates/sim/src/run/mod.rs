@@ -4,4 +4,5 @@
 //! cycle to a [`walk::WalkObserver`], and sums the run up; [`outcome`] tells how it ended.
 
 pub mod outcome;
+pub mod tracking;
 pub mod walk;

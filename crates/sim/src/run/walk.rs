@@ -18,6 +18,7 @@ use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::Phase;
 use crate::run::outcome::{fall, FallReason, Outcome};
+use crate::run::tracking::{Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::{load_scene, RobotModel};
 use crate::world::sensing::{measure, Measurement};
@@ -185,9 +186,8 @@ pub struct WalkResult {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    /// Largest distance between the measured ZMP and the expected ZMP `pref + paux` (eq. 1)
-    /// over the run [m].
-    pub max_zmp_error: f64,
+    /// How well the walk realised its ZMP plan (SPEC section 7), see [`crate::run::tracking`].
+    pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
     pub physics_steps: u64,
     pub wall_time_s: f64,
@@ -247,8 +247,14 @@ fn run_loop(
     let end = controller.plan().end_time() + config.fall.stand_after;
     let t0 = data.time();
 
+    // Room for every cycle of the plan run at half speed (virtual time may run slow).
+    let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
+    let mut tracking = Tracking::new(model, &robot, config.plan.steps, max_cycles, dt)?;
     let mut steps_completed = 0;
-    let mut max_zmp_error: f64 = 0.0;
+    let mut previous_ctrl = robot.half_sitting;
+    for (q, act) in previous_ctrl.iter_mut().zip(&robot.actuator) {
+        *q = data.ctrl()[*act];
+    }
     let mut last_phase: Option<Phase> = None;
     let outcome = loop {
         if stop.load(Ordering::Relaxed) {
@@ -257,18 +263,13 @@ fn run_loop(
         let t = data.time();
         let m = measure(&data, &robot);
         let report = controller.cycle(&m)?;
-        for (i, act) in robot.actuator.iter().enumerate() {
-            data.ctrl_mut()[*act] = controller.targets()[i];
-        }
-        if let Some(p) = m.zmp {
-            let e = [0, 1].map(|a| p[a] - report.pref[a] - report.paux[a]);
-            max_zmp_error = max_zmp_error.max(e[0].hypot(e[1]));
-        }
+        let com = data.subtree_com()[robot.waist_body];
+        tracking.record(&data, &m, com, &report);
         let record = CycleRecord {
             t,
             measurement: m,
             report,
-            com: data.subtree_com()[robot.waist_body],
+            com,
             resets: controller.pattern().resets(),
         };
         observer.cycle(&data, &record)?;
@@ -302,9 +303,23 @@ fn run_loop(
             // Past the plan's end every step is done: the phase is the final double support.
             break Outcome::Walked;
         }
-        for _ in 0..substeps {
+        // Between two cycles the servo controls go from the last cycle's to this cycle's
+        // targets (the targets are for the next cycle's time), or jump at once (zero-order
+        // hold) without `[servo].interpolation`.
+        let servo = controller.servo_targets();
+        let from = if config.servo.interpolation {
+            &previous_ctrl
+        } else {
+            servo
+        };
+        for j in 0..substeps {
+            let s = (j + 1) as f64 / substeps as f64;
+            for (i, act) in robot.actuator.iter().enumerate() {
+                data.ctrl_mut()[*act] = from[i] + s * (servo[i] - from[i]);
+            }
             data.step();
         }
+        previous_ctrl = *servo;
         physics_steps += substeps as u64;
         if data.diverged() {
             return Err(SimError::Diverged { time: data.time() });
@@ -317,7 +332,7 @@ fn run_loop(
         time_shift: controller.pattern().tau() - (data.time() - t0),
         resets: controller.pattern().resets(),
         tau_adjust_failures: controller.pattern().tau_adjust_failures(),
-        max_zmp_error,
+        tracking: tracking.finish(),
         ik_clamps: controller.ik_clamps(),
         physics_steps,
         wall_time_s: wall.elapsed().as_secs_f64(),
