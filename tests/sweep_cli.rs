@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const RUNS_HEADER: &str = "run_id,amplitude,seed,variant,outcome,fall_time,steps_completed,\
-                           time_shift,resets,max_zmp_error,error";
+                           time_shift,resets,ss_zmp_error_median,error";
 const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {

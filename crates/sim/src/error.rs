@@ -52,6 +52,9 @@ pub enum SimError {
     /// The robot model does not have exactly one terrain marker.
     #[error("the robot model must contain the marker {marker} exactly once (found {found})")]
     TerrainMarker { marker: &'static str, found: usize },
+    /// The robot model does not fit the controller (e.g. its soles are not boxes).
+    #[error("robot model: {0}")]
+    RobotModel(String),
     /// MuJoCo gave a negative or out-of-range address for an object of the model.
     #[error("bad model address {0}")]
     ModelAddress(i32),
@@ -111,6 +114,7 @@ impl SimError {
             | SimError::Zmp(_)
             | SimError::Model(_)
             | SimError::Terrain(_)
+            | SimError::RobotModel(_)
             | SimError::TerrainMarker { .. }
             | SimError::ControlPeriod { .. }
             | SimError::LiveView { .. } => 2,

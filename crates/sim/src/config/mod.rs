@@ -46,6 +46,8 @@ pub struct WalkConfig {
     pub swing: SwingConfig,
     pub touchdown: TouchdownConfig,
     pub compliance: ComplianceConfig,
+    pub multibody_correction: MultibodyCorrectionConfig,
+    pub servo: ServoConfig,
     pub whole_body: WholeBodyConfig,
     pub fall: FallConfig,
 }
@@ -268,10 +270,72 @@ impl Default for ComplianceConfig {
     fn default() -> Self {
         ComplianceConfig {
             enabled: true,
-            ankle_damping: 200.0,
-            ankle_return: 0.1,
+            ankle_damping: 1000.0,
+            ankle_return: 0.5,
             ankle_limit: 0.2,
             cop_margin: [0.08, 0.045],
+        }
+    }
+}
+
+/// `[multibody_correction]`: the reference ZMP corrected for the multibody robot.
+///
+/// The cart-table model leaves out the swing leg and the links' motion relative to the CoM, so
+/// the whole-body motion that follows the pattern has another ZMP than the cart's. Before the
+/// walk, the planned motion (the pattern without feedback, footholds and swing feet on flat
+/// ground, the waist solve of every cycle) is computed on the kinematics-only model, and its
+/// multibody ZMP `p_mb` ([`crate::control::multibody`]) compared with the reference. The
+/// reference given to the preview controller becomes `pref - c` with `c <- c + (p_mb - pref)`,
+/// repeated `iterations` times, so that the multibody ZMP of the planned motion lies on `pref`.
+/// This is the second stage of Kajita et al., "Biped walking pattern generation by using
+/// preview control of zero-moment point" (ICRA 2003), done offline on the whole plan instead
+/// of with a second preview controller. The correction is a function of virtual time, so it
+/// follows the jumps of eq. (28); the reference ZMP of eq. (29), of the compliance and of the
+/// reports stays `pref`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MultibodyCorrectionConfig {
+    pub enabled: bool,
+    /// Fixed-point iterations `c <- c + (p_mb - pref)`, [1, 10].
+    pub iterations: usize,
+}
+
+impl Default for MultibodyCorrectionConfig {
+    fn default() -> Self {
+        MultibodyCorrectionConfig {
+            enabled: true,
+            iterations: 3,
+        }
+    }
+}
+
+/// `[servo]`: how the joint targets reach the position servos.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoConfig {
+    /// First-order hold of the servo controls: between two control cycles the controls ramp
+    /// linearly, physics step by physics step, from the last cycle's targets to this cycle's
+    /// (which are the targets for the next cycle's time), as a servo loop running faster than
+    /// the pattern interpolates its references. Without it (zero-order hold) the targets jump
+    /// every 5 ms: with 20000 N m/rad leg servos every jump is a torque impulse, and the
+    /// contact forces (and the measured centre of pressure) ring with the control period.
+    pub interpolation: bool,
+    /// Velocity feed-forward: the servo force `kp (ctrl - q) - kv q'` of the model brakes
+    /// every moving joint by `kv q'`, so a joint that follows a moving target lags it by
+    /// `kv / kp` (15 ms for the legs). With this on, the servos get
+    /// `ctrl = q_ref + (kv / kp) q_ref'` (`q_ref'` the backward difference of the joint targets
+    /// over one cycle): a PD servo on the moving target. Off by default (README, "Walk
+    /// quality"): it halves the servo CoM error on flat ground but does not reduce the
+    /// centre-of-pressure error, and on plates the target jumps of touchdown handling and tau
+    /// adjust become velocity spikes.
+    pub feedforward: bool,
+}
+
+impl Default for ServoConfig {
+    fn default() -> Self {
+        ServoConfig {
+            interpolation: true,
+            feedforward: false,
         }
     }
 }
@@ -465,6 +529,12 @@ impl WalkConfig {
         for m in c.cop_margin {
             in_range("compliance.cop_margin", m, 0.0, 0.2, false)?;
         }
+        count_in_range(
+            "multibody_correction.iterations",
+            self.multibody_correction.iterations,
+            1,
+            10,
+        )?;
         count_in_range(
             "whole_body.com_iterations",
             self.whole_body.com_iterations,

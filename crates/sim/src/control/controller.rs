@@ -7,7 +7,7 @@
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
 //!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
 //!    adjusts virtual time (eq. 24, 28);
-//! 3. the footstep plan ([`crate::control::gait`]) evaluated at the new virtual time gives the stance
+//! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
 //!    whole-body CoM on it (solved on a scratch copy of the model's kinematics);
 //! 4. closed-form leg inverse kinematics turns waist and sole poses into joint targets for the
@@ -20,15 +20,16 @@
 
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use zmp_core::{BipedPattern, PreviewGains, ReferenceTrack};
+use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 
 use crate::config::WalkConfig;
 use crate::control::compliance::FootCompliance;
 use crate::control::gait::{GaitPlan, Phase};
-use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
+use crate::control::multibody::MultibodyZmp;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
+use crate::control::swing::{swing_height, swing_horizontal};
 use crate::SimError;
 
 /// What one cycle decided, for logs and summaries.
@@ -52,6 +53,13 @@ pub struct CycleReport {
     pub footholds: [[f64; 3]; 2],
     /// A reset happened this cycle (with its tau jump).
     pub reset: Option<zmp_core::Reset>,
+    /// Whole-body CoM `[x, y]` of the commanded configuration (kinematics-only model): what
+    /// the waist solve achieved for `com_ref`.
+    pub com_cmd: [f64; 2],
+    /// Multibody ZMP `[x, y]` of the commanded whole-body motion at this cycle's sample
+    /// ([`crate::multibody`], from the commanded configurations of the last, this and the next
+    /// sample); `None` for the first two cycles.
+    pub zmp_model: Option<[f64; 2]>,
 }
 
 /// Per-foot touchdown state.
@@ -90,7 +98,13 @@ pub struct WalkController {
     last_swing: Option<(usize, Side)>,
     /// Joint targets in [`crate::world::robot::JOINT_NAMES`] order.
     targets: [f64; 30],
+    /// Joint targets of the last cycle.
+    last_targets: [f64; 30],
+    /// What the servos get: `targets` with the velocity feed-forward.
+    servo_targets: [f64; 30],
     ik_clamps: usize,
+    /// ZMP of the commanded whole-body motion (diagnostic).
+    model_zmp: MultibodyZmp,
 }
 
 impl WalkController {
@@ -124,7 +138,8 @@ impl WalkController {
         }
         let mut scratch = Data::new(model);
         scratch.qpos_mut().copy_from_slice(data.qpos());
-        Ok(WalkController {
+        let correction = config.multibody_correction;
+        let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
             waist_height,
             feet: [FootState {
@@ -138,14 +153,73 @@ impl WalkController {
             zmp_filtered: None,
             last_swing: None,
             targets,
+            last_targets: targets,
+            servo_targets: targets,
             ik_clamps: 0,
+            model_zmp: MultibodyZmp::new(model, dt),
             config,
             robot,
             legs: LegGeometry::default(),
             plan,
             pattern,
             scratch,
-        })
+        };
+        if correction.enabled {
+            controller.correct_reference(correction.iterations, [com[0], com[1]])?;
+        }
+        Ok(controller)
+    }
+
+    /// The multibody correction of the reference ZMP (see
+    /// [`crate::config::MultibodyCorrectionConfig`]): replaces the pattern by one whose preview
+    /// tracks are `pref - c`. Runs before the walk (allocates); leaves the controller's state
+    /// as it was.
+    fn correct_reference(&mut self, iterations: usize, com: [f64; 2]) -> Result<(), SimError> {
+        let dt = self.config.preview.dt;
+        let gains = PreviewGains::new(&self.config.preview)?;
+        let original: [Vec<f64>; 2] = [0, 1].map(|a| self.pattern.tracks()[a].samples().to_vec());
+        let samples = ((self.plan.end_time() + 2.0) / dt).ceil() as usize;
+        let samples = samples.min(original[0].len());
+        let mut correction = [vec![0.0; original[0].len()], vec![0.0; original[1].len()]];
+        let saved = (self.targets, self.waist_offset);
+        let dry_aux = AuxConfig {
+            tau_adjust: None,
+            ..self.config.aux()
+        };
+        let mut tracks = self.pattern.tracks().clone();
+        for _ in 0..iterations {
+            let mut pattern = BipedPattern::new(gains.clone(), tracks.clone(), com, dry_aux)?;
+            self.model_zmp.clear();
+            for k in 0..samples {
+                let out = pattern.step([0.0; 2]);
+                let footholds =
+                    planned_soles(&self.plan, pattern.tau(), self.config.swing.clearance);
+                let com_ref = [out.next[0].x, out.next[1].x];
+                self.solve_whole_body(com_ref, self.waist_height, &footholds, &[[0.0; 2]; 2])?;
+                // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).
+                if let (Some(z), true) = (self.model_zmp.push(self.scratch.xipos(), 0.0), k >= 1) {
+                    for axis in 0..2 {
+                        correction[axis][k] += z[axis] - original[axis][k];
+                    }
+                }
+            }
+            let next = [0, 1].map(|a| {
+                let v: Vec<f64> = original[a]
+                    .iter()
+                    .zip(&correction[a])
+                    .map(|(p, c)| p - c)
+                    .collect();
+                ReferenceTrack::from_samples(dt, v)
+            });
+            let [x, y] = next;
+            tracks = [x?, y?];
+        }
+        self.pattern = BipedPattern::new(gains, tracks, com, self.config.aux())?;
+        self.model_zmp.clear();
+        (self.targets, self.waist_offset) = saved;
+        self.last_targets = self.targets;
+        self.ik_clamps = 0;
+        Ok(())
     }
 
     /// The footstep plan.
@@ -158,9 +232,15 @@ impl WalkController {
         &self.pattern
     }
 
-    /// Joint targets for the servos, in [`crate::world::robot::JOINT_NAMES`] order.
+    /// Joint targets (the commanded posture), in [`crate::world::robot::JOINT_NAMES`] order.
     pub fn targets(&self) -> &[f64; 30] {
         &self.targets
+    }
+
+    /// Controls for the position servos, in [`crate::world::robot::JOINT_NAMES`] order: the joint
+    /// targets with the velocity feed-forward ([`crate::config::ServoConfig`]).
+    pub fn servo_targets(&self) -> &[f64; 30] {
+        &self.servo_targets
     }
 
     /// Number of IK targets clamped to reach or to joint limits so far.
@@ -235,16 +315,18 @@ impl WalkController {
         let gains = &self.config.compliance;
         if gains.enabled {
             let margin = gains.cop_margin;
-            // Desired pressure: under the reference ZMP on a single stance foot (kept inside
-            // the sole), at the sole centres in double support.
-            let mut cop_ref = [[0.0; 2]; 2];
-            if let Phase::Single { swing, .. } = phase {
-                let stance = swing.other().index();
-                cop_ref[stance] = [
-                    (next_pref.0 - footholds[stance][0]).clamp(-margin[0], margin[0]),
-                    (next_pref.1 - footholds[stance][1]).clamp(-margin[1], margin[1]),
-                ];
-            }
+            // Desired pressure of each foot: the point of its sole (within `cop_margin` of the
+            // centre) nearest the commanded ZMP pref + paux. On a single stance foot that is
+            // the commanded ZMP itself (kept inside the sole); in double support each foot's
+            // pressure goes to its side towards the commanded ZMP between the feet, so that
+            // the stance foot of the next single support already has its reference.
+            let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
+            let cop_ref = [0, 1].map(|foot| {
+                [
+                    (want[0] - footholds[foot][0]).clamp(-margin[0], margin[0]),
+                    (want[1] - footholds[foot][1]).clamp(-margin[1], margin[1]),
+                ]
+            });
             self.compliance
                 .update(gains, self.config.preview.dt, m, cop_ref);
             tilts = [0, 1].map(|foot| self.compliance.tilt(foot));
@@ -257,8 +339,20 @@ impl WalkController {
                 footholds[0][2] + w * (footholds[1][2] - footholds[0][2])
             }
         };
-        self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        let com_cmd =
+            self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        let zmp_model = self.model_zmp.push(self.scratch.xipos(), support_z);
         self.last_footholds = footholds;
+        let dt = self.config.preview.dt;
+        for i in 0..self.targets.len() {
+            let lead = if self.config.servo.feedforward {
+                self.robot.servo_lag[i] * (self.targets[i] - self.last_targets[i]) / dt
+            } else {
+                0.0
+            };
+            self.servo_targets[i] = self.targets[i] + lead;
+        }
+        self.last_targets = self.targets;
         Ok(CycleReport {
             tau: out.tau,
             tau_next,
@@ -269,6 +363,8 @@ impl WalkController {
             com_ref,
             footholds,
             reset: out.reset,
+            com_cmd,
+            zmp_model,
         })
     }
 
@@ -340,8 +436,9 @@ impl WalkController {
                             foot.landed = true;
                             foot.ground_z = contact_z;
                         } else {
-                            foot.search_z = (foot.search_z - cfg.touchdown.search_speed * dt)
-                                .max(-cfg.touchdown.search_depth);
+                            foot.search_z =
+                                (foot.search_z - cfg.touchdown.search_speed * dt)
+                                    .max(-cfg.touchdown.search_depth);
                             foot.ground_z = foot.search_z;
                         }
                     } else if !cfg.touchdown.enabled {
@@ -356,19 +453,21 @@ impl WalkController {
     }
 
     /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
-    /// waist height `waist_z`, and the leg joint targets for the sole targets.
+    /// waist height `waist_z`, and the leg joint targets for the sole targets. Returns the
+    /// whole-body CoM `[x, y]` of the final configuration, which stays in the scratch model.
     fn solve_whole_body(
         &mut self,
         com_ref: [f64; 2],
         waist_z: f64,
         footholds: &[[f64; 3]; 2],
         tilts: &[[f64; 2]; 2],
-    ) -> Result<(), SimError> {
+    ) -> Result<[f64; 2], SimError> {
         let iterations = self.config.whole_body.com_iterations;
         let mut waist = [
             com_ref[0] + self.waist_offset[0],
             com_ref[1] + self.waist_offset[1],
         ];
+        let mut achieved = com_ref;
         for iteration in 0..=iterations {
             let pose = Isometry3::from_parts(
                 Translation3::new(waist[0], waist[1], waist_z),
@@ -384,20 +483,22 @@ impl WalkController {
                         * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
-                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)?;
+                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)
+                    ?;
                 clamped |= ik.clamped;
                 self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
+            let com = self.scratch_com(&pose);
+            achieved = [com[0], com[1]];
             if iteration == iterations {
                 self.ik_clamps += usize::from(clamped);
                 break;
             }
-            let com = self.scratch_com(&pose);
             waist[0] += com_ref[0] - com[0];
             waist[1] += com_ref[1] - com[1];
         }
         self.waist_offset = [waist[0] - com_ref[0], waist[1] - com_ref[1]];
-        Ok(())
+        Ok(achieved)
     }
 
     /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets.
@@ -418,6 +519,29 @@ impl WalkController {
         self.scratch.kinematics_and_com();
         self.scratch.subtree_com()[self.robot.waist_body]
     }
+}
+
+/// Sole-centre targets `[right, left]` of the plan at virtual time `tau` on flat ground (what
+/// [`WalkController::foot_targets`] commands when every touchdown happens as planned).
+fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> [[f64; 3]; 2] {
+    let phase = plan.phase(tau);
+    let done = phase.steps_done();
+    [Side::Right, Side::Left].map(|side| match phase {
+        Phase::Single { step, swing, s } if swing == side => {
+            let from = plan.foothold(side, step - 1);
+            let to = plan.foothold(side, step);
+            let h = swing_horizontal(s);
+            [
+                from.x + (to.x - from.x) * h,
+                from.y + (to.y - from.y) * h,
+                swing_height(s, 0.0, clearance, 0.0),
+            ]
+        }
+        _ => {
+            let hold = plan.foothold(side, done);
+            [hold.x, hold.y, 0.0]
+        }
+    })
 }
 
 /// Fraction of the support on the left foot implied by the reference ZMP's lateral position

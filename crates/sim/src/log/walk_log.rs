@@ -10,7 +10,7 @@
 //!   [`file::to_toml`]);
 //! - `outcome`, at the end: `outcome` (`walked`, `fell`, `interrupted` or `error`) and, for a
 //!   run that ended, `steps_completed`, `sim_time_s`, `time_shift_s`, `resets`,
-//!   `max_zmp_error_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall; `error`
+//!   `ss_zmp_error_median_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall; `error`
 //!   (the message) for a run that failed.
 //!
 //! `/events` starts with the settings in words and ends with the outcome in words.
@@ -108,14 +108,15 @@ impl WalkLog {
                 put("sim_time_s", r.sim_time.to_string());
                 put("time_shift_s", r.time_shift.to_string());
                 put("resets", r.resets.to_string());
-                put("max_zmp_error_m", r.max_zmp_error.to_string());
+                if let Some(e) = r.tracking.ss_zmp_error_median {
+                    put("ss_zmp_error_median_m", e.to_string());
+                }
                 put("ik_clamps", r.ik_clamps.to_string());
                 let steps = format!("{} of {} steps", r.steps_completed, self.steps);
                 let summary = match r.outcome {
                     Outcome::Walked => format!(
-                        "{steps}, sim time {:.3} s, time shift {:+.3} s, {} resets, max ZMP \
-                         error {:.3} m",
-                        r.sim_time, r.time_shift, r.resets, r.max_zmp_error
+                        "{steps}, sim time {:.3} s, time shift {:+.3} s, {} resets",
+                        r.sim_time, r.time_shift, r.resets
                     ),
                     Outcome::Fell { time, reason } => {
                         put("fall_time_s", time.to_string());

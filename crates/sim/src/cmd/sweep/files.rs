@@ -220,10 +220,14 @@ impl Row {
                     Outcome::Fell { time, .. } => (RowOutcome::Fell, "fell", time.to_string()),
                     _ => (RowOutcome::Walked, "walked", String::new()),
                 };
+                let median = r
+                    .tracking
+                    .ss_zmp_error_median
+                    .map_or(String::new(), |v| v.to_string());
                 let _ = write!(
                     line,
-                    "{name},{fall_time},{},{},{},{},",
-                    r.steps_completed, r.time_shift, r.resets, r.max_zmp_error
+                    "{name},{fall_time},{},{},{},{median},",
+                    r.steps_completed, r.time_shift, r.resets
                 );
                 outcome
             }
