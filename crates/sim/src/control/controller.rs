@@ -25,11 +25,11 @@ use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 use crate::config::WalkConfig;
 use crate::control::compliance::FootCompliance;
 use crate::control::gait::{GaitPlan, Phase};
-use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
 use crate::control::multibody::MultibodyZmp;
+use crate::control::swing::{swing_height, swing_horizontal};
+use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
-use crate::control::swing::{swing_height, swing_horizontal};
 use crate::SimError;
 
 /// What one cycle decided, for logs and summaries.
@@ -436,9 +436,8 @@ impl WalkController {
                             foot.landed = true;
                             foot.ground_z = contact_z;
                         } else {
-                            foot.search_z =
-                                (foot.search_z - cfg.touchdown.search_speed * dt)
-                                    .max(-cfg.touchdown.search_depth);
+                            foot.search_z = (foot.search_z - cfg.touchdown.search_speed * dt)
+                                .max(-cfg.touchdown.search_depth);
                             foot.ground_z = foot.search_z;
                         }
                     } else if !cfg.touchdown.enabled {
@@ -483,8 +482,7 @@ impl WalkController {
                         * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
-                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)
-                    ?;
+                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)?;
                 clamped |= ik.clamped;
                 self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
