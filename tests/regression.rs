@@ -3,7 +3,9 @@
 //! (outcome and completed steps). Every changed case is named in the failure.
 //!
 //! Cases: flat ground with the three variants, and random plates of +-30 mm with seeds 0..20
-//! and the three variants (63 walks, run on two threads).
+//! and the three variants (63 walks of 10 steps); long walks: 50 steps on flat ground with the
+//! three variants, and 30 steps on the plates of seeds 0..3 with and without tau adjust (a slow
+//! divergence of the closed loop shows only in long walks). All run on two threads.
 //!
 //! After an intended change of the controller, regenerate the file with
 //! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
@@ -17,7 +19,7 @@ use clap::Parser;
 use sim::cmd::cli::Cli;
 use sim::run::walk::{run, NoObserver};
 
-const HEADER: &str = "terrain,seed,amplitude,variant,outcome,steps_completed";
+const HEADER: &str = "terrain,seed,amplitude,variant,steps,outcome,steps_completed";
 const AMPLITUDE: &str = "0.03";
 const SEEDS: std::ops::Range<u64> = 0..20;
 const VARIANTS: [(&str, &[&str]); 3] = [
@@ -25,6 +27,11 @@ const VARIANTS: [(&str, &[&str]); 3] = [
     ("no-tau", &["--no-tau-adjust"]),
     ("open-loop", &["--no-feedback"]),
 ];
+/// Steps of the long walk on flat ground.
+const LONG_FLAT: usize = 50;
+/// Steps and seeds of the long walks on plates.
+const LONG_PLATES: usize = 30;
+const LONG_SEEDS: std::ops::Range<u64> = 0..3;
 /// Worker threads (CI has two cores).
 const THREADS: usize = 2;
 
@@ -35,26 +42,28 @@ struct Case {
     seed: u64,
     amplitude: &'static str,
     variant: &'static str,
+    steps: usize,
 }
 
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{},{},{},{}",
-            self.terrain, self.seed, self.amplitude, self.variant
+            "{},{},{},{},{}",
+            self.terrain, self.seed, self.amplitude, self.variant, self.steps
         )
     }
 
     fn describe(&self) -> String {
         format!(
-            "terrain {} seed {} amplitude {} variant {}",
-            self.terrain, self.seed, self.amplitude, self.variant
+            "terrain {} seed {} amplitude {} variant {} steps {}",
+            self.terrain, self.seed, self.amplitude, self.variant, self.steps
         )
     }
 
     /// Walks this case; returns (outcome, steps completed).
     fn run(&self) -> (String, usize) {
         let seed = self.seed.to_string();
+        let steps = self.steps.to_string();
         let mut args = vec![
             "sim",
             "--terrain",
@@ -63,6 +72,8 @@ impl Case {
             &seed,
             "--amplitude",
             self.amplitude,
+            "--steps",
+            &steps,
         ];
         let flags = VARIANTS.iter().find(|(v, _)| *v == self.variant).unwrap().1;
         args.extend_from_slice(flags);
@@ -83,6 +94,7 @@ fn cases() -> Vec<Case> {
             seed: 0,
             amplitude: "0",
             variant,
+            steps: 10,
         });
     }
     for seed in SEEDS {
@@ -92,6 +104,27 @@ fn cases() -> Vec<Case> {
                 seed,
                 amplitude: AMPLITUDE,
                 variant,
+                steps: 10,
+            });
+        }
+    }
+    for (variant, _) in VARIANTS {
+        cases.push(Case {
+            terrain: "flat",
+            seed: 0,
+            amplitude: "0",
+            variant,
+            steps: LONG_FLAT,
+        });
+    }
+    for seed in LONG_SEEDS {
+        for (variant, _) in &VARIANTS[..2] {
+            cases.push(Case {
+                terrain: "random",
+                seed,
+                amplitude: AMPLITUDE,
+                variant,
+                steps: LONG_PLATES,
             });
         }
     }
@@ -126,7 +159,7 @@ fn run_all(cases: &[Case]) -> Vec<(String, usize)> {
 
 fn write_expected(cases: &[Case], results: &[(String, usize)]) {
     let mut text = String::from(
-        "# Expected walk outcomes of tests/regression.rs (default 10-step plan).\n\
+        "# Expected walk outcomes of tests/regression.rs.\n\
          # Regenerate after an intended controller change with\n\
          #   UPDATE_EXPECTED=1 cargo test --release -p sim --test regression\n",
     );
@@ -151,11 +184,11 @@ fn read_expected() -> BTreeMap<String, (String, usize)> {
     lines
         .map(|line| {
             let fields: Vec<&str> = line.split(',').collect();
-            assert_eq!(fields.len(), 6, "bad line in expected.csv: {line}");
-            let steps = fields[5]
+            assert_eq!(fields.len(), 7, "bad line in expected.csv: {line}");
+            let steps = fields[6]
                 .parse()
                 .unwrap_or_else(|e| panic!("bad steps in {line}: {e}"));
-            (fields[..4].join(","), (fields[4].to_owned(), steps))
+            (fields[..5].join(","), (fields[5].to_owned(), steps))
         })
         .collect()
 }
