@@ -270,7 +270,7 @@ fn leg_geometry_follows_the_contract() {
 /// from its start and fails if any contact with the ground (world geoms) is not a sole's.
 fn stand(model: &Model, seconds: f64) -> (Data, f64) {
     let mut data = half_sitting(model);
-    let soles = SOLE_GEOMS.map(|n| id(model, ObjType::Geom, n));
+    let soles = [SOLE_GEOMS.right, SOLE_GEOMS.left].map(|n| id(model, ObjType::Geom, n));
     let start = [data.qpos()[0], data.qpos()[1], data.qpos()[2]];
     let is_ground = |g: usize| model.geom_bodyid()[g] == 0;
     let mut drift: f64 = 0.0;
@@ -311,7 +311,7 @@ fn stands_5_s_in_half_sitting_on_flat_ground() {
         assert!(error.abs() < 0.01, "{name} off by {error} rad");
     }
     // Both soles carry the robot.
-    let feet = SOLE_GEOMS.map(|n| id(&model, ObjType::Geom, n));
+    let feet = [SOLE_GEOMS.right, SOLE_GEOMS.left].map(|n| id(&model, ObjType::Geom, n));
     let load = |g: usize| -> f64 {
         data.contacts()
             .filter(|c| c.geom1 == g || c.geom2 == g)

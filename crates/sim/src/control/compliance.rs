@@ -18,6 +18,7 @@
 
 use crate::config::ComplianceConfig;
 use crate::world::sensing::Measurement;
+use crate::world::side::{Feet, Side};
 
 /// Below this vertical force [N] a foot does not count as in contact.
 const CONTACT_FORCE: f64 = 30.0;
@@ -25,8 +26,8 @@ const CONTACT_FORCE: f64 = 30.0;
 /// State of the foot compliance.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FootCompliance {
-    /// `[pitch, roll]` correction of each foot `[right, left]` [rad].
-    angles: [[f64; 2]; 2],
+    /// `[pitch, roll]` correction of each foot [rad].
+    angles: Feet<[f64; 2]>,
 }
 
 impl FootCompliance {
@@ -37,9 +38,9 @@ impl FootCompliance {
         gains: &ComplianceConfig,
         dt: f64,
         m: &Measurement,
-        cop_ref: [[f64; 2]; 2],
+        cop_ref: Feet<[f64; 2]>,
     ) {
-        for (foot, a) in self.angles.iter_mut().enumerate() {
+        for (foot, a) in self.angles.iter_mut() {
             let fz = m.foot_fz[foot];
             let (err_pitch, err_roll) = match m.foot_cop[foot] {
                 Some(cop) if fz > CONTACT_FORCE => {
@@ -60,8 +61,8 @@ impl FootCompliance {
         }
     }
 
-    /// `[pitch, roll]` tilt of the sole target of `foot` (0 right, 1 left) [rad].
-    pub fn tilt(&self, foot: usize) -> [f64; 2] {
+    /// `[pitch, roll]` tilt of the sole target of `foot` [rad].
+    pub fn tilt(&self, foot: Side) -> [f64; 2] {
         self.angles[foot]
     }
 }
@@ -72,8 +73,14 @@ mod tests {
 
     fn measurement(fz: [f64; 2], cop: [[f64; 2]; 2]) -> Measurement {
         Measurement {
-            foot_fz: fz,
-            foot_cop: [Some(cop[0]), Some(cop[1])],
+            foot_fz: Feet {
+                right: fz[0],
+                left: fz[1],
+            },
+            foot_cop: Feet {
+                right: Some(cop[0]),
+                left: Some(cop[1]),
+            },
             ..Default::default()
         }
     }
@@ -83,11 +90,11 @@ mod tests {
         let mut c = FootCompliance::default();
         let m = measurement([0.0, 500.0], [[0.0; 2], [0.1, 0.0]]);
         for _ in 0..10 {
-            c.update(&ComplianceConfig::default(), 0.005, &m, [[0.0; 2]; 2]);
+            c.update(&ComplianceConfig::default(), 0.005, &m, Feet::default());
         }
         // Negative pitch about +y raises the toe, which moves the pressure back.
-        assert!(c.tilt(1)[0] < 0.0);
-        assert_eq!(c.tilt(0), [0.0, 0.0]);
+        assert!(c.tilt(Side::Left)[0] < 0.0);
+        assert_eq!(c.tilt(Side::Right), [0.0, 0.0]);
     }
 
     #[test]
@@ -95,12 +102,12 @@ mod tests {
         let gains = ComplianceConfig::default();
         let mut c = FootCompliance::default();
         let loaded = measurement([300.0, 300.0], [[0.1, 0.05]; 2]);
-        c.update(&gains, 0.005, &loaded, [[0.0; 2]; 2]);
-        let before = c.tilt(0)[0].abs();
+        c.update(&gains, 0.005, &loaded, Feet::default());
+        let before = c.tilt(Side::Right)[0].abs();
         let free = measurement([0.0, 0.0], [[0.0; 2]; 2]);
         for _ in 0..400 {
-            c.update(&gains, 0.005, &free, [[0.0; 2]; 2]);
+            c.update(&gains, 0.005, &free, Feet::default());
         }
-        assert!(before > 0.0 && c.tilt(0)[0].abs() < 0.05 * before);
+        assert!(before > 0.0 && c.tilt(Side::Right)[0].abs() < 0.05 * before);
     }
 }

@@ -27,9 +27,10 @@ use crate::control::compliance::FootCompliance;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::swing::{swing_height, swing_horizontal};
-use crate::world::kinematics::{leg_ik_limited, LegGeometry, Side};
+use crate::world::kinematics::{leg_ik_limited, LegGeometry};
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
+use crate::world::side::{Feet, Side};
 use crate::SimError;
 
 /// What one cycle decided, for logs and summaries.
@@ -50,7 +51,7 @@ pub struct CycleReport {
     /// Pattern CoM `[x, y]` commanded for the next cycle.
     pub com_ref: [f64; 2],
     /// Sole-centre targets `[right, left]`.
-    pub footholds: [[f64; 3]; 2],
+    pub footholds: Feet<[f64; 3]>,
     /// A reset happened this cycle (with its tau jump).
     pub reset: Option<zmp_core::Reset>,
     /// Whole-body CoM `[x, y]` of the commanded configuration (kinematics-only model): what
@@ -86,12 +87,12 @@ pub struct WalkController {
     waist_offset: [f64; 2],
     /// Waist height above the support in half-sitting.
     waist_height: f64,
-    feet: [FootState; 2],
+    feet: Feet<FootState>,
     compliance: FootCompliance,
     /// Sole targets of the last cycle.
-    last_footholds: [[f64; 3]; 2],
+    last_footholds: Feet<[f64; 3]>,
     /// Offset of the commanded soles from the plan after a jump of virtual time.
-    foot_offset: [[f64; 3]; 2],
+    foot_offset: Feet<[f64; 3]>,
     /// Low-pass filtered measured ZMP (plan frame).
     zmp_filtered: Option<[f64; 2]>,
     /// Swing count of the last cycle's phase, to detect lift-off.
@@ -126,9 +127,9 @@ impl WalkController {
         let pattern = BipedPattern::new(gains, [track_x, track_y], [com[0], com[1]], config.aux())?;
         let waist = data.xpos()[robot.waist_body];
         let soles = robot.sole_site.map(|s| data.site_xpos()[s]);
-        let waist_height = waist[2] - 0.5 * (soles[0][2] + soles[1][2]);
+        let waist_height = waist[2] - 0.5 * (soles.right[2] + soles.left[2]);
         let mut targets = robot.half_sitting;
-        for side in [Side::Right, Side::Left] {
+        for side in Side::BOTH {
             for (t, adr) in targets[RobotIndex::leg_joints(side)]
                 .iter_mut()
                 .zip(&robot.joint_qpos[RobotIndex::leg_joints(side)])
@@ -142,14 +143,14 @@ impl WalkController {
         let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
             waist_height,
-            feet: [FootState {
+            feet: Feet::from_fn(|_| FootState {
                 ground_z: 0.0,
                 landed: true,
                 search_z: 0.0,
-            }; 2],
+            }),
             compliance: FootCompliance::default(),
             last_footholds: robot.sole_site.map(|s| data.site_xpos()[s]),
-            foot_offset: [[0.0; 3]; 2],
+            foot_offset: Feet::default(),
             zmp_filtered: None,
             last_swing: None,
             targets,
@@ -195,7 +196,7 @@ impl WalkController {
                 let footholds =
                     planned_soles(&self.plan, pattern.tau(), self.config.swing.clearance);
                 let com_ref = [out.next[0].x, out.next[1].x];
-                self.solve_whole_body(com_ref, self.waist_height, &footholds, &[[0.0; 2]; 2])?;
+                self.solve_whole_body(com_ref, self.waist_height, &footholds, &Feet::default())?;
                 // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).
                 if let (Some(z), true) = (self.model_zmp.push(self.scratch.xipos(), 0.0), k >= 1) {
                     for axis in 0..2 {
@@ -292,26 +293,22 @@ impl WalkController {
         // A jump of virtual time moves the planned feet at once; the commanded feet instead
         // take up the difference smoothly.
         if out.reset.is_some_and(|r| r.root_found) {
-            for (offset, (last, hold)) in self
-                .foot_offset
-                .iter_mut()
-                .zip(self.last_footholds.iter().zip(&footholds))
-            {
+            for (side, offset) in self.foot_offset.iter_mut() {
                 for axis in 0..3 {
-                    offset[axis] = last[axis] - hold[axis];
+                    offset[axis] = self.last_footholds[side][axis] - footholds[side][axis];
                 }
             }
         }
         let decay = (-self.config.preview.dt / self.config.tau_adjust.feet_rejoin).exp();
-        for (offset, hold) in self.foot_offset.iter_mut().zip(footholds.iter_mut()) {
+        for (side, offset) in self.foot_offset.iter_mut() {
             for axis in 0..3 {
-                hold[axis] += offset[axis];
+                footholds[side][axis] += offset[axis];
                 offset[axis] *= decay;
             }
         }
         let com_ref = [out.next[0].x, out.next[1].x];
         let next_pref = self.plan.reference_zmp(tau_next);
-        let mut tilts = [[0.0; 2]; 2];
+        let mut tilts = Feet::<[f64; 2]>::default();
         let gains = &self.config.compliance;
         if gains.enabled {
             let margin = gains.cop_margin;
@@ -321,7 +318,7 @@ impl WalkController {
             // pressure goes to its side towards the commanded ZMP between the feet, so that
             // the stance foot of the next single support already has its reference.
             let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
-            let cop_ref = [0, 1].map(|foot| {
+            let cop_ref = Feet::from_fn(|foot| {
                 [
                     (want[0] - footholds[foot][0]).clamp(-margin[0], margin[0]),
                     (want[1] - footholds[foot][1]).clamp(-margin[1], margin[1]),
@@ -329,14 +326,14 @@ impl WalkController {
             });
             self.compliance
                 .update(gains, self.config.preview.dt, m, cop_ref);
-            tilts = [0, 1].map(|foot| self.compliance.tilt(foot));
+            tilts = Feet::from_fn(|foot| self.compliance.tilt(foot));
         }
         let support_z = match phase {
             // Only the stance foot's ground counts while the other foot swings.
-            Phase::Single { swing, .. } => self.feet[swing.other().index()].ground_z,
+            Phase::Single { swing, .. } => self.feet[swing.other()].ground_z,
             Phase::Double { .. } => {
                 let w = left_support_weight(next_pref.1, &footholds);
-                footholds[0][2] + w * (footholds[1][2] - footholds[0][2])
+                footholds.right[2] + w * (footholds.left[2] - footholds.right[2])
             }
         };
         let com_cmd =
@@ -373,9 +370,9 @@ impl WalkController {
     /// taken relative to the feet that carry the load and put back on their planned footholds.
     fn zmp_in_plan(&self, m: &Measurement) -> Option<[f64; 2]> {
         let p = m.zmp?;
-        let total = m.foot_fz[0] + m.foot_fz[1];
+        let total = m.foot_fz.sum();
         let mut out = p;
-        for foot in 0..2 {
+        for foot in Side::BOTH {
             let w = m.foot_fz[foot] / total;
             for (axis, o) in out.iter_mut().enumerate() {
                 *o += w * (self.last_footholds[foot][axis] - m.sole_xy[foot][axis]);
@@ -384,9 +381,8 @@ impl WalkController {
         Some(out)
     }
 
-    /// Sole-centre targets `[right, left]` at the phase of virtual time, with touchdown
-    /// handling.
-    fn foot_targets(&mut self, phase: Phase, m: &Measurement) -> [[f64; 3]; 2] {
+    /// Sole-centre targets at the phase of virtual time, with touchdown handling.
+    fn foot_targets(&mut self, phase: Phase, m: &Measurement) -> Feet<[f64; 3]> {
         let dt = self.config.preview.dt;
         let swing = match phase {
             Phase::Single { step, swing, s } => Some((step, swing, s)),
@@ -395,16 +391,16 @@ impl WalkController {
         // Lift-off of a new swing.
         if let Some((step, side, _)) = swing {
             if self.last_swing != Some((step, side)) {
-                let foot = &mut self.feet[side.index()];
+                let foot = &mut self.feet[side];
                 foot.landed = false;
                 foot.search_z = 0.0;
             }
         }
         self.last_swing = swing.map(|(step, side, _)| (step, side));
         let done = phase.steps_done();
-        let mut out = [[0.0; 3]; 2];
-        for side in [Side::Right, Side::Left] {
-            let i = side.index();
+        let mut out = Feet::<[f64; 3]>::default();
+        for side in Side::BOTH {
+            let i = side;
             let cfg = &self.config;
             let foot = &mut self.feet[i];
             let touching = m.foot_fz[i] > cfg.touchdown.force;
@@ -458,8 +454,8 @@ impl WalkController {
         &mut self,
         com_ref: [f64; 2],
         waist_z: f64,
-        footholds: &[[f64; 3]; 2],
-        tilts: &[[f64; 2]; 2],
+        footholds: &Feet<[f64; 3]>,
+        tilts: &Feet<[f64; 2]>,
     ) -> Result<[f64; 2], SimError> {
         let iterations = self.config.whole_body.com_iterations;
         let mut waist = [
@@ -473,9 +469,9 @@ impl WalkController {
                 UnitQuaternion::identity(),
             );
             let mut clamped = false;
-            for side in [Side::Right, Side::Left] {
-                let f = footholds[side.index()];
-                let [pitch, roll] = tilts[side.index()];
+            for side in Side::BOTH {
+                let f = footholds[side];
+                let [pitch, roll] = tilts[side];
                 let sole = Isometry3::from_parts(
                     Translation3::new(f[0], f[1], f[2]),
                     UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
@@ -519,12 +515,12 @@ impl WalkController {
     }
 }
 
-/// Sole-centre targets `[right, left]` of the plan at virtual time `tau` on flat ground (what
+/// Sole-centre targets of the plan at virtual time `tau` on flat ground (what
 /// [`WalkController::foot_targets`] commands when every touchdown happens as planned).
-fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> [[f64; 3]; 2] {
+fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> Feet<[f64; 3]> {
     let phase = plan.phase(tau);
     let done = phase.steps_done();
-    [Side::Right, Side::Left].map(|side| match phase {
+    Feet::from_fn(|side| match phase {
         Phase::Single { step, swing, s } if swing == side => {
             let from = plan.foothold(side, step - 1);
             let to = plan.foothold(side, step);
@@ -544,11 +540,11 @@ fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> [[f64; 3]; 2] {
 
 /// Fraction of the support on the left foot implied by the reference ZMP's lateral position
 /// `pref_y` between the feet.
-fn left_support_weight(pref_y: f64, footholds: &[[f64; 3]; 2]) -> f64 {
-    let span = footholds[1][1] - footholds[0][1];
+fn left_support_weight(pref_y: f64, footholds: &Feet<[f64; 3]>) -> f64 {
+    let span = footholds.left[1] - footholds.right[1];
     if span.abs() < 1e-6 {
         0.5
     } else {
-        ((pref_y - footholds[0][1]) / span).clamp(0.0, 1.0)
+        ((pref_y - footholds.right[1]) / span).clamp(0.0, 1.0)
     }
 }

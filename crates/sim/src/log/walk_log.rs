@@ -33,6 +33,7 @@ use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkR
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
 use crate::world::sensing::{measure, Measurement};
+use crate::world::side::{Feet, Side};
 use crate::SimError;
 
 /// Logs a walk through a [`RunLogger`].
@@ -43,7 +44,7 @@ pub struct WalkLog {
     logger: RunLogger,
     robot: RobotIndex,
     /// Half sizes of the sole box geoms `[right, left]`.
-    sole_half: [[f64; 3]; 2],
+    sole_half: Feet<[f64; 3]>,
     /// The first `/events` entry, logged with the first cycle (so that a live viewer, which
     /// the walk waits for, gets it too).
     start: Option<LogEvent>,
@@ -164,7 +165,7 @@ impl WalkLog {
         self.last_zmp = Some(zmp);
         let mut corners = [[0.0; 2]; SUPPORT_POLYGON_MAX];
         let mut n = 0;
-        for foot in 0..2 {
+        for foot in Side::BOTH {
             // A foot is in contact when it carries load (as the measurement defines it).
             if m.foot_ground_z[foot].is_none() {
                 continue;
@@ -190,7 +191,7 @@ impl WalkLog {
             roll: -m.lean[1],
             pitch_rate: m.lean_rate[0],
             roll_rate: -m.lean_rate[1],
-            foot_fz: m.foot_fz,
+            foot_fz: [m.foot_fz.right, m.foot_fz.left],
             support_polygon,
             support_polygon_len,
             ..StateRecord::default()
@@ -207,7 +208,7 @@ impl WalkLog {
             s.uaux = rep.uaux;
             s.phase = rep.phase.code();
             s.resets = u32::try_from(r.resets).unwrap_or(u32::MAX);
-            s.footholds = rep.footholds;
+            s.footholds = [rep.footholds.right, rep.footholds.left];
         }
         s
     }

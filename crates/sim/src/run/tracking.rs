@@ -37,6 +37,7 @@ use crate::control::gait::Phase;
 use crate::control::multibody::MultibodyZmp;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
+use crate::world::side::{Feet, Side};
 use crate::SimError;
 
 /// Share of the vertical force on one foot above which a cycle is single support.
@@ -98,7 +99,7 @@ struct Commanded {
     paux: [f64; 2],
     com_ref: [f64; 2],
     com_cmd: [f64; 2],
-    footholds: [[f64; 3]; 2],
+    footholds: Feet<[f64; 3]>,
 }
 
 /// A single-support sample kept for the next cycle, whose measured motion gives its ZMP.
@@ -115,9 +116,9 @@ struct LastSample {
 /// Accumulates the metrics over a run.
 #[derive(Debug)]
 pub struct Tracking {
-    sole_site: [usize; 2],
+    sole_site: Feet<usize>,
     /// Half-size `[x, y]` of each sole.
-    sole_half: [[f64; 2]; 2],
+    sole_half: Feet<[f64; 2]>,
     errors: Vec<f64>,
     model_errors: Vec<f64>,
     cop_model_errors: Vec<f64>,
@@ -151,7 +152,7 @@ impl Tracking {
         let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
         if sole_half
             .iter()
-            .flatten()
+            .flat_map(|(_, h)| h)
             .any(|v| !(v.is_finite() && *v > 0.0))
         {
             return Err(SimError::RobotModel(format!(
@@ -214,8 +215,10 @@ impl Tracking {
             }
             let servo = dist(com_plan, prev.com_cmd);
             self.servo_max = self.servo_max.max(servo);
-            let total = m.foot_fz[0] + m.foot_fz[1];
-            let stance = (0..2).find(|&f| m.foot_fz[f] > SINGLE_SUPPORT_SHARE * total);
+            let total = m.foot_fz.sum();
+            let stance = Side::BOTH
+                .into_iter()
+                .find(|&f| m.foot_fz[f] > SINGLE_SUPPORT_SHARE * total);
             if let (Some(f), Some(p), true) = (stance, m.zmp, total > SINGLE_SUPPORT_FORCE) {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
@@ -250,7 +253,7 @@ impl Tracking {
 
     /// Whether the centre of pressure of `foot` is within [`EDGE_MARGIN`] of its sole's edge,
     /// in the sole's frame.
-    fn on_edge(&self, data: &Data, m: &Measurement, foot: usize) -> bool {
+    fn on_edge(&self, data: &Data, m: &Measurement, foot: Side) -> bool {
         let Some(cop) = m.foot_cop[foot] else {
             return false;
         };
@@ -303,13 +306,14 @@ impl Tracking {
 
 /// What to add to a measured world position to put it in the frame of the plan: the commanded
 /// footholds minus the measured sole centres, weighted by the vertical force on each foot.
-pub fn plan_offset(m: &Measurement, footholds: &[[f64; 3]; 2]) -> [f64; 2] {
-    let total = m.foot_fz[0] + m.foot_fz[1];
+pub fn plan_offset(m: &Measurement, footholds: &Feet<[f64; 3]>) -> [f64; 2] {
+    let total = m.foot_fz.sum();
     if total <= 0.0 {
         return [0.0; 2];
     }
     let mut out = [0.0; 2];
-    for ((fz, hold), sole) in m.foot_fz.iter().zip(footholds).zip(&m.sole_xy) {
+    for (side, fz) in m.foot_fz.iter() {
+        let (hold, sole) = (footholds[side], m.sole_xy[side]);
         let w = fz.max(0.0) / total;
         for (axis, o) in out.iter_mut().enumerate() {
             *o += w * (hold[axis] - sole[axis]);
@@ -350,11 +354,20 @@ mod tests {
     #[test]
     fn plan_offset_puts_the_loaded_foot_on_its_foothold() {
         let m = Measurement {
-            foot_fz: [0.0, 500.0],
-            sole_xy: [[0.0, -0.1], [0.32, 0.09]],
+            foot_fz: Feet {
+                right: 0.0,
+                left: 500.0,
+            },
+            sole_xy: Feet {
+                right: [0.0, -0.1],
+                left: [0.32, 0.09],
+            },
             ..Default::default()
         };
-        let holds = [[0.0, -0.08, 0.0], [0.3, 0.08, 0.0]];
+        let holds = Feet {
+            right: [0.0, -0.08, 0.0],
+            left: [0.3, 0.08, 0.0],
+        };
         let o = plan_offset(&m, &holds);
         assert!((o[0] + 0.02).abs() < 1e-12 && (o[1] + 0.01).abs() < 1e-12);
     }

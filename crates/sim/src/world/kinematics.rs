@@ -15,6 +15,8 @@
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+pub use crate::world::side::Side;
+
 /// Lengths of one leg, in metres. Both legs share them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LegGeometry {
@@ -44,39 +46,6 @@ impl LegGeometry {
     /// The hip centre of `side` in the WAIST frame.
     pub fn hip_centre(&self, side: Side) -> Vector3<f64> {
         Vector3::new(0.0, side.lateral_sign() * self.hip_offset_y, 0.0)
-    }
-}
-
-/// Which leg. The right hip is at -y, the left at +y.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Side {
-    Right,
-    Left,
-}
-
-impl Side {
-    /// -1 for the right leg, +1 for the left.
-    pub fn lateral_sign(self) -> f64 {
-        match self {
-            Side::Right => -1.0,
-            Side::Left => 1.0,
-        }
-    }
-
-    /// The other leg.
-    pub fn other(self) -> Side {
-        match self {
-            Side::Right => Side::Left,
-            Side::Left => Side::Right,
-        }
-    }
-
-    /// Index into `[right, left]` arrays.
-    pub fn index(self) -> usize {
-        match self {
-            Side::Right => 0,
-            Side::Left => 1,
-        }
     }
 }
 

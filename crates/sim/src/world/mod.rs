@@ -5,4 +5,5 @@ pub mod kinematics;
 pub mod robot;
 pub mod scene;
 pub mod sensing;
+pub mod side;
 pub mod terrain;

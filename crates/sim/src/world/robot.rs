@@ -3,8 +3,8 @@
 
 use mujoco::{Model, ObjType};
 
-use crate::world::kinematics::Side;
 use crate::world::scene::SOLE_GEOMS;
+use crate::world::side::{Feet, Side};
 use crate::SimError;
 
 /// The 30 actuated joints in model order (HRP-2 names; the actuators share them).
@@ -42,7 +42,7 @@ pub const JOINT_NAMES: [&str; 30] = [
 ];
 
 /// Index in [`JOINT_NAMES`] of the first joint of each leg, `[right, left]`.
-const LEG_FIRST_JOINT: [usize; 2] = [0, 6];
+const LEG_FIRST_JOINT: Feet<usize> = Feet { right: 0, left: 6 };
 
 /// Ids and addresses of everything the controller reads or drives.
 #[derive(Debug, Clone)]
@@ -55,12 +55,12 @@ pub struct RobotIndex {
     pub joint_qpos: [usize; 30],
     /// Actuator id driving each of the 30 joints.
     pub actuator: [usize; 30],
-    /// Ankle-roll body of each foot, `[right, left]`.
-    pub foot_body: [usize; 2],
-    /// Sole geom of each foot, `[right, left]`.
-    pub sole_geom: [usize; 2],
-    /// Sole-centre site of each foot, `[right, left]`.
-    pub sole_site: [usize; 2],
+    /// Ankle-roll body of each foot.
+    pub foot_body: Feet<usize>,
+    /// Sole geom of each foot.
+    pub sole_geom: Feet<usize>,
+    /// Sole-centre site of each foot.
+    pub sole_site: Feet<usize>,
     /// Waist orientation sensor (framequat, w x y z).
     pub imu_quat: usize,
     /// Waist gyro (body-frame angular velocity).
@@ -110,18 +110,18 @@ impl RobotIndex {
             root_qpos: to_index(model.jnt_qposadr()[root])?,
             joint_qpos,
             actuator,
-            foot_body: [
-                id(ObjType::Body, "RLEG_LINK5")?,
-                id(ObjType::Body, "LLEG_LINK5")?,
-            ],
-            sole_geom: [
-                id(ObjType::Geom, SOLE_GEOMS[0])?,
-                id(ObjType::Geom, SOLE_GEOMS[1])?,
-            ],
-            sole_site: [
-                id(ObjType::Site, "RLEG_SOLE")?,
-                id(ObjType::Site, "LLEG_SOLE")?,
-            ],
+            foot_body: Feet {
+                right: id(ObjType::Body, "RLEG_LINK5")?,
+                left: id(ObjType::Body, "LLEG_LINK5")?,
+            },
+            sole_geom: Feet {
+                right: id(ObjType::Geom, SOLE_GEOMS.right)?,
+                left: id(ObjType::Geom, SOLE_GEOMS.left)?,
+            },
+            sole_site: Feet {
+                right: id(ObjType::Site, "RLEG_SOLE")?,
+                left: id(ObjType::Site, "LLEG_SOLE")?,
+            },
             imu_quat: id(ObjType::Sensor, "waist_quat")?,
             imu_gyro: id(ObjType::Sensor, "waist_gyro")?,
             half_sitting_key: key,
@@ -133,7 +133,7 @@ impl RobotIndex {
 
     /// Index range in [`JOINT_NAMES`] of the six joints of a leg.
     pub fn leg_joints(side: Side) -> std::ops::Range<usize> {
-        let first = LEG_FIRST_JOINT[side.index()];
+        let first = LEG_FIRST_JOINT[side];
         first..first + 6
     }
 

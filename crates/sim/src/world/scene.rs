@@ -16,6 +16,7 @@ use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+use crate::world::side::Feet;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 use crate::SimError;
 
@@ -27,7 +28,10 @@ pub const GROUND_PLANE: &str = "ground";
 
 /// Names of the two sole geoms of the robot (right, left): the only geoms that may touch the
 /// ground while the robot walks.
-pub const SOLE_GEOMS: [&str; 2] = ["RLEG_SOLE_BOX", "LLEG_SOLE_BOX"];
+pub const SOLE_GEOMS: Feet<&str> = Feet {
+    right: "RLEG_SOLE_BOX",
+    left: "LLEG_SOLE_BOX",
+};
 
 /// How far the plane under the plates lies below the lowest plate top (m).
 pub const GROUND_DEPTH: f64 = 0.2;

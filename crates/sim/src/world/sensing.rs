@@ -6,6 +6,7 @@ use mujoco::Data;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::world::robot::RobotIndex;
+use crate::world::side::{Feet, Side};
 
 /// Below this total vertical force [N] the centre of pressure is not defined (robot airborne).
 const MIN_SUPPORT_FORCE: f64 = 20.0;
@@ -17,16 +18,16 @@ pub struct Measurement {
     pub zmp: Option<[f64; 2]>,
     /// Height of the centre of pressure (the ground under the support).
     pub zmp_z: f64,
-    /// Vertical ground force on each foot `[right, left]` [N].
-    pub foot_fz: [f64; 2],
+    /// Vertical ground force on each foot [N].
+    pub foot_fz: Feet<f64>,
     /// Force-weighted height of each foot's contact points (the ground under it), `None`
     /// when the foot carries no load.
-    pub foot_ground_z: [Option<f64>; 2],
+    pub foot_ground_z: Feet<Option<f64>>,
     /// Each foot's centre of pressure relative to its sole centre `(x, y)` (world axes),
     /// `None` when the foot carries no load.
-    pub foot_cop: [Option<[f64; 2]>; 2],
+    pub foot_cop: Feet<Option<[f64; 2]>>,
     /// Horizontal position of each sole centre `[right, left]`.
-    pub sole_xy: [[f64; 2]; 2],
+    pub sole_xy: Feet<[f64; 2]>,
     /// Body lean `[pitch, lean_y]` [rad]: forward lean about `y` (the sagittal `theta` of
     /// eq. 29), and sideways lean towards `+y` (minus the roll about `x`, the lateral `theta`).
     pub lean: [f64; 2],
@@ -44,8 +45,8 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
     let is_ground = |g: usize| geom_body[g] == 0;
     let mut fz_sum = 0.0;
     let mut moment = [0.0; 3];
-    let mut foot_fz = [0.0; 2];
-    let mut foot_moment = [[0.0; 3]; 2];
+    let mut foot_fz = Feet::<f64>::default();
+    let mut foot_moment = Feet::<[f64; 3]>::default();
     let mut body_on_ground = false;
     for c in data.contacts() {
         let (robot_geom, sign) = match (is_ground(c.geom1), is_ground(c.geom2)) {
@@ -54,7 +55,10 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
             (false, true) => (c.geom1, -1.0),
             _ => continue,
         };
-        let foot = robot.sole_geom.iter().position(|&g| g == robot_geom);
+        let foot = robot
+            .sole_geom
+            .iter()
+            .find_map(|(side, &g)| (g == robot_geom).then_some(side));
         match foot {
             Some(f) => {
                 let fz = sign * c.world_force()[2];
@@ -80,9 +84,9 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
         data.sensor(robot.imu_quat).unwrap_or(&[1.0, 0.0, 0.0, 0.0]),
         data.sensor(robot.imu_gyro).unwrap_or(&[0.0; 3]),
     );
-    let loaded = |f: usize| foot_fz[f] > 1.0;
-    let foot_ground_z = [0, 1].map(|f| loaded(f).then(|| foot_moment[f][2] / foot_fz[f]));
-    let foot_cop = [0, 1].map(|f| {
+    let loaded = |f: Side| foot_fz[f] > 1.0;
+    let foot_ground_z = Feet::from_fn(|f| loaded(f).then(|| foot_moment[f][2] / foot_fz[f]));
+    let foot_cop = Feet::from_fn(|f| {
         let centre = data.site_xpos()[robot.sole_site[f]];
         loaded(f).then(|| {
             [
