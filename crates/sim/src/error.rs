@@ -59,7 +59,9 @@ pub enum SimError {
     #[error("bad model address {0}")]
     ModelAddress(i32),
     /// The control period is not a whole number of physics steps.
-    #[error("control period {dt} s is not a multiple of the physics timestep {timestep} s")]
+    #[error(
+        "preview.dt: control period {dt} s is not a multiple of the physics timestep {timestep} s"
+    )]
     ControlPeriod { dt: f64, timestep: f64 },
     /// A signal of the control loop became NaN or infinite.
     #[error("non-finite {signal} at tau = {tau:.3} s")]
