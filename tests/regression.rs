@@ -87,46 +87,28 @@ impl Case {
 }
 
 fn cases() -> Vec<Case> {
-    let mut cases = Vec::new();
-    for (variant, _) in VARIANTS {
-        cases.push(Case {
-            terrain: "flat",
-            seed: 0,
-            amplitude: "0",
-            variant,
-            steps: 10,
-        });
-    }
+    let flat = |variant, steps| Case {
+        terrain: "flat",
+        seed: 0,
+        amplitude: "0",
+        variant,
+        steps,
+    };
+    let plates = |seed, variant, steps| Case {
+        terrain: "random",
+        seed,
+        amplitude: AMPLITUDE,
+        variant,
+        steps,
+    };
+    let names = VARIANTS.map(|(v, _)| v);
+    let mut cases: Vec<Case> = names.iter().map(|&v| flat(v, 10)).collect();
     for seed in SEEDS {
-        for (variant, _) in VARIANTS {
-            cases.push(Case {
-                terrain: "random",
-                seed,
-                amplitude: AMPLITUDE,
-                variant,
-                steps: 10,
-            });
-        }
+        cases.extend(names.iter().map(|&v| plates(seed, v, 10)));
     }
-    for (variant, _) in VARIANTS {
-        cases.push(Case {
-            terrain: "flat",
-            seed: 0,
-            amplitude: "0",
-            variant,
-            steps: LONG_FLAT,
-        });
-    }
+    cases.extend(names.iter().map(|&v| flat(v, LONG_FLAT)));
     for seed in LONG_SEEDS {
-        for (variant, _) in &VARIANTS[..2] {
-            cases.push(Case {
-                terrain: "random",
-                seed,
-                amplitude: AMPLITUDE,
-                variant,
-                steps: LONG_PLATES,
-            });
-        }
+        cases.extend(names[..2].iter().map(|&v| plates(seed, v, LONG_PLATES)));
     }
     cases
 }

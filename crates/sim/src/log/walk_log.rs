@@ -252,7 +252,7 @@ impl WalkObserver for WalkLog {
             WalkEvent::PhaseChange { from, to } => LogEvent::Phase { from, to },
             WalkEvent::Reset { tau_jump } => LogEvent::Reset { tau_jump },
             WalkEvent::Fall { reason } => LogEvent::Fall {
-                reason: fall_reason_text(reason).to_owned(),
+                reason: reason.describe().to_owned(),
             },
         };
         self.logger.event(t, &event)
@@ -297,14 +297,6 @@ fn settings_text(run: &BTreeMap<String, String>) -> String {
         get("config_hash"),
         get("sim_version"),
     )
-}
-
-fn fall_reason_text(reason: FallReason) -> &'static str {
-    match reason {
-        FallReason::WaistDropped => "the waist dropped below the limit",
-        FallReason::BodyTilted => "the body tilted past the limit",
-        FallReason::BodyOnGround => "a body other than a foot touched the ground",
-    }
 }
 
 /// The fall reason as the JSON summary writes it (its serde name, e.g. `waist-dropped`).
