@@ -16,6 +16,7 @@ use sim::cmd::cli::Cli;
 use sim::log::mcap_writer::{LogEvent, LogOutputs, RunLogger, StateRecord};
 use sim::log::walk_log::WalkLog;
 use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
+use sim::world::side::Feet;
 use sim::world::terrain::Terrain;
 use sim::SimError;
 
@@ -55,10 +56,16 @@ fn record(k: usize, t: f64, data: &Data) -> StateRecord {
         roll: -0.01 * s,
         pitch_rate: 0.1,
         roll_rate: -0.1,
-        foot_fz: [280.0 + s, 290.0 - s],
+        foot_fz: Feet {
+            right: 280.0 + s,
+            left: 290.0 - s,
+        },
         phase: ((k / 40) % 3) as u8,
         resets: (k / 100) as u32,
-        footholds: [[0.0, -0.06, 0.0], [0.0, 0.06, 0.0]],
+        footholds: Feet {
+            right: [0.0, -0.06, 0.0],
+            left: [0.0, 0.06, 0.0],
+        },
         support_polygon: {
             let mut p = [[0.0; 2]; 8];
             p[..4].copy_from_slice(&[[-0.12, -0.13], [0.12, -0.13], [0.12, 0.13], [-0.12, 0.13]]);
@@ -365,7 +372,7 @@ fn log_reads_back_as_foxglove_channels() {
         ids(&topics["/markers"][SETTLE_CYCLES].1),
         ["com", "zmp", "support_polygon", "footholds"]
     );
-    assert_eq!(state["fz_left"].as_f64().unwrap(), last.foot_fz[1]);
+    assert_eq!(state["fz_left"].as_f64().unwrap(), last.foot_fz.left);
     assert_eq!(state["phase"].as_f64().unwrap(), f64::from(last.phase));
 
     // Markers: the support polygon is a closed line with its 4 vertices on the ground.

@@ -48,6 +48,7 @@ use super::live::LiveView;
 use super::scene::{marker_scene, robot_geometry_scene, terrain_scene};
 use super::schemas::*;
 use super::urdf::robot_urdf;
+use crate::world::side::Feet;
 use crate::world::terrain::Terrain;
 use crate::SimError;
 
@@ -87,15 +88,15 @@ pub struct StateRecord {
     pub pitch_rate: f64,
     /// Body roll rate (rad/s).
     pub roll_rate: f64,
-    /// Vertical foot forces `[right, left]` (N).
-    pub foot_fz: [f64; 2],
+    /// Vertical foot forces (N).
+    pub foot_fz: Feet<f64>,
     /// Support phase: 0 double support (also while settling), 1 right foot swinging, 2 left
     /// foot swinging.
     pub phase: u8,
     /// Number of resets so far.
     pub resets: u32,
-    /// Current targets of the right and left sole centres.
-    pub footholds: [[f64; 3]; 2],
+    /// Current targets of the sole centres.
+    pub footholds: Feet<[f64; 3]>,
     /// Convex polygon of the soles in contact; the first `support_polygon_len` entries are used.
     pub support_polygon: [[f64; 2]; SUPPORT_POLYGON_MAX],
     /// Number of used vertices of `support_polygon`.
@@ -561,7 +562,7 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
         .into_iter()
         .chain(pattern.into_iter().flatten())
         .map(|(_, v)| v)
-        .chain(footholds.iter().flatten().flatten().copied())
+        .chain(footholds.iter().flat_map(|f| [f.right, f.left]).flatten())
         .chain(
             s.support_polygon[..s.support_polygon_len]
                 .iter()
@@ -590,8 +591,8 @@ pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
         ("roll", s.roll),
         ("pitch_rate", s.pitch_rate),
         ("roll_rate", s.roll_rate),
-        ("fz_right", s.foot_fz[0]),
-        ("fz_left", s.foot_fz[1]),
+        ("fz_right", s.foot_fz.right),
+        ("fz_left", s.foot_fz.left),
         ("phase", f64::from(s.phase)),
         ("resets", f64::from(s.resets)),
     ]
@@ -614,8 +615,8 @@ pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str,
         ("paux_y", s.paux[1]),
         ("uaux_x", s.uaux[0]),
         ("uaux_y", s.uaux[1]),
-        ("foothold_right_x", s.footholds[0][0]),
-        ("foothold_left_x", s.footholds[1][0]),
+        ("foothold_right_x", s.footholds.right[0]),
+        ("foothold_left_x", s.footholds.left[0]),
     ]
 }
 

@@ -105,7 +105,7 @@ pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpd
             cubes: s
                 .footholds
                 .iter()
-                .map(|&f| Cube {
+                .map(|(_, &f)| Cube {
                     pose: Pose::at([f[0], f[1], f[2] + GROUND_MARKER_LIFT]),
                     size: [SOLE_SIZE[0], SOLE_SIZE[1], 0.004].into(),
                     color: Color::new(1.0, 0.9, 0.2, 0.5),

@@ -191,7 +191,7 @@ impl WalkLog {
             roll: -m.lean[1],
             pitch_rate: m.lean_rate[0],
             roll_rate: -m.lean_rate[1],
-            foot_fz: [m.foot_fz.right, m.foot_fz.left],
+            foot_fz: m.foot_fz,
             support_polygon,
             support_polygon_len,
             ..StateRecord::default()
@@ -208,7 +208,7 @@ impl WalkLog {
             s.uaux = rep.uaux;
             s.phase = rep.phase.code();
             s.resets = u32::try_from(r.resets).unwrap_or(u32::MAX);
-            s.footholds = [rep.footholds.right, rep.footholds.left];
+            s.footholds = rep.footholds;
         }
         s
     }
