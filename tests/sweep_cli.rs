@@ -10,8 +10,21 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const RUNS_HEADER: &str = "run_id,amplitude,seed,variant,outcome,fall_time,steps_completed,\
-                           time_shift,resets,ss_zmp_error_median,error";
-const SUCCESS_HEADER: &str = "amplitude,variant,runs,walked,rate,ci_low,ci_high";
+                           time_shift,resets,ss_zmp_error_median,ss_zmp_error_p95,\
+                           sole_edge_fraction,com_drift_last,error";
+const SUCCESS_HEADER: &str =
+    "amplitude,variant,runs,walked,rate,ci_low,ci_high,ss_zmp_error_median";
+
+/// The fields of every run line of `dir/runs.csv`.
+fn runs_csv_rows(dir: &Path) -> impl Iterator<Item = Vec<String>> {
+    std::fs::read_to_string(dir.join("runs.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect::<Vec<_>>()
+        .into_iter()
+}
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
@@ -70,11 +83,17 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
         .iter()
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 11, "{l}");
+            assert_eq!(f.len(), 14, "{l}");
             assert_eq!(f[0].len(), 16, "{l}");
             assert!(["walked", "fell"].contains(&f[4]), "{l}");
             // A fall time exactly when the robot fell.
             assert_eq!(f[4] == "fell", !f[5].is_empty(), "{l}");
+            // Tracking: median <= p95, the edge share a fraction.
+            if !f[9].is_empty() {
+                let [median, p95, edge]: [f64; 3] = [9, 10, 11].map(|i| f[i].parse().unwrap());
+                assert!(0.0 <= median && median <= p95, "{l}");
+                assert!((0.0..=1.0).contains(&edge), "{l}");
+            }
             (f[1].to_owned(), f[2].to_owned(), f[3].to_owned())
         })
         .collect();
@@ -109,6 +128,15 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
         assert_eq!(runs, 2, "{line}");
         assert_eq!(rate, walked as f64 / 2.0, "{line}");
         assert!(0.0 <= lo && lo <= rate && rate <= hi && hi <= 1.0, "{line}");
+        // The group's tracking median is the median (nearest rank, the lower of two) of the
+        // medians of its walks that walked, recomputed here from runs.csv.
+        let mut medians: Vec<f64> = runs_csv_rows(&two)
+            .filter(|r| r[1] == f[0] && r[3] == f[1] && r[4] == "walked" && !r[9].is_empty())
+            .map(|r| r[9].parse().unwrap())
+            .collect();
+        medians.sort_by(f64::total_cmp);
+        let expected = medians.get(medians.len().saturating_sub(1) / 2);
+        assert_eq!(f[7].parse::<f64>().ok().as_ref(), expected, "{line}");
     }
     let png = std::fs::read(two.join("success.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
@@ -626,6 +654,6 @@ fn errored_runs_exit_3_and_say_how_many() {
     assert!(stderr.contains("error: 1 of 1 runs errored"), "{stderr}");
     assert_eq!(
         text(all.join("success.csv")).lines().nth(1),
-        Some("0.02,0.0015,tau,0,0,,,")
+        Some("0.02,0.0015,tau,0,0,,,,")
     );
 }

@@ -26,13 +26,16 @@
 //! - `runs.partial.csv` while the sweep runs: every run as it finishes, synced to disk;
 //! - `runs.csv` (header [`runs_header`]): one row per finished run, in run-list order.
 //!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time [s]) is empty unless
-//!   the robot fell; for `error` the numbers are empty and `error` holds the message (a run that
-//!   fails does not stop the sweep);
+//!   the robot fell; the single-support tracking numbers of SPEC section 7 (`ss_zmp_error_median`,
+//!   `ss_zmp_error_p95`, `sole_edge_fraction`, empty without single support) and
+//!   `com_drift_last` ([`crate::run::tracking::TrackingMetrics`]); for `error` the numbers are
+//!   empty and `error` holds the message (a run that fails does not stop the sweep);
 //! - `nodes.csv`: per run, the host, CPU model and MuJoCo version it ran with and its wall time;
 //! - without `--shard`, `success.csv` ([`success_header`]): per amplitude, configuration and
 //!   variant, `runs` (finished runs without errors), `walked`, `rate = walked / runs` and its
-//!   95 % Wilson score interval ([`wilson_interval`]), the last three empty when `runs` is 0;
-//!   and `success.png`: the rates against the amplitude, one line per variant and
+//!   95 % Wilson score interval ([`wilson_interval`]), the last three empty when `runs` is 0,
+//!   and `ss_zmp_error_median`, the median of the walks that walked of their own median (empty
+//!   without one); and `success.png`: the rates against the amplitude, one line per variant and
 //!   configuration, with the intervals.
 //!
 //! `--resume` keeps the runs already in `DIR` (which must hold the same sweep) and runs the
@@ -69,6 +72,7 @@ use crate::cmd::signals;
 use crate::config::{file, Variant, WalkConfig};
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
 use crate::run::outcome::Outcome;
+use crate::run::tracking::quantiles;
 use crate::run::walk::{prepare, run as run_walk, NoObserver, TerrainSpec, WalkResult, WalkSpec};
 use crate::world::scene::RobotModel;
 use crate::world::terrain::MAX_AMPLITUDE;
@@ -80,10 +84,11 @@ use files::{Expected, Journal};
 
 /// Columns of `runs.csv` after `run_id`, the amplitude and the swept keys.
 pub const RUNS_COLUMNS: &str = "seed,variant,outcome,fall_time,steps_completed,time_shift,\
-                                resets,ss_zmp_error_median,error";
+                                resets,ss_zmp_error_median,ss_zmp_error_p95,\
+                                sole_edge_fraction,com_drift_last,error";
 
 /// Columns of `success.csv` after the amplitude and the swept keys.
-pub const SUCCESS_COLUMNS: &str = "variant,runs,walked,rate,ci_low,ci_high";
+pub const SUCCESS_COLUMNS: &str = "variant,runs,walked,rate,ci_low,ci_high,ss_zmp_error_median";
 
 /// The standard normal quantile of 97.5 %: the `z` of a two-sided 95 % interval.
 pub const Z_95: f64 = 1.959_963_984_540_054;
@@ -421,18 +426,22 @@ pub struct SuccessRate {
     pub walked: usize,
     /// `walked / runs` and its 95 % Wilson interval; `None` without runs.
     pub rate: Option<(f64, (f64, f64))>,
+    /// Median over the walks that walked of their single-support ZMP error median [m]
+    /// (SPEC section 7); `None` without such walks.
+    pub ss_zmp_error_median: Option<f64>,
 }
 
 /// The success rate of every (amplitude, configuration, variant) of `plan`, in that order,
 /// over the finished `rows`.
 pub fn success_rates(plan: &Plan, rows: &[Row]) -> Vec<SuccessRate> {
-    let mut counts = vec![(0usize, 0usize); plan.cells()];
+    let mut counts = vec![(0usize, 0usize, Vec::new()); plan.cells()];
     for row in rows {
-        let (runs, walked) = &mut counts[plan.cell(row.index)];
+        let (runs, walked, medians) = &mut counts[plan.cell(row.index)];
         match row.outcome {
             RowOutcome::Walked => {
                 *runs += 1;
                 *walked += 1;
+                medians.extend(row.ss_zmp_error_median);
             }
             RowOutcome::Fell => *runs += 1,
             RowOutcome::Error => {}
@@ -442,13 +451,14 @@ pub fn success_rates(plan: &Plan, rows: &[Row]) -> Vec<SuccessRate> {
     counts
         .into_iter()
         .enumerate()
-        .map(|(cell, (runs, walked))| SuccessRate {
+        .map(|(cell, (runs, walked, mut medians))| SuccessRate {
             amplitude: plan.amplitudes[cell / (nv * plan.configs)],
             config: (cell / nv) % plan.configs,
             variant: plan.variants[cell % nv],
             runs,
             walked,
             rate: wilson_interval(walked, runs, Z_95).map(|ci| (walked as f64 / runs as f64, ci)),
+            ss_zmp_error_median: quantiles(&mut medians).0,
         })
         .collect()
 }
@@ -473,8 +483,12 @@ pub fn success_csv(grid: &Grid, rates: &[SuccessRate], note: Option<&str>) -> St
             r.walked
         );
         let _ = match r.rate {
-            Some((rate, (lo, hi))) => writeln!(csv, "{rate},{lo},{hi}"),
-            None => writeln!(csv, ",,"),
+            Some((rate, (lo, hi))) => write!(csv, "{rate},{lo},{hi},"),
+            None => write!(csv, ",,,"),
+        };
+        let _ = match r.ss_zmp_error_median {
+            Some(m) => writeln!(csv, "{m}"),
+            None => writeln!(csv),
         };
     }
     csv
@@ -973,6 +987,7 @@ mod tests {
             tau_adjust_failures: 0,
             tracking: crate::run::tracking::TrackingMetrics {
                 ss_zmp_error_median: Some(0.125),
+                ss_zmp_error_p95: Some(0.5),
                 ..Default::default()
             },
             ik_clamps: 0,
@@ -1050,22 +1065,22 @@ mod tests {
         let id = |seed| grid.run_id(&plan.spec(seed));
         assert_eq!(
             lines[1],
-            format!("{},0,0,tau,walked,,2,-0.25,4,0.125,", id(0))
+            format!("{},0,0,tau,walked,,2,-0.25,4,0.125,0.5,,,", id(0))
         );
         assert_eq!(
             lines[2],
             format!(
-                "{},0,1,tau,error,,,,,,\"encoding boom: \"\"diverged\"\"\"",
+                "{},0,1,tau,error,,,,,,,,,\"encoding boom: \"\"diverged\"\"\"",
                 id(1)
             )
         );
         assert_eq!(
             lines[3],
-            format!("{},0,2,tau,error,,,,,,panicked: fake panic", id(2))
+            format!("{},0,2,tau,error,,,,,,,,,panicked: fake panic", id(2))
         );
         assert_eq!(
             lines[4],
-            format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,", id(3))
+            format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,0.5,,,", id(3))
         );
         assert!(
             rows[0].node.starts_with("h,\"cpu, fast\",222,"),
@@ -1080,7 +1095,7 @@ mod tests {
         assert_eq!(
             success_csv(&grid, &rates, Some("# partial: x")),
             format!(
-                "# partial: x\namplitude,{SUCCESS_COLUMNS}\n0,tau,3,2,{},{lo},{hi}\n",
+                "# partial: x\namplitude,{SUCCESS_COLUMNS}\n0,tau,3,2,{},{lo},{hi},0.125\n",
                 2.0 / 3.0
             )
         );
@@ -1163,7 +1178,7 @@ mod tests {
         assert!(success_csv(&plain(), &rates, None)
             .lines()
             .skip(1)
-            .all(|l| l.ends_with(",0,0,,,")));
+            .all(|l| l.ends_with(",0,0,,,,")));
     }
 
     #[test]

@@ -157,7 +157,7 @@ impl WalkController {
             last_targets: targets,
             servo_targets: targets,
             ik_clamps: 0,
-            model_zmp: MultibodyZmp::new(model, dt),
+            model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
             config,
             robot,
             legs: LegGeometry::default(),
@@ -510,8 +510,8 @@ impl WalkController {
         for (adr, target) in self.robot.joint_qpos.iter().zip(self.targets) {
             q[*adr] = target;
         }
-        self.scratch.kinematics_and_com();
-        self.scratch.subtree_com()[self.robot.waist_body]
+        self.scratch.kinematics();
+        self.model_zmp.com(self.scratch.xipos())
     }
 }
 

@@ -14,14 +14,14 @@
 //! leg links' angular momentum about their own centres is of the order of a millimetre of ZMP.
 //! The same computation serves the online diagnostic (ZMP of the commanded motion, one sample
 //! late) and the offline multibody correction of the reference ZMP
-//! ([`crate::control::controller::ControllerConfig::multibody_correction`]).
+//! ([`crate::config::MultibodyCorrectionConfig`]).
 
 use mujoco::Model;
 
 /// Finite-difference ZMP of a sampled whole-body motion. Allocation-free after construction.
 #[derive(Debug, Clone)]
 pub struct MultibodyZmp {
-    /// Mass of each body (body 0, the world, has none).
+    /// Mass of each body of the robot's tree, 0 for the other bodies (the world).
     mass: Vec<f64>,
     /// Link CoM positions of the last three samples, oldest first.
     history: [Vec<[f64; 3]>; 3],
@@ -32,9 +32,15 @@ pub struct MultibodyZmp {
 }
 
 impl MultibodyZmp {
-    /// For the bodies of `model`, samples `dt` apart, gravity from the model.
-    pub fn new(model: &Model, dt: f64) -> MultibodyZmp {
-        let mass = model.body_mass().to_vec();
+    /// For the bodies of the tree of `model` whose top body is `root` (the robot's waist),
+    /// samples `dt` apart, gravity from the model.
+    pub fn new(model: &Model, root: usize, dt: f64) -> MultibodyZmp {
+        let mass: Vec<f64> = model
+            .body_mass()
+            .iter()
+            .zip(model.body_rootid())
+            .map(|(m, r)| if *r as usize == root { *m } else { 0.0 })
+            .collect();
         let n = mass.len();
         MultibodyZmp {
             mass,
@@ -43,6 +49,20 @@ impl MultibodyZmp {
             dt,
             g: -model.gravity()[2],
         }
+    }
+
+    /// Whole-body centre of mass `sum m_i r_i / sum m_i` of the link CoM positions `xipos` (one
+    /// row per body), over the robot's tree: MuJoCo's `subtree_com` of the root body, without
+    /// the rest of `mj_comPos`.
+    pub fn com(&self, xipos: &[[f64; 3]]) -> [f64; 3] {
+        let (mut sum, mut mass) = ([0.0; 3], 0.0);
+        for (m, r) in self.mass.iter().zip(xipos) {
+            for k in 0..3 {
+                sum[k] += m * r[k];
+            }
+            mass += m;
+        }
+        sum.map(|s| s / mass)
     }
 
     /// Forgets the samples (e.g. after a jump of the motion).
@@ -77,5 +97,32 @@ impl MultibodyZmp {
             num_y += w * r[1] - m * acc[1] * (r[2] - z0);
         }
         (den > 0.0).then(|| [num_x / den, num_y / den])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::robot::RobotIndex;
+    use crate::world::scene::{load_scene, RobotModel};
+    use crate::world::terrain::Terrain;
+
+    /// The CoM of [`MultibodyZmp::com`] is MuJoCo's, on plates too (their geoms are the world's).
+    #[test]
+    fn com_is_the_subtree_com_of_the_waist() {
+        for terrain in [Terrain::flat(), Terrain::random(7, 0.03, 0.2, 12).unwrap()] {
+            let model = load_scene(&RobotModel::Embedded, &terrain).unwrap();
+            let robot = RobotIndex::new(&model).unwrap();
+            let mut data = mujoco::Data::new(&model);
+            data.reset_keyframe(robot.half_sitting_key).unwrap();
+            data.qpos_mut()[robot.joint_qpos[3]] += 0.4;
+            data.kinematics_and_com();
+            let zmp = MultibodyZmp::new(&model, robot.waist_body, 0.005);
+            let com = zmp.com(data.xipos());
+            let expected = data.subtree_com()[robot.waist_body];
+            for k in 0..3 {
+                assert!((com[k] - expected[k]).abs() < 1e-12, "{com:?} {expected:?}");
+            }
+        }
     }
 }

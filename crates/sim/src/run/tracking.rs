@@ -168,7 +168,7 @@ impl Tracking {
             servo_errors: Vec::with_capacity(max_cycles),
             actual_errors: Vec::with_capacity(max_cycles),
             actual_model_errors: Vec::with_capacity(max_cycles),
-            actual_zmp: MultibodyZmp::new(model, dt),
+            actual_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
             last_sample: None,
             edge_cycles: 0,
             ss_cycles: 0,

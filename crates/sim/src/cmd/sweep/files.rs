@@ -66,6 +66,8 @@ pub struct Row {
     pub index: usize,
     pub id: RunId,
     pub outcome: RowOutcome,
+    /// The run's single-support ZMP tracking error median [m] (`ss_zmp_error_median`).
+    pub ss_zmp_error_median: Option<f64>,
     /// The `runs.csv` line, without line break.
     pub line: String,
     /// The `nodes.csv` fields after `run_id` ([`NODE_COLUMNS`]), without line break.
@@ -220,19 +222,23 @@ impl Row {
                     Outcome::Fell { time, .. } => (RowOutcome::Fell, "fell", time.to_string()),
                     _ => (RowOutcome::Walked, "walked", String::new()),
                 };
-                let median = r
-                    .tracking
-                    .ss_zmp_error_median
-                    .map_or(String::new(), |v| v.to_string());
+                let t = &r.tracking;
+                let [median, p95, edge, drift] = [
+                    t.ss_zmp_error_median,
+                    t.ss_zmp_error_p95,
+                    t.sole_edge_fraction,
+                    t.com_drift_last,
+                ]
+                .map(|v| v.map_or(String::new(), |v| v.to_string()));
                 let _ = write!(
                     line,
-                    "{name},{fall_time},{},{},{},{median},",
+                    "{name},{fall_time},{},{},{},{median},{p95},{edge},{drift},",
                     r.steps_completed, r.time_shift, r.resets
                 );
                 outcome
             }
             Err(e) => {
-                let _ = write!(line, "error,,,,,,{}", csv_field(e));
+                let _ = write!(line, "error,,,,,,,,,{}", csv_field(e));
                 RowOutcome::Error
             }
         };
@@ -240,6 +246,10 @@ impl Row {
             index,
             id,
             outcome,
+            ss_zmp_error_median: result
+                .as_ref()
+                .ok()
+                .and_then(|r| r.tracking.ss_zmp_error_median),
             line,
             node: format!(
                 "{},{},{},{wall_time_s:.3}",
@@ -501,6 +511,9 @@ fn records(
         .collect()
 }
 
+/// Position of `ss_zmp_error_median` in [`super::RUNS_COLUMNS`] counted from `outcome`.
+const MEDIAN_AFTER_OUTCOME: usize = 5;
+
 /// The runs already finished in `dir`: from the journal if there is one (a sweep that was
 /// killed, or is still running), else from `runs.csv` and `nodes.csv`; none if neither exists.
 /// Every line must be a run of `expected`, at most once, and agree with it (amplitude, swept
@@ -584,10 +597,21 @@ pub fn read_rows(dir: &Path, expected: &Expected) -> Result<Vec<Row>, SimError> 
             "error" => RowOutcome::Error,
             other => return Err(bad(format!("unknown outcome {other:?}"))),
         };
+        let median = &fields[outcome_column + MEDIAN_AFTER_OUTCOME];
+        let ss_zmp_error_median = if median.is_empty() {
+            None
+        } else {
+            Some(
+                median
+                    .parse()
+                    .map_err(|_| bad(format!("ss_zmp_error_median {median:?} is not a number")))?,
+            )
+        };
         rows.push(Row {
             index,
             id,
             outcome,
+            ss_zmp_error_median,
             line,
             mujoco: node[2].clone(),
             node: join_fields(&node),
