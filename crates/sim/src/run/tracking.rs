@@ -13,7 +13,8 @@
 //!   commanded footholds (as the controller does for eq. 29);
 //! - **sole-edge fraction**: share of single-support cycles whose stance-foot centre of
 //!   pressure lies within [`EDGE_MARGIN`] of the sole's edge, in the sole's own frame
-//!   (orientation from the sole site's `site_xmat`, half-size from the sole geom's size);
+//!   (orientation from the sole site's `site_xmat`, half-size from the sole geom's size,
+//!   [`sole_half_sizes`]);
 //! - **drift**: per step, the largest horizontal distance between the measured whole-body CoM
 //!   (in the frame of the plan, as above) and the pattern CoM commanded for that sample; step
 //!   `i` runs from the lift-off of swing `i` to the lift-off of swing `i + 1` (the last one
@@ -28,6 +29,12 @@
 //!   what servo tracking, compliance and feedback add;
 //! - `com_solve_error_max`: commanded kinematic CoM against the pattern CoM (waist solve);
 //! - `com_servo_error_*`: measured CoM against the commanded kinematic CoM (servo tracking).
+//!
+//! Every single-support cycle is also returned by [`Tracking::record`] as a [`SupportSample`]
+//! (the stance foot, its centre of pressure and the commanded ZMP in that sole's frame): the
+//! sole-edge fraction is computed from it, and the run hands it to observers in
+//! [`crate::run::walk::CycleRecord::support`], so that the `zmp_tracking.png` figure of
+//! `sim figures` shows exactly the cycles and the classification these metrics count.
 
 use mujoco::{Data, Model};
 use serde::Serialize;
@@ -92,6 +99,22 @@ pub struct TrackingMetrics {
     pub samples_dropped: usize,
 }
 
+/// One single-support cycle seen from its stance sole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupportSample {
+    /// The foot that carries more than [`SINGLE_SUPPORT_SHARE`] of the vertical force.
+    pub side: Side,
+    /// Its measured centre of pressure in its sole's frame `[x, y]` [m]: origin at the sole
+    /// centre, axes of the sole site (x forward along the sole, y to the left), from the site's
+    /// measured pose (so a yawed or tilted foot is accounted for).
+    pub cop: [f64; 2],
+    /// The commanded ZMP `pref(tau[k]) + paux[k-1]` relative to the centre the previous cycle
+    /// commanded for this sole (the same sample pairing as the tracking error), in the plan's
+    /// axes: the commanded soles are never yawed (the ankle compliance only tilts them), so
+    /// these are the commanded sole's own x and y.
+    pub commanded: [f64; 2],
+}
+
 /// What the previous cycle commanded for this one.
 #[derive(Debug, Clone, Copy)]
 struct Commanded {
@@ -148,20 +171,9 @@ impl Tracking {
         max_cycles: usize,
         dt: f64,
     ) -> Result<Tracking, SimError> {
-        let sizes = model.geom_size();
-        let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
-        if sole_half
-            .iter()
-            .flat_map(|(_, h)| h)
-            .any(|v| !(v.is_finite() && *v > 0.0))
-        {
-            return Err(SimError::RobotModel(format!(
-                "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
-            )));
-        }
         Ok(Tracking {
             sole_site: robot.sole_site,
-            sole_half,
+            sole_half: sole_half_sizes(model, robot)?,
             errors: Vec::with_capacity(max_cycles),
             model_errors: Vec::with_capacity(max_cycles),
             cop_model_errors: Vec::with_capacity(max_cycles),
@@ -182,8 +194,15 @@ impl Tracking {
     }
 
     /// One cycle: the measurement `m` and the measured CoM `com` at the start of the cycle,
-    /// and what the controller decided in it. Allocation-free.
-    pub fn record(&mut self, data: &Data, m: &Measurement, com: [f64; 3], report: &CycleReport) {
+    /// and what the controller decided in it. Returns the cycle's [`SupportSample`] if it is
+    /// single support. Allocation-free.
+    pub fn record(
+        &mut self,
+        data: &Data,
+        m: &Measurement,
+        com: [f64; 3],
+        report: &CycleReport,
+    ) -> Option<SupportSample> {
         // The ZMP of the measured motion is that of the previous sample (central differences).
         let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
         let actual = self.actual_zmp.push(data.xipos(), ground);
@@ -203,6 +222,7 @@ impl Tracking {
         }
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
+        let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
             let com_plan = [com[0] + offset[0], com[1] + offset[1]];
@@ -215,14 +235,11 @@ impl Tracking {
             }
             let servo = dist(com_plan, prev.com_cmd);
             self.servo_max = self.servo_max.max(servo);
-            let total = m.foot_fz.sum();
-            let stance = Side::BOTH
-                .into_iter()
-                .find(|&f| m.foot_fz[f] > SINGLE_SUPPORT_SHARE * total);
-            if let (Some(f), Some(p), true) = (stance, m.zmp, total > SINGLE_SUPPORT_FORCE) {
+            let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
+            support = self.support_sample(data, m, cmd, &prev.footholds);
+            if let (Some(sample), Some(p)) = (support, m.zmp) {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
-                let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
                 if self.errors.len() < self.errors.capacity() {
                     self.errors.push(dist(cop, cmd));
                     self.servo_errors.push(servo);
@@ -238,7 +255,7 @@ impl Tracking {
                     model: report.zmp_model,
                     offset,
                 });
-                if self.on_edge(data, m, f) {
+                if self.on_edge(&sample) {
                     self.edge_cycles += 1;
                 }
             }
@@ -249,23 +266,49 @@ impl Tracking {
             com_cmd: report.com_cmd,
             footholds: report.footholds,
         });
+        support
     }
 
-    /// Whether the centre of pressure of `foot` is within [`EDGE_MARGIN`] of its sole's edge,
-    /// in the sole's frame.
-    fn on_edge(&self, data: &Data, m: &Measurement, foot: Side) -> bool {
-        let Some(cop) = m.foot_cop[foot] else {
-            return false;
-        };
-        let site = self.sole_site[foot];
+    /// The cycle's [`SupportSample`] if it is single support: one foot carries more than
+    /// [`SINGLE_SUPPORT_SHARE`] of a total vertical force above [`SINGLE_SUPPORT_FORCE`].
+    /// `cmd` is the commanded ZMP of the sample and `footholds` the sole centres commanded for
+    /// it (plan frame).
+    fn support_sample(
+        &self,
+        data: &Data,
+        m: &Measurement,
+        cmd: [f64; 2],
+        footholds: &Feet<[f64; 3]>,
+    ) -> Option<SupportSample> {
+        let total = m.foot_fz.sum();
+        if m.zmp.is_none() || total <= SINGLE_SUPPORT_FORCE {
+            return None;
+        }
+        let side = Side::BOTH
+            .into_iter()
+            .find(|&f| m.foot_fz[f] > SINGLE_SUPPORT_SHARE * total)?;
+        // Always present: the stance foot carries more than 90 N, far above the 1 N below
+        // which `measure` leaves a foot's centre of pressure out.
+        let cop = m.foot_cop[side]?;
+        let site = self.sole_site[side];
         let centre = data.site_xpos()[site];
         let r = data.site_xmat()[site];
-        let dz = m.foot_ground_z[foot].map_or(0.0, |z| z - centre[2]);
+        let dz = m.foot_ground_z[side].map_or(0.0, |z| z - centre[2]);
         let d = [cop[0], cop[1], dz];
         // Row-major world-from-site matrix: local = R^T d.
         let local = [0, 1].map(|c| r[c] * d[0] + r[3 + c] * d[1] + r[6 + c] * d[2]);
-        let half = self.sole_half[foot];
-        let margin = (half[0] - local[0].abs()).min(half[1] - local[1].abs());
+        let hold = footholds[side];
+        Some(SupportSample {
+            side,
+            cop: local,
+            commanded: [cmd[0] - hold[0], cmd[1] - hold[1]],
+        })
+    }
+
+    /// Whether the sample's centre of pressure is within [`EDGE_MARGIN`] of its sole's edge.
+    fn on_edge(&self, sample: &SupportSample) -> bool {
+        let half = self.sole_half[sample.side];
+        let margin = (half[0] - sample.cop[0].abs()).min(half[1] - sample.cop[1].abs());
         margin < EDGE_MARGIN
     }
 
@@ -302,6 +345,24 @@ impl Tracking {
             samples_dropped: self.dropped,
         }
     }
+}
+
+/// Half-size `[x, y]` of each sole [m], from the size of its box geom (the outline the
+/// sole-edge fraction and the `zmp_tracking.png` figure use). Errors if a half-size is not
+/// finite and positive.
+pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2]>, SimError> {
+    let sizes = model.geom_size();
+    let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
+    if sole_half
+        .iter()
+        .flat_map(|(_, h)| h)
+        .any(|v| !(v.is_finite() && *v > 0.0))
+    {
+        return Err(SimError::RobotModel(format!(
+            "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
+        )));
+    }
+    Ok(sole_half)
 }
 
 /// What to add to a measured world position to put it in the frame of the plan: the commanded

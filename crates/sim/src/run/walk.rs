@@ -18,7 +18,7 @@ use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::Phase;
 use crate::run::outcome::{fall, FallReason, Outcome};
-use crate::run::tracking::{Tracking, TrackingMetrics};
+use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::{load_scene, RobotModel};
 use crate::world::sensing::{measure, Measurement};
@@ -139,6 +139,9 @@ pub struct CycleRecord {
     /// Measured whole-body CoM.
     pub com: [f64; 3],
     pub resets: usize,
+    /// The cycle seen from its stance sole if it is single support, as the tracking metrics
+    /// count it ([`crate::run::tracking`]).
+    pub support: Option<SupportSample>,
 }
 
 /// Something that happened during a run.
@@ -264,13 +267,14 @@ fn run_loop(
         let m = measure(&data, &robot);
         let report = controller.cycle(&m)?;
         let com = data.subtree_com()[robot.waist_body];
-        tracking.record(&data, &m, com, &report);
+        let support = tracking.record(&data, &m, com, &report);
         let record = CycleRecord {
             t,
             measurement: m,
             report,
             com,
             resets: controller.pattern().resets(),
+            support,
         };
         observer.cycle(&data, &record)?;
         // Counted from the phase, so a jump of virtual time over a double support still counts.
