@@ -210,6 +210,7 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
         "fig13.png",
         "fig15.png",
         "fig18.png",
+        "zmp_tracking.png",
     ] {
         assert!(elsewhere.path().join("figs").join(name).exists(), "{name}");
     }

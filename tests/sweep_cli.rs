@@ -183,20 +183,30 @@ fn bad_sweep_input_exits_2_with_one_line() {
 }
 
 #[test]
-fn figures_writes_the_eleven_pngs() {
+fn figures_writes_the_twelve_pngs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("figures");
     let output = sim(&["figures", "--steps", "2"], Some(&out));
     assert_success(&output);
     for name in [
-        "fig05", "fig07", "fig09a", "fig09b", "fig10", "fig12", "fig13", "fig15", "fig16", "fig17",
+        "fig05",
+        "fig07",
+        "fig09a",
+        "fig09b",
+        "fig10",
+        "fig12",
+        "fig13",
+        "fig15",
+        "fig16",
+        "fig17",
         "fig18",
+        "zmp_tracking",
     ] {
         let png = std::fs::read(out.join(format!("{name}.png")))
             .unwrap_or_else(|e| panic!("{name}.png: {e}"));
         assert_eq!(&png[1..4], b"PNG", "{name}");
     }
-    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 11);
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 12);
 }
 
 /// The sweep of the shard, merge, resume and interruption tests: 2 amplitudes x 3 seeds x

@@ -166,11 +166,10 @@ fn padded_range(values: impl Iterator<Item = f64>, margin: f64) -> Option<(f64, 
     Some((lo - pad, hi + pad))
 }
 
-/// Draws the figure and returns it encoded as PNG.
-pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
-    if figure.panels.is_empty() {
-        return Err(PlotError::Empty("the figure has no panels".into()));
-    }
+/// The x range [`render_png`] gives every panel of `figure`: the finite x values of all its
+/// series (vertical lines and interval bars included), widened by `x_margin` of their span on
+/// both sides; `None` without a finite value.
+pub fn x_range(figure: &Figure) -> Option<(f64, f64)> {
     let all_x = figure
         .panels
         .iter()
@@ -181,8 +180,35 @@ pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
                 .map(|p| p.0)
                 .chain(s.intervals.iter().map(|i| i.0))
         });
-    let (x0, x1) = padded_range(all_x, figure.x_margin)
-        .ok_or_else(|| PlotError::Empty("no finite x values".into()))?;
+    padded_range(all_x, figure.x_margin)
+}
+
+/// The y range [`render_png`] gives `panel`: the finite y values (and interval ends) of its
+/// series that set the range (of all its data series if none does), widened by 8 % of their
+/// span on both sides; `None` without a finite value. Vertical lines never set it.
+pub fn y_range(panel: &Panel) -> Option<(f64, f64)> {
+    let data = || {
+        panel
+            .series
+            .iter()
+            .filter(|s| s.mark != Mark::VerticalLines)
+    };
+    let any_sets = data().any(|s| s.sets_range);
+    let ranged = data().filter(|s| s.sets_range || !any_sets).flat_map(|s| {
+        s.points
+            .iter()
+            .map(|p| p.1)
+            .chain(s.intervals.iter().flat_map(|i| [i.1, i.2]))
+    });
+    padded_range(ranged, 0.08)
+}
+
+/// Draws the figure and returns it encoded as PNG.
+pub fn render_png(figure: &Figure) -> Result<Vec<u8>, PlotError> {
+    if figure.panels.is_empty() {
+        return Err(PlotError::Empty("the figure has no panels".into()));
+    }
+    let (x0, x1) = x_range(figure).ok_or_else(|| PlotError::Empty("no finite x values".into()))?;
 
     let (w, h) = figure.size;
     let mut pixels = vec![255u8; w as usize * h as usize * 3];
@@ -226,20 +252,7 @@ fn draw_panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let data = || {
-        panel
-            .series
-            .iter()
-            .filter(|s| s.mark != Mark::VerticalLines)
-    };
-    let any_sets = data().any(|s| s.sets_range);
-    let ranged = data().filter(|s| s.sets_range || !any_sets).flat_map(|s| {
-        s.points
-            .iter()
-            .map(|p| p.1)
-            .chain(s.intervals.iter().flat_map(|i| [i.1, i.2]))
-    });
-    let (y0, y1) = padded_range(ranged, 0.08).unwrap_or((-1.0, 1.0));
+    let (y0, y1) = y_range(panel).unwrap_or((-1.0, 1.0));
 
     let mut chart = ChartBuilder::on(area)
         .margin(10)

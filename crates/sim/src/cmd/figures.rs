@@ -1,4 +1,5 @@
-//! `sim figures --out DIR [--seed N]`: the paper's figures, regenerated from this code as PNGs.
+//! `sim figures --out DIR [--seed N]`: the paper's figures, regenerated from this code as PNGs,
+//! and one figure of the walk quality of SPEC section 7 (`zmp_tracking.png`).
 //!
 //! Offline (one axis of the pattern generator, no physics; the scenario files of
 //! `scenarios/paper/`, drawn as `sim pattern` draws them):
@@ -8,12 +9,27 @@
 //! Closed loop (Section VI): one walk of `--steps` steps on random plates of ±30 mm
 //! ([`AMPLITUDE`]) from `--seed` (0 unless changed), with tau adjust:
 //! - `fig15.png`: CoM, measured ZMP and reference ZMP against time, sagittal (x) and lateral (y)
-//!   panels, with dotted vertical lines where the support phase changes;
+//!   panels, with dotted vertical lines where the support phase changes; each panel's y range
+//!   covers all three signals, so the measured ZMP never leaves it;
 //! - `fig16.png`: `tau` and `tau - t` against time;
 //! - `fig17.png`: the ground projection, `y` against `x` of the CoM, the measured and the
 //!   reference ZMP, with the planned footholds;
 //! - `fig18.png`: the same seed without tau adjust (stabilised inverse only), drawn as Fig. 15,
-//!   with a red line at the fall if it fell; the title says how the run ended.
+//!   with a red line at the fall if it fell; the title says how the run ended;
+//! - `zmp_tracking.png` (not a figure of the paper, hence no number): the walk of Figs. 15-17
+//!   seen from its stance soles. For every single-support cycle as the tracking metrics count
+//!   it ([`crate::run::tracking::SupportSample`]: one foot carries more than 90 % of the
+//!   vertical force), the measured centre of pressure of the stance foot in its sole's frame
+//!   (origin at the sole centre, x forward along the sole) and the commanded ZMP
+//!   `pref + paux` relative to the sole centre commanded for that foot, one line per single
+//!   support, over the sole outline (the sole geom's half-sizes,
+//!   [`crate::run::tracking::sole_half_sizes`]). The y axis points to the sole's outer edge:
+//!   left soles as they are, right soles mirrored, so that both feet's inner and outer edges
+//!   coincide. The title gives the walk's single-support tracking error (median and 95th
+//!   percentile) from its own [`crate::run::tracking::TrackingMetrics`], which compares the
+//!   centre of pressure of both feet in the plan's frame: it is the distance between the two
+//!   kinds of line wherever the other foot carries nothing and the sole lies flat and
+//!   unyawed.
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
 //! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
@@ -36,11 +52,13 @@ use crate::offline::pattern::{self, run_scenario};
 use crate::offline::scenario;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
 use crate::run::outcome::Outcome;
+use crate::run::tracking::{sole_half_sizes, SupportSample, EDGE_MARGIN};
 use crate::run::walk::{
-    run as run_walk, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
+    prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
 };
-use crate::world::kinematics::Side;
+use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
+use crate::world::side::{Feet, Side};
 use crate::SimError;
 
 /// Plate height amplitude of Figs. 15-18 [m] (the paper's ±30 mm).
@@ -48,6 +66,14 @@ pub const AMPLITUDE: f64 = 0.03;
 
 /// Size of the time-series PNGs in pixels.
 const SIZE: (u32, u32) = (1400, 900);
+
+/// Width of `zmp_tracking.png` in pixels; its height is chosen so that a metre is about as long
+/// in y as in x, and the sole keeps its shape.
+const SOLE_FIGURE_WIDTH: u32 = 1400;
+
+/// Pixels of a one-panel figure outside its chart `(width, height)`: the y-label area and the
+/// margins across, the title, the x-label area and the margins down.
+const CHART_FRAME: (u32, u32) = (90, 90);
 
 /// The offline figures: (file, scenario, figure number, the paper's caption).
 const OFFLINE: [(&str, &str, &str, &str); 6] = [
@@ -114,6 +140,8 @@ pub struct RecordedWalk {
     pub plan: GaitPlan,
     pub record: Recorder,
     pub result: WalkResult,
+    /// Half-size `[x, y]` of each sole [m] ([`sole_half_sizes`] of the walk's model).
+    pub soles: Feet<[f64; 2]>,
 }
 
 impl RecordedWalk {
@@ -158,6 +186,34 @@ impl RecordedWalk {
         }
     }
 
+    /// `f` of every single-support sample on `side`, its y towards the outer edge
+    /// ([`outward`]), with a non-finite point after each single support so that each one is a
+    /// line of its own.
+    fn support_trace(&self, side: Side, f: impl Fn(&SupportSample) -> [f64; 2]) -> Vec<(f64, f64)> {
+        let mut points: Vec<(f64, f64)> = Vec::new();
+        for c in &self.record.cycles {
+            match c.support.filter(|s| s.side == side) {
+                Some(s) => points.push(outward(side, f(&s))),
+                None if points.last().is_some_and(|p| p.0.is_finite()) => {
+                    points.push((f64::NAN, f64::NAN));
+                }
+                None => {}
+            }
+        }
+        points
+    }
+
+    /// Number of single-support intervals: runs of consecutive single-support cycles on one
+    /// foot (more than one per step where the load share dips below 90 % for a cycle).
+    fn single_supports(&self) -> usize {
+        let sides = self.record.cycles.iter().map(|c| c.support.map(|s| s.side));
+        sides
+            .clone()
+            .zip(std::iter::once(None).chain(sides))
+            .filter(|(side, before)| side.is_some() && side != before)
+            .count()
+    }
+
     fn describe(&self) -> String {
         format!(
             "plates ±{:.0} mm, seed {}, {}",
@@ -188,19 +244,30 @@ pub fn record_walk(
         variant,
         model: model.clone(),
     };
+    let prepared = prepare(&spec)?;
+    let soles = sole_half_sizes(&prepared.model, &RobotIndex::new(&prepared.model)?)?;
     let mut record = Recorder::default();
-    let result = run_walk(&spec, &mut record, &AtomicBool::new(false))?;
+    let result = prepared.run(&mut record, &AtomicBool::new(false))?;
     Ok(RecordedWalk {
         variant,
         seed,
         plan: GaitPlan::new(config.plan),
         record,
         result,
+        soles,
     })
 }
 
+/// A sole-frame point `p` of `side` with its y towards the sole's outer edge: a left sole's y
+/// as it is, a right sole's mirrored.
+fn outward(side: Side, p: [f64; 2]) -> (f64, f64) {
+    (p[0], side.lateral_sign() * p[1])
+}
+
 /// Fig. 15 (and 18): CoM, measured and reference ZMP against time, one panel per axis, dotted
-/// lines at the support-phase changes and a red line at a fall.
+/// lines at the support-phase changes and a red line at a fall. All three signals set each
+/// panel's y range: the measured ZMP leaves the reference by centimetres at the touchdowns,
+/// and the figure is there to show by how much.
 pub fn time_profile_figure(walk: &RecordedWalk, title: &str) -> Figure {
     let changes = walk.phase_changes();
     let fall = match walk.result.outcome {
@@ -221,7 +288,6 @@ pub fn time_profile_figure(walk: &RecordedWalk, title: &str) -> Figure {
                     PALETTE[1],
                     walk.series(|c| c.measurement.zmp.map_or(f64::NAN, |p| p[axis])),
                 )
-                .clipped()
             },
             Series::new(
                 format!("measured CoM {name}"),
@@ -332,6 +398,81 @@ pub fn ground_projection_figure(walk: &RecordedWalk, title: &str) -> Figure {
     }
 }
 
+/// `zmp_tracking.png`: the measured centre of pressure and the commanded ZMP of every
+/// single-support cycle in the stance sole's frame, over the sole outline (see the module
+/// documentation).
+pub fn zmp_tracking_figure(walk: &RecordedWalk, title: &str) -> Figure {
+    let outlines = Side::BOTH
+        .into_iter()
+        .flat_map(|side| {
+            let [hx, hy] = walk.soles[side];
+            [
+                (-hx, -hy),
+                (hx, -hy),
+                (hx, hy),
+                (-hx, hy),
+                (-hx, -hy),
+                (f64::NAN, f64::NAN),
+            ]
+        })
+        .collect();
+    let trace =
+        |label: &str, color: RGBColor, side: Side, f: fn(&SupportSample) -> [f64; 2]| Series {
+            width: 1,
+            ..Series::new(label, color, walk.support_trace(side, f))
+        };
+    let mut figure = Figure {
+        title: title.into(),
+        x_label: "x along the sole, forward [m]".into(),
+        panels: vec![Panel {
+            y_label: "y across the sole, + towards the outer edge [m]".into(),
+            series: vec![
+                Series::new("sole outline", RGBColor(90, 90, 90), outlines),
+                trace(
+                    "measured CoP of the stance foot, left soles",
+                    PALETTE[1],
+                    Side::Left,
+                    |s| s.cop,
+                ),
+                trace(
+                    "measured CoP of the stance foot, right soles (mirrored in y)",
+                    RGBColor(23, 190, 207),
+                    Side::Right,
+                    |s| s.cop,
+                ),
+                trace(
+                    "commanded ZMP pref + paux, left soles",
+                    PALETTE[2],
+                    Side::Left,
+                    |s| s.commanded,
+                ),
+                trace(
+                    "commanded ZMP pref + paux, right soles (mirrored in y)",
+                    PALETTE[5],
+                    Side::Right,
+                    |s| s.commanded,
+                ),
+            ],
+        }],
+        size: (SOLE_FIGURE_WIDTH, SOLE_FIGURE_WIDTH),
+        x_margin: 0.04,
+    };
+    // The outline alone gives both ranges, so they always exist.
+    if let (Some((x0, x1)), Some((y0, y1))) =
+        (plot::x_range(&figure), plot::y_range(&figure.panels[0]))
+    {
+        let chart_width = f64::from(SOLE_FIGURE_WIDTH - CHART_FRAME.0);
+        let height = chart_width * (y1 - y0) / (x1 - x0) + f64::from(CHART_FRAME.1);
+        figure.size.1 = height.round().clamp(400.0, 1400.0) as u32;
+    }
+    figure
+}
+
+/// Millimetres with one decimal, `-` for no value.
+fn mm(v: Option<f64>) -> String {
+    v.map_or("-".into(), |v| format!("{:.1} mm", v * 1e3))
+}
+
 /// Fig. 13: the virtual time of the Fig. 12 run.
 pub fn offline_virtual_time_figure(run: &OfflineRun) -> Figure {
     let s = &run.samples;
@@ -420,6 +561,24 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         no_tau.ending()
     );
     pngs.push(render("fig18.png", &time_profile_figure(&no_tau, &fig18))?);
+    let metrics = &tau.result.tracking;
+    let tracking = format!(
+        "ZMP tracking in the stance sole ({}): {} single-support intervals ({} cycles), \
+         |CoP - (pref + paux)| median {}, p95 {}, CoP within {:.0} cm of the edge {}",
+        tau.describe(),
+        tau.single_supports(),
+        metrics.ss_cycles,
+        mm(metrics.ss_zmp_error_median),
+        mm(metrics.ss_zmp_error_p95),
+        EDGE_MARGIN * 1e2,
+        metrics
+            .sole_edge_fraction
+            .map_or("-".into(), |f| format!("{:.1} %", f * 100.0))
+    );
+    pngs.push(render(
+        "zmp_tracking.png",
+        &zmp_tracking_figure(&tau, &tracking),
+    )?);
 
     let files: Vec<(&str, &[u8])> = pngs
         .iter()
@@ -435,4 +594,143 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         no_tau.ending()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::OnceLock;
+
+    use super::*;
+
+    /// The walk of the documentation's closed-loop figures: seed 0, the default 10 steps, tau
+    /// adjust.
+    fn walk() -> &'static RecordedWalk {
+        static WALK: OnceLock<RecordedWalk> = OnceLock::new();
+        WALK.get_or_init(|| {
+            record_walk(
+                0,
+                &WalkConfig::default(),
+                Variant::Tau,
+                &RobotModel::Embedded,
+            )
+            .expect("the walk runs")
+        })
+    }
+
+    /// Every finite point of the data series (not the vertical lines) of `panel` lies in the
+    /// panel's y range.
+    fn assert_panel_shows_everything(panel: &Panel) {
+        let (y0, y1) = plot::y_range(panel).expect("a y range");
+        for series in panel
+            .series
+            .iter()
+            .filter(|s| s.mark != Mark::VerticalLines)
+        {
+            let finite = series
+                .points
+                .iter()
+                .filter(|p| p.0.is_finite() && p.1.is_finite());
+            for &(x, y) in finite {
+                assert!(
+                    (y0..=y1).contains(&y),
+                    "{}: ({x}, {y}) outside [{y0}, {y1}] of {}",
+                    series.label,
+                    panel.y_label
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn zmp_tracking_shows_the_metrics_single_support_cycles_inside_the_sole() {
+        let walk = walk();
+        let metrics = &walk.result.tracking;
+        let samples: Vec<SupportSample> = walk
+            .record
+            .cycles
+            .iter()
+            .filter_map(|c| c.support)
+            .collect();
+        println!(
+            "{} single-support cycles in {} single supports; error median {:?}, p95 {:?}, \
+             edge {:?}",
+            samples.len(),
+            walk.single_supports(),
+            metrics.ss_zmp_error_median,
+            metrics.ss_zmp_error_p95,
+            metrics.sole_edge_fraction
+        );
+        assert!(samples.len() > 1000, "{} samples", samples.len());
+        assert_eq!(samples.len(), metrics.ss_cycles);
+        assert!(walk.single_supports() >= walk.plan.params().steps);
+        // The sole-edge fraction of the metrics is the figure's samples near the outline.
+        let edge = samples
+            .iter()
+            .filter(|s| {
+                let [hx, hy] = walk.soles[s.side];
+                (hx - s.cop[0].abs()).min(hy - s.cop[1].abs()) < EDGE_MARGIN
+            })
+            .count();
+        assert_eq!(
+            Some(edge as f64 / samples.len() as f64),
+            metrics.sole_edge_fraction
+        );
+        // A centre of pressure of the sole's contacts lies on the sole (1 mm for the tilt).
+        for s in &samples {
+            let [hx, hy] = walk.soles[s.side];
+            assert!(
+                s.cop[0].abs() <= hx + 1e-3 && s.cop[1].abs() <= hy + 1e-3,
+                "{s:?} off the sole {hx} x {hy}"
+            );
+        }
+
+        let figure = zmp_tracking_figure(walk, "test");
+        let panel = &figure.panels[0];
+        let finite = |label: &str| -> usize {
+            panel
+                .series
+                .iter()
+                .filter(|s| s.label.starts_with(label))
+                .map(|s| s.points.iter().filter(|p| p.0.is_finite()).count())
+                .sum()
+        };
+        assert_eq!(finite("measured CoP"), metrics.ss_cycles);
+        assert_eq!(finite("commanded ZMP"), metrics.ss_cycles);
+        assert_panel_shows_everything(panel);
+        // Mirrored: the outer edge is +y on both feet.
+        let left_out = samples
+            .iter()
+            .find(|s| s.side == Side::Left && s.cop[1] > 0.0)
+            .expect("a left sample with the CoP on the outer half");
+        assert!(outward(Side::Left, left_out.cop).1 > 0.0);
+        assert!(outward(Side::Right, [0.0, -0.01]).1 > 0.0);
+        assert_eq!(&plot::render_png(&figure).expect("renders")[1..4], b"PNG");
+    }
+
+    #[test]
+    fn fig15_panels_show_every_plotted_value() {
+        let walk = walk();
+        let figure = time_profile_figure(walk, "test");
+        for panel in &figure.panels {
+            assert_panel_shows_everything(panel);
+        }
+        // Not vacuous: the measured ZMP goes farther sideways than the reference (which is
+        // what used to leave the lateral panel).
+        let lateral = &figure.panels[1];
+        let reach = |label: &str| {
+            lateral
+                .series
+                .iter()
+                .filter(|s| s.label.starts_with(label))
+                .flat_map(|s| s.points.iter().map(|p| p.1.abs()))
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            reach("measured ZMP") > reach("reference ZMP") + 0.01,
+            "measured {} reference {}",
+            reach("measured ZMP"),
+            reach("reference ZMP")
+        );
+    }
 }
