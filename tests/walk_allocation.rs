@@ -30,7 +30,11 @@ impl WalkObserver for BlockCounter {
     }
 }
 
-#[test]
+fn main() {
+    the_control_loop_allocates_nothing_per_cycle();
+    println!("the_control_loop_allocates_nothing_per_cycle: ok");
+}
+
 fn the_control_loop_allocates_nothing_per_cycle() {
     let walk = prepare(&WalkSpec {
         terrain: TerrainSpec::Random {

@@ -11,7 +11,11 @@ use zmp_core::{
 #[global_allocator]
 static ALLOC: dhat::Alloc = dhat::Alloc;
 
-#[test]
+fn main() {
+    control_cycle_calls_do_not_allocate();
+    println!("control_cycle_calls_do_not_allocate: ok");
+}
+
 fn control_cycle_calls_do_not_allocate() {
     let gains = PreviewGains::new(&PreviewParams::default()).unwrap();
     let plan = common::fig5_plan();
