@@ -229,3 +229,36 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("nowhere.xml"), "{err}");
 }
+
+/// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
+/// six additions beyond eq. (29), each switched off, and in nothing else.
+#[test]
+fn the_paper_configuration_switches_off_the_six_additions_and_nothing_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/walk/paper.toml");
+    let mut table = effective(dir.path(), &["--config", paper]);
+    let off = [
+        ("touchdown", "enabled", toml::Value::Boolean(false)),
+        ("compliance", "enabled", toml::Value::Boolean(false)),
+        ("tau_adjust", "window_backward", toml::Value::Float(0.0)),
+        ("zmp_filter", "enabled", toml::Value::Boolean(false)),
+        (
+            "multibody_correction",
+            "enabled",
+            toml::Value::Boolean(false),
+        ),
+        ("servo", "interpolation", toml::Value::Boolean(false)),
+    ];
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    for (section, name, value) in off {
+        let entry = table[section]
+            .as_table_mut()
+            .unwrap()
+            .get_mut(name)
+            .unwrap();
+        assert_eq!(*entry, value, "{section}.{name}");
+        // Put the default back: what remains must be the defaults.
+        *entry = defaults[section][name].clone();
+    }
+    assert_eq!(table, defaults);
+}
