@@ -16,14 +16,13 @@ const SUCCESS_HEADER: &str =
     "amplitude,variant,runs,walked,rate,ci_low,ci_high,ss_zmp_error_median";
 
 /// The fields of every run line of `dir/runs.csv`.
-fn runs_csv_rows(dir: &Path) -> impl Iterator<Item = Vec<String>> {
+fn runs_csv_rows(dir: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(dir.join("runs.csv"))
         .unwrap()
         .lines()
         .skip(1)
         .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect::<Vec<_>>()
-        .into_iter()
+        .collect()
 }
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {
@@ -131,6 +130,7 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
         // The group's tracking median is the median (nearest rank, the lower of two) of the
         // medians of its walks that walked, recomputed here from runs.csv.
         let mut medians: Vec<f64> = runs_csv_rows(&two)
+            .into_iter()
             .filter(|r| r[1] == f[0] && r[3] == f[1] && r[4] == "walked" && !r[9].is_empty())
             .map(|r| r[9].parse().unwrap())
             .collect();

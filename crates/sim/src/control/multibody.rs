@@ -23,6 +23,8 @@ use mujoco::Model;
 pub struct MultibodyZmp {
     /// Mass of each body of the robot's tree, 0 for the other bodies (the world).
     mass: Vec<f64>,
+    /// Sum of `mass`: the robot's mass.
+    total_mass: f64,
     /// Link CoM positions of the last three samples, oldest first.
     history: [Vec<[f64; 3]>; 3],
     /// Number of samples pushed since the last [`MultibodyZmp::clear`] (saturates at 3).
@@ -43,6 +45,7 @@ impl MultibodyZmp {
             .collect();
         let n = mass.len();
         MultibodyZmp {
+            total_mass: mass.iter().sum(),
             mass,
             history: [vec![[0.0; 3]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]],
             count: 0,
@@ -55,14 +58,13 @@ impl MultibodyZmp {
     /// row per body), over the robot's tree: MuJoCo's `subtree_com` of the root body, without
     /// the rest of `mj_comPos`.
     pub fn com(&self, xipos: &[[f64; 3]]) -> [f64; 3] {
-        let (mut sum, mut mass) = ([0.0; 3], 0.0);
+        let mut sum = [0.0; 3];
         for (m, r) in self.mass.iter().zip(xipos) {
             for k in 0..3 {
                 sum[k] += m * r[k];
             }
-            mass += m;
         }
-        sum.map(|s| s / mass)
+        sum.map(|s| s / self.total_mass)
     }
 
     /// Forgets the samples (e.g. after a jump of the motion).

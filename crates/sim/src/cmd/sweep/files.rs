@@ -511,9 +511,6 @@ fn records(
         .collect()
 }
 
-/// Position of `ss_zmp_error_median` in [`super::RUNS_COLUMNS`] counted from `outcome`.
-const MEDIAN_AFTER_OUTCOME: usize = 5;
-
 /// The runs already finished in `dir`: from the journal if there is one (a sweep that was
 /// killed, or is still running), else from `runs.csv` and `nodes.csv`; none if neither exists.
 /// Every line must be a run of `expected`, at most once, and agree with it (amplitude, swept
@@ -524,6 +521,10 @@ pub fn read_rows(dir: &Path, expected: &Expected) -> Result<Vec<Row>, SimError> 
     let header = runs_header(expected.grid);
     let width = header.split(',').count();
     let outcome_column = 4 + expected.grid.keys.len();
+    let median_column = header
+        .split(',')
+        .position(|c| c == "ss_zmp_error_median")
+        .unwrap_or(width);
     // (file, line number, id, runs.csv fields, nodes.csv fields after the id)
     type Entry = (PathBuf, usize, RunId, Vec<String>, Vec<String>);
     let mut entries: Vec<Entry> = Vec::new();
@@ -597,7 +598,7 @@ pub fn read_rows(dir: &Path, expected: &Expected) -> Result<Vec<Row>, SimError> 
             "error" => RowOutcome::Error,
             other => return Err(bad(format!("unknown outcome {other:?}"))),
         };
-        let median = &fields[outcome_column + MEDIAN_AFTER_OUTCOME];
+        let median = fields.get(median_column).map_or("", String::as_str);
         let ss_zmp_error_median = if median.is_empty() {
             None
         } else {
