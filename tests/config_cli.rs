@@ -231,14 +231,15 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
 }
 
 /// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
-/// six additions beyond eq. (29), each switched off, and in nothing else.
+/// seven additions beyond eq. (29), each switched off, and in nothing else.
 #[test]
-fn the_paper_configuration_switches_off_the_six_additions_and_nothing_else() {
+fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
     let dir = tempfile::tempdir().unwrap();
     let paper = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/walk/paper.toml");
     let mut table = effective(dir.path(), &["--config", paper]);
     let off = [
         ("touchdown", "enabled", toml::Value::Boolean(false)),
+        ("placement", "enabled", toml::Value::Boolean(false)),
         ("compliance", "enabled", toml::Value::Boolean(false)),
         ("tau_adjust", "window_backward", toml::Value::Float(0.0)),
         ("zmp_filter", "enabled", toml::Value::Boolean(false)),

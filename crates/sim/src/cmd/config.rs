@@ -89,6 +89,7 @@ impl ConfigFlags {
                 "tau_adjust" => effective.tau_adjust.enabled,
                 "zmp_filter" => effective.zmp_filter.enabled,
                 "touchdown" => effective.touchdown.enabled,
+                "placement" => effective.placement.enabled,
                 "compliance" => effective.compliance.enabled,
                 _ => true,
             };

@@ -45,6 +45,7 @@ pub struct WalkConfig {
     pub zmp_filter: ZmpFilterConfig,
     pub swing: SwingConfig,
     pub touchdown: TouchdownConfig,
+    pub placement: PlacementConfig,
     pub compliance: ComplianceConfig,
     pub multibody_correction: MultibodyCorrectionConfig,
     pub servo: ServoConfig,
@@ -205,6 +206,41 @@ impl Default for ZmpFilterConfig {
         ZmpFilterConfig {
             enabled: true,
             time_constant: 0.03,
+        }
+    }
+}
+
+/// `[placement]`: the swing foot lands where the plan puts it in the world, and the body
+/// returns onto the pattern over the stance foot. The legs are commanded relative to the
+/// commanded waist, so an error of the robot's pose (servo lag, the body leaning, a stance foot
+/// that tipped on a plate edge) moves the swing foot with it; without this the errors add up
+/// from step to step and the feet land centimetres short of their plates' middles.
+///
+/// From swing phase `from` until the foot has landed (the ground search included), the
+/// correction `c` of the foot's horizontal target follows `c' = (p_plan - p_measured) /
+/// time_constant`, with `p_measured` the measured sole centre (in simulation the true one; on
+/// a robot leg odometry from the stance foot). Once the foot has landed, `c` decays to 0 with
+/// the time constant `stance_return`: the stance leg then moves the body by `-c`, onto the
+/// pattern relative to where the foot really stands.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacementConfig {
+    pub enabled: bool,
+    /// Time constant of the correction [s], (0, 10].
+    pub time_constant: f64,
+    /// Swing phase (0 lift-off, 1 planned touchdown) from which the error is fed back, [0, 1].
+    pub from: f64,
+    /// Time constant with which a standing foot's correction returns to 0 [s], (0, 100].
+    pub stance_return: f64,
+}
+
+impl Default for PlacementConfig {
+    fn default() -> Self {
+        PlacementConfig {
+            enabled: true,
+            time_constant: 0.05,
+            from: 0.75,
+            stance_return: 0.3,
         }
     }
 }
@@ -522,6 +558,10 @@ impl WalkConfig {
         in_range("touchdown.force", d.force, 0.0, 2000.0, true)?;
         in_range("touchdown.search_speed", d.search_speed, 0.0, 2.0, true)?;
         in_range("touchdown.search_depth", d.search_depth, 0.0, 0.3, false)?;
+        let p = &self.placement;
+        in_range("placement.time_constant", p.time_constant, 0.0, 10.0, true)?;
+        in_range("placement.from", p.from, 0.0, 1.0, false)?;
+        in_range("placement.stance_return", p.stance_return, 0.0, 100.0, true)?;
         let c = &self.compliance;
         in_range("compliance.ankle_damping", c.ankle_damping, 0.0, 1e6, true)?;
         in_range("compliance.ankle_return", c.ankle_return, 0.0, 100.0, true)?;

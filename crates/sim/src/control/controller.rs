@@ -72,6 +72,8 @@ struct FootState {
     landed: bool,
     /// Target height of a foot searching for the ground after the planned touchdown.
     search_z: f64,
+    /// Correction of this foot's horizontal target ([`crate::config::PlacementConfig`]).
+    placement: [f64; 2],
 }
 
 /// The closed-loop walking controller.
@@ -147,6 +149,7 @@ impl WalkController {
                 ground_z: 0.0,
                 landed: true,
                 search_z: 0.0,
+                placement: [0.0; 2],
             }),
             compliance: FootCompliance::default(),
             last_footholds: robot.sole_site.map(|s| data.site_xpos()[s]),
@@ -419,9 +422,13 @@ impl WalkController {
                         }
                         z = z.max(foot.ground_z);
                     }
+                    let plan_xy = [from.x + (to.x - from.x) * h, from.y + (to.y - from.y) * h];
+                    if s >= cfg.placement.from {
+                        place(foot, &cfg.placement, dt, plan_xy, m.sole_xy[i]);
+                    }
                     out[i] = [
-                        from.x + (to.x - from.x) * h,
-                        from.y + (to.y - from.y) * h,
+                        plan_xy[0] + foot.placement[0],
+                        plan_xy[1] + foot.placement[1],
                         z,
                     ];
                 }
@@ -440,7 +447,12 @@ impl WalkController {
                         foot.ground_z = 0.0;
                         foot.landed = true;
                     }
-                    out[i] = [hold.x, hold.y, foot.ground_z];
+                    place(foot, &cfg.placement, dt, [hold.x, hold.y], m.sole_xy[i]);
+                    out[i] = [
+                        hold.x + foot.placement[0],
+                        hold.y + foot.placement[1],
+                        foot.ground_z,
+                    ];
                 }
             }
         }
@@ -512,6 +524,29 @@ impl WalkController {
         }
         self.scratch.kinematics();
         self.model_zmp.com(self.scratch.xipos())
+    }
+}
+
+/// One cycle of the placement feedback ([`crate::config::PlacementConfig`]) of a foot whose
+/// planned sole position is `plan_xy` and measured one `measured_xy`: integrates the error
+/// while the foot is in the air, holds the correction once it has landed.
+fn place(
+    foot: &mut FootState,
+    config: &crate::config::PlacementConfig,
+    dt: f64,
+    plan_xy: [f64; 2],
+    measured_xy: [f64; 2],
+) {
+    if config.enabled && !foot.landed {
+        let gain = dt / config.time_constant;
+        for axis in 0..2 {
+            foot.placement[axis] += gain * (plan_xy[axis] - measured_xy[axis]);
+        }
+    } else if config.enabled {
+        let decay = (-dt / config.stance_return).exp();
+        for c in &mut foot.placement {
+            *c *= decay;
+        }
     }
 }
 
