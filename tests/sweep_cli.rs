@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const RUNS_HEADER: &str = "run_id,amplitude,seed,variant,outcome,fall_time,steps_completed,\
                            time_shift,resets,ss_zmp_error_median,ss_zmp_error_p95,\
-                           sole_edge_fraction,com_drift_last,error";
+                           sole_edge_fraction,com_drift_last,landing_error_max,error";
 const SUCCESS_HEADER: &str =
     "amplitude,variant,runs,walked,rate,ci_low,ci_high,ss_zmp_error_median";
 
@@ -82,7 +82,7 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
         .iter()
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 14, "{l}");
+            assert_eq!(f.len(), 15, "{l}");
             assert_eq!(f[0].len(), 16, "{l}");
             assert!(["walked", "fell"].contains(&f[4]), "{l}");
             // A fall time exactly when the robot fell.
@@ -92,6 +92,11 @@ fn a_tiny_sweep_writes_three_files_and_does_not_depend_on_jobs() {
                 let [median, p95, edge]: [f64; 3] = [9, 10, 11].map(|i| f[i].parse().unwrap());
                 assert!(0.0 <= median && median <= p95, "{l}");
                 assert!((0.0..=1.0).contains(&edge), "{l}");
+            }
+            // A walk that walked landed every foot within a sole half-length of its foothold.
+            if f[4] == "walked" {
+                let landing: f64 = f[13].parse().unwrap();
+                assert!((0.0..0.12).contains(&landing), "{l}");
             }
             (f[1].to_owned(), f[2].to_owned(), f[3].to_owned())
         })

@@ -157,6 +157,8 @@ fn walk_summary_has_every_key() {
         "com_drift_first",
         "com_drift_last",
         "com_drift_per_step",
+        "landing_error_median",
+        "landing_error_max",
         "ik_clamps",
         "seed",
         "amplitude",

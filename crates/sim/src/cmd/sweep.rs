@@ -28,7 +28,8 @@
 //!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time [s]) is empty unless
 //!   the robot fell; the single-support tracking numbers of SPEC section 7 (`ss_zmp_error_median`,
 //!   `ss_zmp_error_p95`, `sole_edge_fraction`, empty without single support) and
-//!   `com_drift_last` ([`crate::run::tracking::TrackingMetrics`]); for `error` the numbers are
+//!   `com_drift_last`, and `landing_error_max`, how far a foot stood from its planned foothold
+//!   at worst ([`crate::run::tracking::TrackingMetrics`]); for `error` the numbers are
 //!   empty and `error` holds the message (a run that fails does not stop the sweep);
 //! - `nodes.csv`: per run, the host, CPU model and MuJoCo version it ran with and its wall time;
 //! - without `--shard`, `success.csv` ([`success_header`]): per amplitude, configuration and
@@ -85,7 +86,7 @@ use files::{Expected, Journal};
 /// Columns of `runs.csv` after `run_id`, the amplitude and the swept keys.
 pub const RUNS_COLUMNS: &str = "seed,variant,outcome,fall_time,steps_completed,time_shift,\
                                 resets,ss_zmp_error_median,ss_zmp_error_p95,\
-                                sole_edge_fraction,com_drift_last,error";
+                                sole_edge_fraction,com_drift_last,landing_error_max,error";
 
 /// Columns of `success.csv` after the amplitude and the swept keys.
 pub const SUCCESS_COLUMNS: &str = "variant,runs,walked,rate,ci_low,ci_high,ss_zmp_error_median";
@@ -1065,22 +1066,22 @@ mod tests {
         let id = |seed| grid.run_id(&plan.spec(seed));
         assert_eq!(
             lines[1],
-            format!("{},0,0,tau,walked,,2,-0.25,4,0.125,0.5,,,", id(0))
+            format!("{},0,0,tau,walked,,2,-0.25,4,0.125,0.5,,,,", id(0))
         );
         assert_eq!(
             lines[2],
             format!(
-                "{},0,1,tau,error,,,,,,,,,\"encoding boom: \"\"diverged\"\"\"",
+                "{},0,1,tau,error,,,,,,,,,,\"encoding boom: \"\"diverged\"\"\"",
                 id(1)
             )
         );
         assert_eq!(
             lines[3],
-            format!("{},0,2,tau,error,,,,,,,,,panicked: fake panic", id(2))
+            format!("{},0,2,tau,error,,,,,,,,,,panicked: fake panic", id(2))
         );
         assert_eq!(
             lines[4],
-            format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,0.5,,,", id(3))
+            format!("{},0,3,tau,fell,1.5,2,-0.25,4,0.125,0.5,,,,", id(3))
         );
         assert!(
             rows[0].node.starts_with("h,\"cpu, fast\",222,"),

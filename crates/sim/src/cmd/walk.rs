@@ -45,8 +45,8 @@ pub struct Summary {
     pub resets: usize,
     pub tau_adjust_failures: usize,
     /// SPEC section 7: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
-    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`
-    /// and the attribution diagnostics (see [`crate::run::tracking`]).
+    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`,
+    /// `landing_error_median`, `landing_error_max` and the attribution diagnostics (see [`crate::run::tracking`]).
     #[serde(flatten)]
     pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
@@ -266,7 +266,8 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \
          time {:.2} s, time shift {:+.3} s, {} resets, single-support ZMP error median {} p95 \
-         {}, CoP on the sole edge {}, CoM drift first/last 10 steps {} / {}, {} IK clamps, \
+         {}, CoP on the sole edge {}, CoM drift first/last 10 steps {} / {}, feet landed within {} of their \
+         footholds, {} IK clamps, \
          {:.0} physics steps/s",
         summary.outcome,
         summary.variant,
@@ -284,6 +285,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         percent(summary.tracking.sole_edge_fraction),
         metres(summary.tracking.com_drift_first),
         metres(summary.tracking.com_drift_last),
+        metres(summary.tracking.landing_error_max),
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );

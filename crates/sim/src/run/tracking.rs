@@ -19,7 +19,11 @@
 //!   (in the frame of the plan, as above) and the pattern CoM commanded for that sample; step
 //!   `i` runs from the lift-off of swing `i` to the lift-off of swing `i + 1` (the last one
 //!   includes the final standing). Reported as the largest of the first and of the last
-//!   [`DRIFT_WINDOW`] steps, and per step.
+//!   [`DRIFT_WINDOW`] steps, and per step;
+//! - **landing error**: per swing, the horizontal distance between where the foot stands (its
+//!   measured sole centre, world frame) and where the plan puts it, read at the first cycle
+//!   after the swing in which it carries the robot (the next single support, or the final
+//!   double support); reported as median and maximum over the walk's swings.
 //!
 //! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
 //! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
@@ -40,7 +44,7 @@ use mujoco::{Data, Model};
 use serde::Serialize;
 
 use crate::control::controller::CycleReport;
-use crate::control::gait::Phase;
+use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
@@ -73,6 +77,10 @@ pub struct TrackingMetrics {
     pub com_drift_last: Option<f64>,
     /// Per-step maximum of |CoM - pattern CoM| [m], steps 1.. (0 for a step not reached).
     pub com_drift_per_step: Vec<f64>,
+    /// Median over the swings of |measured sole centre - planned foothold| after landing [m].
+    pub landing_error_median: Option<f64>,
+    /// Largest of the same [m].
+    pub landing_error_max: Option<f64>,
     /// Largest |measured ZMP - (pref + paux)| over every cycle with support, double support
     /// included (world frame, same sample) [m].
     pub max_zmp_error_all_phases: f64,
@@ -156,6 +164,9 @@ pub struct Tracking {
     dropped: usize,
     /// Per-step drift, index = step (0 = standing before the first lift-off).
     drift: Vec<f64>,
+    plan: GaitPlan,
+    /// Landing error of each swing, index = swing (0 unused), `None` until read.
+    landing: Vec<Option<f64>>,
     max_all: f64,
     solve_max: f64,
     servo_max: f64,
@@ -167,10 +178,11 @@ impl Tracking {
     pub fn new(
         model: &Model,
         robot: &RobotIndex,
-        steps: usize,
+        plan: &GaitPlan,
         max_cycles: usize,
         dt: f64,
     ) -> Result<Tracking, SimError> {
+        let steps = plan.params().steps;
         Ok(Tracking {
             sole_site: robot.sole_site,
             sole_half: sole_half_sizes(model, robot)?,
@@ -186,6 +198,8 @@ impl Tracking {
             ss_cycles: 0,
             dropped: 0,
             drift: vec![0.0; steps + 1],
+            plan: plan.clone(),
+            landing: vec![None; steps + 1],
             max_all: 0.0,
             solve_max: 0.0,
             servo_max: 0.0,
@@ -222,6 +236,7 @@ impl Tracking {
         }
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
+        self.record_landing(m, report.phase);
         let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
@@ -267,6 +282,20 @@ impl Tracking {
             footholds: report.footholds,
         });
         support
+    }
+
+    /// Reads the landing error of the swing that ended before `phase`, once per swing.
+    fn record_landing(&mut self, m: &Measurement, phase: Phase) {
+        let steps = self.landing.len() - 1;
+        let (swing, foot) = match phase {
+            Phase::Single { step, swing, .. } if step >= 2 => (step - 1, swing.other()),
+            Phase::Double { step } if step == steps => (step, self.plan.swing_foot(step)),
+            _ => return,
+        };
+        if let Some(slot @ None) = self.landing.get_mut(swing) {
+            let hold = self.plan.foothold(foot, swing);
+            *slot = Some(dist(m.sole_xy[foot], [hold.x, hold.y]));
+        }
     }
 
     /// The cycle's [`SupportSample`] if it is single support: one foot carries more than
@@ -321,6 +350,8 @@ impl Tracking {
         let (actual_median, _) = quantiles(&mut self.actual_errors);
         let (actual_model_median, _) = quantiles(&mut self.actual_model_errors);
         let per_step: Vec<f64> = self.drift.iter().skip(1).copied().collect();
+        let mut landing: Vec<f64> = self.landing.iter().flatten().copied().collect();
+        let (landing_median, _) = quantiles(&mut landing);
         let window = |s: &[f64]| s.iter().copied().reduce(f64::max);
         let first = window(&per_step[..per_step.len().min(DRIFT_WINDOW)]);
         let last = window(&per_step[per_step.len().saturating_sub(DRIFT_WINDOW)..]);
@@ -333,6 +364,8 @@ impl Tracking {
             com_drift_first: first,
             com_drift_last: last,
             com_drift_per_step: per_step,
+            landing_error_median: landing_median,
+            landing_error_max: landing.last().copied(),
             max_zmp_error_all_phases: self.max_all,
             ss_model_zmp_error_median: model_median,
             ss_model_zmp_error_p95: model_p95,

@@ -252,7 +252,7 @@ fn run_loop(
 
     // Room for every cycle of the plan run at half speed (virtual time may run slow).
     let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
-    let mut tracking = Tracking::new(model, &robot, config.plan.steps, max_cycles, dt)?;
+    let mut tracking = Tracking::new(model, &robot, controller.plan(), max_cycles, dt)?;
     let mut steps_completed = 0;
     let mut previous_ctrl = robot.half_sitting;
     for (q, act) in previous_ctrl.iter_mut().zip(&robot.actuator) {

@@ -223,22 +223,23 @@ impl Row {
                     _ => (RowOutcome::Walked, "walked", String::new()),
                 };
                 let t = &r.tracking;
-                let [median, p95, edge, drift] = [
+                let [median, p95, edge, drift, landing] = [
                     t.ss_zmp_error_median,
                     t.ss_zmp_error_p95,
                     t.sole_edge_fraction,
                     t.com_drift_last,
+                    t.landing_error_max,
                 ]
                 .map(|v| v.map_or(String::new(), |v| v.to_string()));
                 let _ = write!(
                     line,
-                    "{name},{fall_time},{},{},{},{median},{p95},{edge},{drift},",
+                    "{name},{fall_time},{},{},{},{median},{p95},{edge},{drift},{landing},",
                     r.steps_completed, r.time_shift, r.resets
                 );
                 outcome
             }
             Err(e) => {
-                let _ = write!(line, "error,,,,,,,,,{}", csv_field(e));
+                let _ = write!(line, "error,,,,,,,,,,{}", csv_field(e));
                 RowOutcome::Error
             }
         };
