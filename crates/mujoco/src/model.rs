@@ -282,6 +282,10 @@ impl Model {
         body_mass: f64, nbody;
         /// Mass of the subtree rooted at each body (kg).
         body_subtreemass: f64, nbody;
+        /// Reference configuration `qpos0` (length `nq`): each hinge's and slide's `ref`, the
+        /// unit quaternion for a ball, the body's position and orientation for a free joint.
+        /// Hinges and slides measure their `qpos` from it.
+        qpos0: f64, nq;
         /// Type of each joint (raw `mjtJoint`; see [`Model::joint_type`]).
         jnt_type: i32, njnt;
         /// First `qpos` index of each joint.

@@ -1,7 +1,9 @@
 //! The world: the ground, the scene MuJoCo simulates, and the robot as the controller sees it
-//! (model index, leg kinematics, sensing). Nothing here knows about the controller.
+//! (model index, leg kinematics, link centres of mass, sensing). Nothing here knows about the
+//! controller.
 
 pub mod kinematics;
+pub mod link_coms;
 pub mod robot;
 pub mod scene;
 pub mod sensing;
