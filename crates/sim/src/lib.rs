@@ -3,7 +3,8 @@
 //! Layers, each using only those above it in this list:
 //! - [`error`], [`config`]: the error type and the walk configuration (every gain of the walk,
 //!   from a TOML file or the built-in defaults);
-//! - [`world`]: terrain, the MuJoCo scene, the robot's model index, leg kinematics, sensing;
+//! - [`world`]: terrain, the MuJoCo scene, the robot's model index, leg kinematics, link
+//!   centres of mass, sensing;
 //! - [`control`]: footstep plan, swing, compliance and the controller cycle (eq. 29 and the
 //!   pattern generator of `zmp-core`);
 //! - [`run`]: one walk as a value ([`run::walk::WalkSpec`]) and the function that runs it with an

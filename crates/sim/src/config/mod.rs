@@ -283,7 +283,7 @@ impl Default for ComplianceConfig {
 /// The cart-table model leaves out the swing leg and the links' motion relative to the CoM, so
 /// the whole-body motion that follows the pattern has another ZMP than the cart's. Before the
 /// walk, the planned motion (the pattern without feedback, footholds and swing feet on flat
-/// ground, the waist solve of every cycle) is computed on the kinematics-only model, and its
+/// ground, the waist solve of every cycle) is computed with the link CoM kinematics, and its
 /// multibody ZMP `p_mb` ([`crate::control::multibody`]) compared with the reference. The
 /// reference given to the preview controller becomes `pref - c` with `c <- c + (p_mb - pref)`,
 /// repeated `iterations` times, so that the multibody ZMP of the planned motion lies on `pref`.

@@ -9,7 +9,8 @@
 //!    adjusts virtual time (eq. 24, 28);
 //! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
-//!    whole-body CoM on it (solved on a scratch copy of the model's kinematics);
+//!    whole-body CoM on it (solved with the link CoM kinematics of
+//!    [`crate::world::link_coms`]);
 //! 4. closed-form leg inverse kinematics turns waist and sole poses into joint targets for the
 //!    position servos; chest, head and arms hold the half-sitting posture.
 //!
@@ -28,6 +29,7 @@ use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
+use crate::world::link_coms::LinkComs;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
@@ -54,8 +56,8 @@ pub struct CycleReport {
     pub footholds: Feet<[f64; 3]>,
     /// A reset happened this cycle (with its tau jump).
     pub reset: Option<zmp_core::Reset>,
-    /// Whole-body CoM `[x, y]` of the commanded configuration (kinematics-only model): what
-    /// the waist solve achieved for `com_ref`.
+    /// Whole-body CoM `[x, y]` of the commanded configuration (link CoM kinematics): what the
+    /// waist solve achieved for `com_ref`.
     pub com_cmd: [f64; 2],
     /// Multibody ZMP `[x, y]` of the commanded whole-body motion at this cycle's sample
     /// ([`crate::multibody`], from the commanded configurations of the last, this and the next
@@ -81,8 +83,9 @@ pub struct WalkController {
     legs: LegGeometry,
     plan: GaitPlan,
     pattern: BipedPattern,
-    /// Kinematics-only copy of the robot to find the waist that puts the CoM on the pattern.
-    scratch: Data,
+    /// Link CoMs of the commanded configuration, to find the waist that puts the CoM on the
+    /// pattern; they stay from the last solve for the multibody ZMP.
+    links: LinkComs,
     /// Waist minus whole-body CoM, horizontal, from the last solve.
     waist_offset: [f64; 2],
     /// Waist height above the support in half-sitting.
@@ -137,8 +140,7 @@ impl WalkController {
                 *t = data.qpos()[*adr];
             }
         }
-        let mut scratch = Data::new(model);
-        scratch.qpos_mut().copy_from_slice(data.qpos());
+        let links = LinkComs::new(model, &robot, data.qpos())?;
         let correction = config.multibody_correction;
         let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
@@ -163,7 +165,7 @@ impl WalkController {
             legs: LegGeometry::default(),
             plan,
             pattern,
-            scratch,
+            links,
         };
         if correction.enabled {
             controller.correct_reference(correction.iterations, [com[0], com[1]])?;
@@ -198,7 +200,7 @@ impl WalkController {
                 let com_ref = [out.next[0].x, out.next[1].x];
                 self.solve_whole_body(com_ref, self.waist_height, &footholds, &Feet::default())?;
                 // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).
-                if let (Some(z), true) = (self.model_zmp.push(self.scratch.xipos(), 0.0), k >= 1) {
+                if let (Some(z), true) = (self.model_zmp.push(self.links.xipos(), 0.0), k >= 1) {
                     for axis in 0..2 {
                         correction[axis][k] += z[axis] - original[axis][k];
                     }
@@ -338,7 +340,7 @@ impl WalkController {
         };
         let com_cmd =
             self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
-        let zmp_model = self.model_zmp.push(self.scratch.xipos(), support_z);
+        let zmp_model = self.model_zmp.push(self.links.xipos(), support_z);
         self.last_footholds = footholds;
         let dt = self.config.preview.dt;
         for i in 0..self.targets.len() {
@@ -449,7 +451,7 @@ impl WalkController {
 
     /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
     /// waist height `waist_z`, and the leg joint targets for the sole targets. Returns the
-    /// whole-body CoM `[x, y]` of the final configuration, which stays in the scratch model.
+    /// whole-body CoM `[x, y]` of the final configuration, whose link CoMs stay in `links`.
     fn solve_whole_body(
         &mut self,
         com_ref: [f64; 2],
@@ -482,7 +484,7 @@ impl WalkController {
                 clamped |= ik.clamped;
                 self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
-            let com = self.scratch_com(&pose);
+            let com = self.commanded_com(&pose);
             achieved = [com[0], com[1]];
             if iteration == iterations {
                 self.ik_clamps += usize::from(clamped);
@@ -495,23 +497,11 @@ impl WalkController {
         Ok(achieved)
     }
 
-    /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets.
-    fn scratch_com(&mut self, pose: &Isometry3<f64>) -> [f64; 3] {
-        let root = self.robot.root_qpos;
-        let q = self.scratch.qpos_mut();
-        q[root] = pose.translation.x;
-        q[root + 1] = pose.translation.y;
-        q[root + 2] = pose.translation.z;
-        let r = pose.rotation;
-        q[root + 3] = r.w;
-        q[root + 4] = r.i;
-        q[root + 5] = r.j;
-        q[root + 6] = r.k;
-        for (adr, target) in self.robot.joint_qpos.iter().zip(self.targets) {
-            q[*adr] = target;
-        }
-        self.scratch.kinematics();
-        self.model_zmp.com(self.scratch.xipos())
+    /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets
+    /// (the link CoMs stay in `links`).
+    fn commanded_com(&mut self, pose: &Isometry3<f64>) -> [f64; 3] {
+        let xipos = self.links.update(pose, &self.targets);
+        self.model_zmp.com(xipos)
     }
 }
 

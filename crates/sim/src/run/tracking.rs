@@ -23,7 +23,7 @@
 //!
 //! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
 //! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
-//!   ([`crate::control::multibody`], on the controller's kinematics-only model) against `pref + paux`:
+//!   ([`crate::control::multibody`], from the controller's link CoM kinematics) against `pref + paux`:
 //!   what the cart-table model misses;
 //! - `ss_cop_model_error_median`: the measured centre of pressure against that multibody ZMP:
 //!   what servo tracking, compliance and feedback add;
