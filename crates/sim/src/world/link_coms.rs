@@ -131,7 +131,10 @@ impl LinkComs {
                 }
                 (None, Isometry3::identity())
             } else {
-                let parent = link_of[index(parent_id[body])?]
+                let parent = link_of
+                    .get(index(parent_id[body])?)
+                    .copied()
+                    .flatten()
                     .ok_or_else(|| bad(format!("body {body} comes before its parent")))?;
                 let [w, x, y, z] = model.body_quat()[body];
                 let offset = Isometry3::from_parts(
