@@ -323,3 +323,35 @@ fn error_mid_run_leaves_a_complete_log() {
     assert_eq!(topics["/state"].len(), 50);
     assert_eq!(topics["/tf"].len(), 50);
 }
+
+/// The foot placement feedback lands the feet on their plates: on the ±30 mm plates of seed 10
+/// every foot stands within 3 cm of its planned foothold with it (the margin of a 0.24 m sole
+/// in the middle of a 0.30 m plate, so the whole sole is on its plate), and at least one foot
+/// beyond that margin without it.
+#[test]
+fn placement_feedback_keeps_the_soles_on_their_plates() {
+    let dir = tempfile::tempdir().unwrap();
+    let landing = |placement: &str| {
+        let path = dir.path().join(format!("{placement}.json"));
+        let set = format!("placement.enabled={placement}");
+        let args = [
+            "--terrain",
+            "random",
+            "--seed",
+            "10",
+            "--amplitude",
+            "0.03",
+            "--set",
+            &set,
+            "--summary",
+            path.to_str().unwrap(),
+        ];
+        let out = sim_in(dir.path(), &args);
+        assert!(out.status.code().is_some(), "{}", stderr(&out));
+        read_json(&path)["landing_error_max"].as_f64().unwrap()
+    };
+    let margin = 0.15 - 0.12;
+    let (with, without) = (landing("true"), landing("false"));
+    assert!(with < margin, "with placement feedback: {with} m");
+    assert!(without > margin, "without placement feedback: {without} m");
+}

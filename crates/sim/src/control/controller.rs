@@ -18,6 +18,12 @@
 //! descending where it meets the ground, and a foot that has not met the ground at the
 //! planned touchdown keeps descending slowly until it does; the foot then stands at the height
 //! where it landed. The controller knows nothing of the terrain beyond those touchdowns.
+//!
+//! Foot placement feedback (switchable, [`crate::config::PlacementConfig`]): late in the swing
+//! the measured sole position is fed back into the swing foot's horizontal target, so that the
+//! foot lands on its planned foothold in the world although the legs are commanded relative to
+//! a waist whose real pose lags the commanded one; once landed, the correction decays, and the
+//! stance leg takes the body back onto the pattern over the foot.
 
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
