@@ -9,8 +9,9 @@
 //! - `[inverse]`: the poles of the stabilised inverse system (eq. 23);
 //! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28) when `|uaux|` passes a
 //!   threshold, the search window for `tau*`, and how fast the feet rejoin the plan after a jump;
-//! - `[zmp_filter]`, `[touchdown]`, `[compliance]`: additions beyond eq. (29), each with its own
-//!   `enabled` switch, applied to every variant alike (SPEC section 5);
+//! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
+//!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
+//!   ramp `interpolation`), applied to every variant alike (SPEC section 5);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
 //! - `[fall]`: when a run counts as a fall or as walked.
 //!

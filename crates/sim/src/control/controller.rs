@@ -29,7 +29,7 @@ use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 
-use crate::config::WalkConfig;
+use crate::config::{PlacementConfig, WalkConfig};
 use crate::control::compliance::FootCompliance;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
@@ -528,7 +528,7 @@ impl WalkController {
 /// while the foot is in the air, holds the correction once it has landed.
 fn place(
     foot: &mut FootState,
-    config: &crate::config::PlacementConfig,
+    config: &PlacementConfig,
     dt: f64,
     plan_xy: [f64; 2],
     measured_xy: [f64; 2],
