@@ -525,7 +525,8 @@ impl WalkController {
 
 /// One cycle of the placement feedback ([`crate::config::PlacementConfig`]) of a foot whose
 /// planned sole position is `plan_xy` and measured one `measured_xy`: integrates the error
-/// while the foot is in the air, holds the correction once it has landed.
+/// while the foot is in the air, and lets the correction decay with `stance_return` once it
+/// has landed. (Before `from` in a swing the caller does not call it: the correction is held.)
 fn place(
     foot: &mut FootState,
     config: &PlacementConfig,
