@@ -351,6 +351,7 @@ impl Tracking {
         let (actual_model_median, _) = quantiles(&mut self.actual_model_errors);
         let per_step: Vec<f64> = self.drift.iter().skip(1).copied().collect();
         let mut landing: Vec<f64> = self.landing.iter().flatten().copied().collect();
+        let landing_max = landing.iter().copied().reduce(f64::max);
         let (landing_median, _) = quantiles(&mut landing);
         let window = |s: &[f64]| s.iter().copied().reduce(f64::max);
         let first = window(&per_step[..per_step.len().min(DRIFT_WINDOW)]);
@@ -365,7 +366,7 @@ impl Tracking {
             com_drift_last: last,
             com_drift_per_step: per_step,
             landing_error_median: landing_median,
-            landing_error_max: landing.last().copied(),
+            landing_error_max: landing_max,
             max_zmp_error_all_phases: self.max_all,
             ss_model_zmp_error_median: model_median,
             ss_model_zmp_error_p95: model_p95,

@@ -210,6 +210,25 @@ pub fn leg_ik_limited(
     Ok(sol)
 }
 
+/// A waist pose anywhere for tests: within 2 m horizontally, up to 1.5 m high, any heading,
+/// and roll and pitch within `tilt` [rad].
+#[cfg(test)]
+pub(crate) fn random_waist(rng: &mut rand_chacha::ChaCha8Rng, tilt: f64) -> Isometry3<f64> {
+    use rand::Rng;
+    Isometry3::from_parts(
+        Translation3::new(
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-2.0..2.0),
+            rng.random_range(0.0..1.5),
+        ),
+        UnitQuaternion::from_euler_angles(
+            rng.random_range(-tilt..tilt),
+            rng.random_range(-tilt..tilt),
+            rng.random_range(-3.1..3.1),
+        ),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,21 +244,6 @@ mod tests {
         (
             (p.translation.vector - q.translation.vector).amax(),
             rel.rotation.angle(),
-        )
-    }
-
-    fn random_waist(rng: &mut ChaCha8Rng) -> Isometry3<f64> {
-        Isometry3::from_parts(
-            Translation3::new(
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-                rng.random_range(0.0..1.5),
-            ),
-            UnitQuaternion::from_euler_angles(
-                rng.random_range(-0.5..0.5),
-                rng.random_range(-0.5..0.5),
-                rng.random_range(-3.1..3.1),
-            ),
         )
     }
 
@@ -263,7 +267,7 @@ mod tests {
         for i in 0..5000 {
             let side = SIDES[i % 2];
             let q = random_angles(&mut rng);
-            let waist = random_waist(&mut rng);
+            let waist = random_waist(&mut rng, 0.5);
             let sole = waist * leg_fk(&geom, side, &q);
             let sol = leg_ik(&geom, side, &waist, &sole).unwrap();
             assert!(!sol.clamped, "reachable pose flagged clamped: {q:?}");

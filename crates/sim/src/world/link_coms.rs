@@ -308,28 +308,13 @@ fn joint_motion(joint: &LinkJoint, targets: &[f64; 30]) -> Isometry3<f64> {
 mod tests {
     use super::*;
     use crate::control::multibody::MultibodyZmp;
+    use crate::world::kinematics::random_waist;
     use crate::world::robot::RobotIndex;
     use crate::world::scene::{load_scene, scene_xml, RobotModel, ROBOT_XML};
     use crate::world::terrain::Terrain;
     use mujoco::Data;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    /// A waist pose anywhere, turned about every axis.
-    fn random_waist(rng: &mut ChaCha8Rng) -> Isometry3<f64> {
-        Isometry3::from_parts(
-            Translation3::new(
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-                rng.random_range(0.0..1.5),
-            ),
-            UnitQuaternion::from_euler_angles(
-                rng.random_range(-0.8..0.8),
-                rng.random_range(-0.8..0.8),
-                rng.random_range(-3.1..3.1),
-            ),
-        )
-    }
 
     /// Sets the waist pose and the joint targets in `data`'s `qpos`.
     fn set_qpos(data: &mut Data, robot: &RobotIndex, waist: &Isometry3<f64>, q: &[f64; 30]) {
@@ -341,6 +326,22 @@ mod tests {
         for (adr, v) in robot.joint_qpos.iter().zip(q) {
             qpos[*adr] = *v;
         }
+    }
+
+    /// Puts the robot in `data` at the waist pose and joint targets of `pose`, updates `links`
+    /// for the same and checks them against MuJoCo ([`assert_matches_mujoco`]).
+    fn check_pose(
+        data: &mut Data,
+        links: &mut LinkComs,
+        zmp: &MultibodyZmp,
+        robot: &RobotIndex,
+        (waist, q): (&Isometry3<f64>, &[f64; 30]),
+        call: usize,
+    ) {
+        set_qpos(data, robot, waist, q);
+        data.kinematics_and_com();
+        links.update(waist, q);
+        assert_matches_mujoco(links, zmp, data, robot.waist_body, call);
     }
 
     /// Largest coordinate difference of two points.
@@ -408,11 +409,8 @@ mod tests {
                 let [lo, hi] = robot.joint_range[j];
                 q[j] = rng.random_range(lo..hi);
             }
-            let waist = random_waist(&mut rng);
-            set_qpos(&mut data, &robot, &waist, &q);
-            data.kinematics_and_com();
-            links.update(&waist, &q);
-            assert_matches_mujoco(&links, &zmp, &data, robot.waist_body, k);
+            let waist = random_waist(&mut rng, 0.8);
+            check_pose(&mut data, &mut links, &zmp, &robot, (&waist, &q), k);
         }
     }
 
@@ -481,12 +479,9 @@ mod tests {
                 let [lo, hi] = robot.joint_range[j];
                 *v = rng.random_range(lo..hi);
             }
-            let waist = random_waist(&mut rng);
+            let waist = random_waist(&mut rng, 0.8);
             data.qpos_mut().copy_from_slice(&held);
-            set_qpos(&mut data, &robot, &waist, &q);
-            data.kinematics_and_com();
-            links.update(&waist, &q);
-            assert_matches_mujoco(&links, &zmp, &data, robot.waist_body, k);
+            check_pose(&mut data, &mut links, &zmp, &robot, (&waist, &q), k);
         }
     }
 
