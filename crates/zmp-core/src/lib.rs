@@ -9,7 +9,7 @@
 //!   (eq. 10-11), one step per control cycle.
 //! - [`inverse`]: the inverse system that maps the auxiliary ZMP `paux` to `uaux`, plain
 //!   (eq. 20-22), stabilised by pole assignment (eq. 23) and with reset (eq. 24).
-//! - [`reference`]: the reference ZMP of a step plan and its sampled track; [`virtual_time`]:
+//! - [`reference`](mod@reference): the reference ZMP of a step plan and its sampled track; [`virtual_time`]:
 //!   the preview input as a function of virtual time (eq. 25) and the search for the shifted
 //!   virtual time at a reset (eq. 28).
 //! - [`offline`]: one-axis offline runs reproducing the paper's figures.

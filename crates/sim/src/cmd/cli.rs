@@ -222,7 +222,7 @@ pub struct WalkArgs {
     #[arg(long)]
     pub summary: Option<PathBuf>,
     /// Write the run to an MCAP file for Foxglove. Without PATH:
-    /// runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap in the current directory
+    /// `runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap` in the current directory
     /// (runs/ is created; flat ground has amplitude 0).
     #[arg(long, value_name = "PATH", num_args = 0..=1)]
     pub mcap: Option<Option<PathBuf>>,

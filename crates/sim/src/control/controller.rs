@@ -7,7 +7,7 @@
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
 //!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
 //!    adjusts virtual time (eq. 24, 28);
-//! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
+//! 3. the footstep plan ([`crate::control::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
 //!    whole-body CoM on it (solved with the link CoM kinematics of
 //!    [`crate::world::link_coms`]);
@@ -66,7 +66,7 @@ pub struct CycleReport {
     /// waist solve achieved for `com_ref`.
     pub com_cmd: [f64; 2],
     /// Multibody ZMP `[x, y]` of the commanded whole-body motion at this cycle's sample
-    /// ([`crate::multibody`], from the commanded configurations of the last, this and the next
+    /// ([`crate::control::multibody`], from the commanded configurations of the last, this and the next
     /// sample); `None` for the first two cycles.
     pub zmp_model: Option<[f64; 2]>,
 }

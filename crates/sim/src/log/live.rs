@@ -15,7 +15,7 @@
 //! [`super::mcap_writer::RunLogger`] writes every message to both). Log times are simulation
 //! times, as in the file. The messages written once at t = 0 (the URDF, the terrain, the robot
 //! geometry) are latched: a client that subscribes later gets the last one at once. The run is
-//! paced to real time times a rate ([`LiveView::pace`]).
+//! paced to real time times a rate (`LiveView::pace`).
 //!
 //! Threads: one accepts connections; one per client does its handshake, sends what is queued for
 //! it and reads its requests. The run only queues messages (a bounded queue per client; a slow
@@ -292,7 +292,7 @@ impl LiveView {
 }
 
 impl Drop for LiveView {
-    /// Stops the server if [`LiveView::close`] was not called.
+    /// Stops the server if `LiveView::close` was not called.
     fn drop(&mut self) {
         self.close();
     }

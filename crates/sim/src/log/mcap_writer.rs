@@ -5,7 +5,7 @@
 //! [`LiveView`] over the Foxglove WebSocket protocol, with the same channels and messages. Every
 //! message is JSON with a `jsonschema` schema. Foxglove recognises its well-known types by the
 //! schema *name* and reads their fields from the schema, so those channels carry Foxglove's
-//! official schemas ([`super::schemas`]) under their names `foxglove.FrameTransforms`,
+//! official schemas (`super::schemas`) under their names `foxglove.FrameTransforms`,
 //! `foxglove.SceneUpdate` and `foxglove.Log`.
 //!
 //! Topics, from t = 0 (the settling before the controller starts included):
