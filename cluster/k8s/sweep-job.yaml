@@ -6,8 +6,8 @@
 #   SHARD_COUNT: "N"        passed as --shard-count, must equal `completions`
 #   SWEEP_ARGS              the sweep definition (amplitudes, seeds, variants, steps, config, set)
 #   OUT                     study directory on the shared volume (one per study)
-#   image                   an image with Debian's libmujoco2.2.2 and the `sim` binary at
-#                           /usr/local/bin/sim (the model is built in; see cluster/README.md)
+#   image                   the image of cluster/Containerfile (Debian 12, the packages of
+#                           cluster/runtime-packages.txt, /usr/local/bin/sim; see cluster/README.md)
 #   storageClassName / size of the PVC: a ReadWriteMany class of your cluster (NFS, CephFS, ...),
 #                           since all shard pods mount it at once
 #
@@ -58,7 +58,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: sweep
-          image: registry.example.org/lab/sim:latest   # CHANGE: image with /usr/local/bin/sim
+          image: registry.example.org/lab/sim:latest   # CHANGE: the image of cluster/Containerfile
           imagePullPolicy: IfNotPresent
           env:
             - name: OUT
