@@ -7,7 +7,7 @@ use std::path::Path;
 
 use crate::SimError;
 
-/// Largest input file read \[bytes\]; a longer file (or a device such as `/dev/zero`) is refused.
+/// Largest input file read [bytes]; a longer file (or a device such as `/dev/zero`) is refused.
 pub const MAX_INPUT_BYTES: u64 = 1 << 20;
 
 /// Reads a UTF-8 text file of at most [`MAX_INPUT_BYTES`].

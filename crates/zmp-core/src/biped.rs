@@ -40,9 +40,9 @@ pub struct AuxConfig {
     /// reset `uaux = d1 paux` may still be above it; that does not trigger another reset).
     /// `None`: stabilised inverse only, never reset.
     pub tau_adjust: Option<f64>,
-    /// Window searched forward from `tau` for `tau*` \[s\].
+    /// Window searched forward from `tau` for `tau*` [s].
     pub tau_window: f64,
-    /// How far before `tau` the search may go \[s\]; 0 (virtual time never runs backwards) is
+    /// How far before `tau` the search may go [s]; 0 (virtual time never runs backwards) is
     /// the paper's setting.
     pub tau_backward: f64,
 }

@@ -25,7 +25,7 @@
 //! - `sweep.json`: the definition of the sweep ([`Definition`]), written before any run;
 //! - `runs.partial.csv` while the sweep runs: every run as it finishes, synced to disk;
 //! - `runs.csv` (header [`runs_header`]): one row per finished run, in run-list order.
-//!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time \[s\]) is empty unless
+//!   `outcome` is `walked`, `fell` or `error`; `fall_time` (simulation time [s]) is empty unless
 //!   the robot fell; the single-support tracking numbers of SPEC section 7 (`ss_zmp_error_median`,
 //!   `ss_zmp_error_p95`, `sole_edge_fraction`, empty without single support) and
 //!   `com_drift_last`, and `landing_error_max`, how far a foot stood from its planned foothold
@@ -356,7 +356,7 @@ pub fn run_one(
 }
 
 /// Runs `run` for every spec on `pool`, in parallel, and hands each finished run to `finish`
-/// as it finishes (with its position in `specs`, its result and its wall time \[s\]); returns
+/// as it finishes (with its position in `specs`, its result and its wall time [s]); returns
 /// what `finish` made, in the order of `specs`. Once `stop` is set no further run starts; runs
 /// that `run` reports as [`Outcome::Interrupted`] are left out. An error or a panic of `run`
 /// becomes an `Err` with the message. `progress` advances by one per run that ends.
@@ -427,7 +427,7 @@ pub struct SuccessRate {
     pub walked: usize,
     /// `walked / runs` and its 95 % Wilson interval; `None` without runs.
     pub rate: Option<(f64, (f64, f64))>,
-    /// Median over the walks that walked of their single-support ZMP error median \[m\]
+    /// Median over the walks that walked of their single-support ZMP error median [m]
     /// (SPEC section 7); `None` without such walks.
     pub ss_zmp_error_median: Option<f64>,
 }

@@ -52,7 +52,7 @@ pub struct Summary {
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
-    /// Plate height amplitude of the terrain walked \[m\] (0 on flat ground).
+    /// Plate height amplitude of the terrain walked [m] (0 on flat ground).
     pub amplitude: f64,
     pub variant: &'static str,
     /// Short hash of the effective configuration ([`file::short_hash`]).
@@ -97,7 +97,7 @@ impl Summary {
 
 /// Default `--seed` of a walk.
 pub const DEFAULT_SEED: u64 = 0;
-/// Default `--amplitude` of a walk \[m\].
+/// Default `--amplitude` of a walk [m].
 pub const DEFAULT_AMPLITUDE: f64 = 0.03;
 
 /// The walk the flags describe. `--amplitude` is range-checked also on flat ground, where it

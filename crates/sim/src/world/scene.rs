@@ -46,7 +46,7 @@ const GROUND_CONTACT: &str = r#"contype="0" conaffinity="1" condim="3" friction=
 /// source tree.
 pub const ROBOT_XML: &str = include_str!("../../../../models/hrp2c/hrp2c.xml");
 
-/// Largest robot model file read \[bytes\].
+/// Largest robot model file read [bytes].
 pub const MAX_MODEL_BYTES: u64 = 16 << 20;
 
 /// Which robot model a scene is built from.

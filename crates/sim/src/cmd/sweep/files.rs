@@ -45,9 +45,9 @@ pub const NODE_COLUMNS: &str = "host,cpu_model,mujoco_version,wall_time_s";
 /// Header of `nodes.csv`.
 pub const NODES_HEADER: &str = "run_id,host,cpu_model,mujoco_version,wall_time_s";
 
-/// Largest line read back from a sweep file \[bytes\].
+/// Largest line read back from a sweep file [bytes].
 pub const MAX_LINE_BYTES: usize = 1 << 20;
-/// Largest `sweep.json` read \[bytes\].
+/// Largest `sweep.json` read [bytes].
 pub const MAX_JSON_BYTES: u64 = 64 << 20;
 
 /// How a finished run ended, for the success rates.
@@ -66,7 +66,7 @@ pub struct Row {
     pub index: usize,
     pub id: RunId,
     pub outcome: RowOutcome,
-    /// The run's single-support ZMP tracking error median \[m\] (`ss_zmp_error_median`).
+    /// The run's single-support ZMP tracking error median [m] (`ss_zmp_error_median`).
     pub ss_zmp_error_median: Option<f64>,
     /// The `runs.csv` line, without line break.
     pub line: String,
