@@ -2,7 +2,8 @@
 //!
 //! Layers, each using only those above it in this list:
 //! - [`error`], [`config`]: the error type and the walk configuration (every gain of the walk,
-//!   from a TOML file or the built-in defaults);
+//!   from a TOML file or the built-in defaults); [`fsutil`]: output files that never appear
+//!   half-written;
 //! - [`world`]: terrain, the MuJoCo scene, the robot's model index, leg kinematics, link
 //!   centres of mass, sensing;
 //! - [`control`]: footstep plan, swing, compliance and the controller cycle (eq. 29 and the
@@ -11,6 +12,8 @@
 //!   observer, fall detection and the summary numbers;
 //! - [`log`]: the MCAP run log for Foxglove, fed by a walk observer;
 //! - [`offline`] and [`plot`]: one-axis pattern runs from scenario files, and PNG plots;
+//! - [`study`]: many walks as one study (a sweep): its definition, grid, parallel executor,
+//!   statistics, tables, journal, merge and resume;
 //! - [`cmd`]: the command line (walk, `pattern`, `sweep`, `figures`, `config`).
 
 pub mod cmd;
@@ -18,10 +21,12 @@ pub mod config;
 
 pub mod control;
 pub mod error;
+pub mod fsutil;
 pub mod log;
 pub mod offline;
 pub mod plot;
 pub mod run;
+pub mod study;
 pub mod toml_input;
 pub mod world;
 

@@ -36,7 +36,7 @@
 //! `DIR` is checked first (a writable directory, or one that can be created), so a bad `--out`
 //! fails before any walk. Every figure is computed and rendered in memory before `DIR` is
 //! written; the PNGs are then written to temporary files and renamed once all are written
-//! ([`output::write_files`]).
+//! ([`fsutil::write_files`]).
 
 use std::sync::atomic::AtomicBool;
 
@@ -45,9 +45,9 @@ use plotters::style::RGBColor;
 use zmp_core::offline::OfflineRun;
 
 use crate::cmd::cli::FiguresArgs;
-use crate::cmd::output;
 use crate::config::{Variant, WalkConfig};
 use crate::control::gait::GaitPlan;
+use crate::fsutil;
 use crate::offline::pattern::{self, run_scenario};
 use crate::offline::scenario;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
@@ -519,7 +519,7 @@ fn render(name: &str, figure: &Figure) -> Result<(String, Vec<u8>), SimError> {
 pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     let config = args.config.load(args.steps)?;
     let model = args.config.model();
-    output::check_dir("--out", &args.out)?;
+    fsutil::check_dir("--out", &args.out)?;
     let mut pngs = Vec::new();
     for (file, scenario_file, number, caption) in OFFLINE {
         let scenario = scenario::load_paper(scenario_file, args.scenarios.as_deref())?;
@@ -584,7 +584,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         .iter()
         .map(|(name, png)| (name.as_str(), png.as_slice()))
         .collect();
-    output::write_files(&args.out, &files)?;
+    fsutil::write_files(&args.out, &files)?;
     println!(
         "wrote {} figures to {}; seed {}: with tau adjust {}, without {}",
         pngs.len(),

@@ -4,7 +4,6 @@
 pub mod cli;
 pub mod config;
 pub mod figures;
-pub mod output;
 pub mod pattern;
 pub mod signals;
 pub mod sweep;

@@ -6,10 +6,10 @@
 //! memory, before anything touches `DIR`; on any error `DIR` is neither created nor written.
 //! Then `DIR` is created if needed and receives `series.csv`, `summary.json` and `plot.png`,
 //! each written to a temporary file and renamed once all three are written
-//! ([`output::write_files`]), so no half-written file is ever left under these names.
+//! ([`fsutil::write_files`]), so no half-written file is ever left under these names.
 
 use crate::cmd::cli::PatternArgs;
-use crate::cmd::output;
+use crate::fsutil;
 use crate::offline::pattern::{figure, run_scenario, series_csv, Summary};
 use crate::offline::scenario;
 use crate::plot;
@@ -21,11 +21,11 @@ const FILES: [&str; 3] = ["series.csv", "summary.json", "plot.png"];
 /// Runs the command: validate and run everything, then write the three files.
 pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     let scenario = scenario::load(&args.scenario)?;
-    output::check_dir("--out", &args.out)?;
+    fsutil::check_dir("--out", &args.out)?;
     let outputs = FILES.map(|name| args.out.join(name));
     let mut paths = vec![("SCENARIO", args.scenario.as_path())];
     paths.extend(outputs.iter().map(|p| ("--out", p.as_path())));
-    output::check_distinct(&paths)?;
+    fsutil::check_distinct(&paths)?;
     let run = run_scenario(&scenario)?;
     let summary = Summary::new(&scenario, &run);
     let csv = series_csv(&run);
@@ -41,7 +41,7 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     let out = &args.out;
     let json = format!("{json}\n");
     let [csv_name, json_name, png_name] = FILES;
-    output::write_files(
+    fsutil::write_files(
         out,
         &[
             (csv_name, csv.as_bytes()),

@@ -20,9 +20,9 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
-use crate::cmd::output::{self, OutputFile};
 use crate::cmd::signals;
 use crate::config::{file, WalkConfig};
+use crate::fsutil::{self, OutputFile};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
@@ -172,7 +172,7 @@ impl Outputs {
             Some(None) => {
                 let p = default_mcap_path(spec);
                 if let Some(dir) = p.parent() {
-                    output::create_dir(dir)?;
+                    fsutil::create_dir(dir)?;
                 }
                 Some(p)
             }
@@ -190,7 +190,7 @@ impl Outputs {
         if let Some(p) = &args.summary {
             paths.push(("--summary", p));
         }
-        output::check_distinct(&paths)?;
+        fsutil::check_distinct(&paths)?;
         Ok(Outputs {
             summary: args
                 .summary

@@ -6,7 +6,7 @@
 //! `JOB_COMPLETION_INDEX` (K) and takes N from `--shard-count`. K must lie in `0..N`, so a Slurm
 //! array is `--array=0-(N-1)`.
 
-use super::definition::{Shard, MAX_RUNS};
+use crate::study::{Shard, MAX_SHARDS};
 use crate::SimError;
 
 /// The Slurm task index variable.
@@ -15,9 +15,6 @@ pub const SLURM_ID: &str = "SLURM_ARRAY_TASK_ID";
 pub const SLURM_COUNT: &str = "SLURM_ARRAY_TASK_COUNT";
 /// The Kubernetes Indexed Job index variable.
 pub const K8S_INDEX: &str = "JOB_COMPLETION_INDEX";
-
-/// Largest number of shards (a shard holds at least one run of the largest sweep).
-pub const MAX_SHARDS: usize = MAX_RUNS;
 
 fn error(reason: String) -> SimError {
     SimError::flag("--shard", reason)

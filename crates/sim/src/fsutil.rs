@@ -1,5 +1,6 @@
 //! Output files that never appear half-written, and the checks of output paths that every
-//! command makes before any simulation.
+//! command makes before any simulation: the one atomic-output helper of the crate, used by the
+//! walk's outputs (`cmd`), the figures, the pattern runs and the sweep's files (`study`).
 //!
 //! An [`OutputFile`] is written to a temporary file in the directory of its final path (named
 //! `.NAME.XXXXXX.part`, so it is hidden and says what it is) and renamed over the final path by
@@ -213,6 +214,34 @@ pub fn create_dir(dir: &Path) -> Result<(), SimError> {
     })
 }
 
+/// Creates the directory `dir` (and its parents) if needed and checks that a file can be
+/// written in it (a probe file is created and removed). Errors name `dir`.
+pub fn ensure_writable_dir(dir: &Path) -> Result<(), SimError> {
+    create_dir(dir)?;
+    tempfile::Builder::new()
+        .prefix(".sim-write-check.")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|source| SimError::Io {
+            path: dir.to_owned(),
+            source,
+        })
+}
+
+/// Removes the files `names` from the directory `dir`; files that do not exist are fine.
+pub fn remove_files(dir: &Path, names: &[&str]) -> Result<(), SimError> {
+    for name in names {
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(SimError::Io { path, source: e });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Writes the files `(name, bytes)` into the directory `dir`, created if needed: every file is
 /// written to its temporary file first and all are committed only once all were written, so
 /// a full disk leaves none of them under its final name.
@@ -373,6 +402,19 @@ mod tests {
         check_dir("--out", &dir.path().join("new/deeper")).unwrap();
         assert!(!dir.path().join("new").exists());
         assert_eq!(names(dir.path()), ["file"]);
+        // A directory that is made: it exists, holds no probe, and a file in the way fails.
+        ensure_writable_dir(&dir.path().join("made/deeper")).unwrap();
+        assert_eq!(names(&dir.path().join("made/deeper")), Vec::<String>::new());
+        let e = ensure_writable_dir(&file.join("sub"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!("{}: ", file.join("sub").display())),
+            "{e}"
+        );
+        assert!(ensure_writable_dir(Path::new("/proc/no-such-dir")).is_err());
+        remove_files(dir.path(), &["file", "never-was"]).unwrap();
+        assert_eq!(names(dir.path()), ["made"]);
     }
 
     #[test]

@@ -1,28 +1,26 @@
-//! What a sweep is, as data: the run list ([`Plan`]), the stable id of a run ([`RunId`]), the
-//! shard ([`Shard`]) and the definition written to `sweep.json` ([`Definition`]), which lets
-//! `--resume` and `sim sweep merge` check that files belong to one sweep.
+//! The run list of a study ([`Plan`]), one run of it ([`RunSpec`]), the stable id of a run
+//! ([`RunId`]) and the shard of the list a process runs ([`Shard`]).
 
 use std::fmt;
 use std::ops::Range;
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Serialize, Serializer};
 use sha2::{Digest, Sha256};
 
-use super::Grid;
+use super::error::StudyError;
 use crate::config::Variant;
-use crate::SimError;
 
 /// Largest number of runs of one sweep (amplitudes x configurations x seeds x variants).
 pub const MAX_RUNS: usize = 1_000_000;
 
-/// The `format` field of `sweep.json`.
-pub const FORMAT: &str = "sim-sweep 1";
+/// Largest number of shards (a shard holds at least one run of the largest study).
+pub const MAX_SHARDS: usize = MAX_RUNS;
 
 /// One run of the sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSpec {
     pub amplitude: f64,
-    /// Index of the configuration in the grid ([`Grid::configs`]).
+    /// Index of the configuration in the grid ([`super::Grid::configs`]).
     pub config: usize,
     pub seed: u64,
     pub variant: Variant,
@@ -67,6 +65,13 @@ impl fmt::Display for RunId {
     }
 }
 
+/// As its 16 hex digits.
+impl Serialize for RunId {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
 /// The run list of a sweep: every (amplitude, configuration, seed, variant), in output order
 /// (amplitude ascending, configuration in grid order, seed ascending, variant in
 /// [`Variant::ALL`] order). Run `i` is [`Plan::spec`]`(i)`; it is not stored, so a plan of
@@ -80,14 +85,14 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// The plan, if it has at most [`MAX_RUNS`] runs; else a `--seeds` error that names the
-    /// four factors.
+    /// The plan, if it has at most [`MAX_RUNS`] runs; else [`StudyError::TooManyRuns`], which
+    /// names the four factors.
     pub fn new(
         amplitudes: Vec<f64>,
         configs: usize,
         seeds: Range<u64>,
         variants: Vec<Variant>,
-    ) -> Result<Plan, SimError> {
+    ) -> Result<Plan, StudyError> {
         let seed_count = seeds.end.saturating_sub(seeds.start);
         let runs = [
             amplitudes.len() as u64,
@@ -98,15 +103,12 @@ impl Plan {
         .try_fold(seed_count, u64::checked_mul)
         .filter(|&n| n <= MAX_RUNS as u64);
         if runs.is_none() {
-            return Err(SimError::flag(
-                "--seeds/--amplitudes/--set",
-                format!(
-                    "the sweep has {} amplitudes x {configs} configurations x {seed_count} seeds \
-                     x {} variants, more than the limit of {MAX_RUNS} runs",
-                    amplitudes.len(),
-                    variants.len()
-                ),
-            ));
+            return Err(StudyError::TooManyRuns {
+                amplitudes: amplitudes.len(),
+                configs,
+                seeds: seed_count,
+                variants: variants.len(),
+            });
         }
         Ok(Plan {
             amplitudes,
@@ -178,137 +180,6 @@ impl Plan {
 pub struct Shard {
     pub index: usize,
     pub count: usize,
-}
-
-/// One configuration of the grid in `sweep.json`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ConfigEntry {
-    /// The values of the swept keys, as given.
-    pub values: Vec<String>,
-    /// [`crate::config::file::short_hash`] of the configuration.
-    pub hash: String,
-}
-
-/// The definition of a sweep, `sweep.json`. Numbers are written as `sim` prints them (strings),
-/// so that the file reads back exactly. Everything here but `shard` is the same for every shard
-/// of one sweep, on every machine; it holds nothing that depends on the node or the time.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Definition {
-    /// [`FORMAT`].
-    pub format: String,
-    pub amplitudes: Vec<String>,
-    /// `A..B`.
-    pub seeds: String,
-    pub variants: Vec<String>,
-    /// Steps of each walk.
-    pub steps: usize,
-    /// `built-in sha256:<hex>` or `file sha256:<hex>`: which robot model, by content.
-    pub model: String,
-    /// The base configuration (file and `--steps` applied) as TOML.
-    pub base_config: String,
-    /// The grid as `key=V1,V2,...`, one per swept key, in order.
-    pub sets: Vec<String>,
-    /// The swept keys.
-    pub keys: Vec<String>,
-    /// Every configuration of the grid, in grid order.
-    pub configs: Vec<ConfigEntry>,
-    /// Number of runs of the whole sweep.
-    pub runs: usize,
-    /// The shard these files hold, `null` for the whole sweep.
-    pub shard: Option<Shard>,
-}
-
-impl Definition {
-    /// The definition of `plan` over `grid`, whose base configuration is `base_config` (TOML)
-    /// with `steps` steps.
-    pub fn new(
-        plan: &Plan,
-        grid: &Grid,
-        model: String,
-        (base_config, steps): (String, usize),
-        shard: Option<Shard>,
-    ) -> Definition {
-        let sets = grid
-            .keys
-            .iter()
-            .enumerate()
-            .map(|(k, key)| {
-                let mut values: Vec<&str> = Vec::new();
-                for (given, _) in &grid.configs {
-                    if !values.contains(&given[k].as_str()) {
-                        values.push(&given[k]);
-                    }
-                }
-                format!("{key}={}", values.join(","))
-            })
-            .collect();
-        Definition {
-            format: FORMAT.into(),
-            amplitudes: plan.amplitudes.iter().map(|a| a.to_string()).collect(),
-            seeds: format!("{}..{}", plan.seeds.start, plan.seeds.end),
-            variants: plan.variants.iter().map(|v| v.name().to_owned()).collect(),
-            steps,
-            model,
-            base_config,
-            sets,
-            keys: grid.keys.clone(),
-            configs: grid
-                .configs
-                .iter()
-                .zip(&grid.hashes)
-                .map(|((values, _), hash)| ConfigEntry {
-                    values: values.clone(),
-                    hash: hash.clone(),
-                })
-                .collect(),
-            runs: plan.len(),
-            shard,
-        }
-    }
-
-    /// The fields in which `self` and `other` differ (`shard` included), by name.
-    pub fn differences(&self, other: &Definition) -> Vec<&'static str> {
-        let mut d = Vec::new();
-        let mut check = |name, same: bool| {
-            if !same {
-                d.push(name);
-            }
-        };
-        check("format", self.format == other.format);
-        check("amplitudes", self.amplitudes == other.amplitudes);
-        check("seeds", self.seeds == other.seeds);
-        check("variants", self.variants == other.variants);
-        check("steps", self.steps == other.steps);
-        check("model", self.model == other.model);
-        check("base_config", self.base_config == other.base_config);
-        check("sets", self.sets == other.sets);
-        check("keys", self.keys == other.keys);
-        check("configs", self.configs == other.configs);
-        check("runs", self.runs == other.runs);
-        check("shard", self.shard == other.shard);
-        d
-    }
-
-    /// `sweep.json`: pretty JSON with a final line break.
-    pub fn to_json(&self) -> Result<String, SimError> {
-        serde_json::to_string_pretty(self)
-            .map(|s| s + "\n")
-            .map_err(|e| SimError::Encode {
-                what: "sweep.json",
-                reason: e.to_string(),
-            })
-    }
-}
-
-/// The model field of [`Definition`] for the MJCF text `xml`.
-pub fn model_id(built_in: bool, xml: &str) -> String {
-    let digest = Sha256::digest(xml.as_bytes());
-    let hex: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
-    format!(
-        "{} sha256:{hex}",
-        if built_in { "built-in" } else { "file" }
-    )
 }
 
 #[cfg(test)]
@@ -383,7 +254,7 @@ mod tests {
     fn too_many_runs_are_refused_before_anything_is_built() {
         let e = Plan::new(vec![0.0; 10], 10, 0..10_001, vec![Variant::Tau]).unwrap_err();
         assert!(
-            e.to_string().starts_with("--seeds/--amplitudes/--set: "),
+            matches!(e, StudyError::TooManyRuns { seeds: 10_001, .. }),
             "{e}"
         );
         assert!(e.to_string().contains("1000000"), "{e}");
