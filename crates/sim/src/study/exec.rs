@@ -106,7 +106,7 @@ mod tests {
     use super::*;
     use crate::config::Variant;
     use crate::run::outcome::{FallReason, Outcome};
-    use crate::study::Plan;
+    use crate::study::plan::Plan;
 
     fn result(outcome: Outcome) -> WalkResult {
         WalkResult {

@@ -20,7 +20,7 @@ pub const MAX_SHARDS: usize = MAX_RUNS;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSpec {
     pub amplitude: f64,
-    /// Index of the configuration in the grid ([`super::Grid::configs`]).
+    /// Index of the configuration in the grid ([`super::grid::Grid::configs`]).
     pub config: usize,
     pub seed: u64,
     pub variant: Variant,

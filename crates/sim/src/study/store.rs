@@ -304,8 +304,8 @@ mod tests {
     use crate::config::{Variant, WalkConfig};
     use crate::study::definition::StudyDefinition;
     use crate::study::plan::Shard;
+    use crate::study::stats::{wilson_interval, Z_95};
     use crate::study::table::{Metrics, RunResult};
-    use crate::study::{wilson_interval, Z_95};
 
     fn study(shard: Option<Shard>) -> Study {
         Study::new(StudyDefinition {

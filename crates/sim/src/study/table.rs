@@ -32,7 +32,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::error::StudyError;
 use super::grid::Grid;
-use super::plan::{RunId, RunSpec};
+use super::plan::{Plan, RunId, RunSpec};
 use super::stats::SuccessRate;
 use crate::config::Variant;
 use crate::run::outcome::Outcome;
@@ -208,7 +208,7 @@ impl NodeInfo {
 /// ran.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
-    /// Index of the run in the [`super::Plan`].
+    /// Index of the run in the [`Plan`].
     pub index: usize,
     pub id: RunId,
     pub result: RunResult,
@@ -464,7 +464,7 @@ fn run_record(grid: &Grid, spec: &RunSpec, row: &Row) -> (RunId, Num, Vec<String
 
 /// The first fields of the `runs.csv` line of run `index` of `plan` over `grid` (its id,
 /// amplitude, swept values, seed and variant), each followed by a comma, for messages.
-pub fn run_prefix(grid: &Grid, plan: &super::Plan, id: RunId, index: usize) -> String {
+pub fn run_prefix(grid: &Grid, plan: &Plan, id: RunId, index: usize) -> String {
     let spec = plan.spec(index);
     let values: Vec<String> = grid
         .values(spec.config)
@@ -493,7 +493,7 @@ pub fn run_prefix(grid: &Grid, plan: &super::Plan, id: RunId, index: usize) -> S
 /// line `note` first when given.
 pub fn runs_csv(
     grid: &Grid,
-    plan: &super::Plan,
+    plan: &Plan,
     rows: &[Row],
     note: Option<&str>,
 ) -> Result<Vec<u8>, StudyError> {
@@ -516,7 +516,7 @@ pub fn nodes_csv(rows: &[Row]) -> Result<Vec<u8>, StudyError> {
 /// The journal's lines of `rows`, without header (`with_header`: with it first).
 pub fn journal_lines(
     grid: &Grid,
-    plan: &super::Plan,
+    plan: &Plan,
     rows: &[Row],
     with_header: bool,
 ) -> Result<Vec<u8>, StudyError> {
@@ -899,7 +899,6 @@ mod tests {
     use super::*;
     use crate::config::WalkConfig;
     use crate::study::grid::Axis;
-    use crate::study::Plan;
 
     fn metrics() -> Metrics {
         Metrics {
