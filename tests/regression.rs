@@ -3,9 +3,10 @@
 //! (outcome and completed steps). Every changed case is named in the failure.
 //!
 //! Cases: flat ground with the three variants, and random plates of +-30 mm with seeds 0..20
-//! and the three variants (63 walks of 10 steps); long walks: 50 steps on flat ground with the
-//! three variants, and 30 steps on the plates of seeds 0..3 with and without tau adjust (a slow
-//! divergence of the closed loop shows only in long walks). All run on two threads.
+//! and the three variants (63 walks of 10 steps); long walks: 200 steps (160 s) on flat ground
+//! and 100 steps on the plates of seed 0 with the three variants, and 30 steps on the plates of
+//! seeds 0..3 with and without tau adjust (a slow divergence of the closed loop, or an error
+//! that grows with the distance walked, shows only in long walks). All run on two threads.
 //!
 //! After an intended change of the controller, regenerate the file with
 //! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
@@ -28,10 +29,12 @@ const VARIANTS: [(&str, &[&str]); 3] = [
     ("open-loop", &["--no-feedback"]),
 ];
 /// Steps of the long walk on flat ground.
-const LONG_FLAT: usize = 50;
+const LONG_FLAT: usize = 200;
 /// Steps and seeds of the long walks on plates.
 const LONG_PLATES: usize = 30;
 const LONG_SEEDS: std::ops::Range<u64> = 0..3;
+/// Steps of the longest walk on plates (seed 0, every variant).
+const LONGEST_PLATES: usize = 100;
 /// Worker threads (CI has two cores).
 const THREADS: usize = 2;
 
@@ -110,6 +113,7 @@ fn cases() -> Vec<Case> {
     for seed in LONG_SEEDS {
         cases.extend(names[..2].iter().map(|&v| plates(seed, v, LONG_PLATES)));
     }
+    cases.extend(names.iter().map(|&v| plates(0, v, LONGEST_PLATES)));
     cases
 }
 

@@ -100,7 +100,13 @@ fn bench(c: &mut Criterion) {
                 let window: Vec<f64> = (1..=gains.f().len())
                     .map(|j| tracks[axis].value(black_box(tau) + j as f64 * dt))
                     .collect();
-                let uref: f64 = gains.f().iter().zip(&window).map(|(f, p)| f * p).sum();
+                let uref: f64 = gains
+                    .f()
+                    .iter()
+                    .zip(&window)
+                    .map(|(f, p)| f * p)
+                    .sum::<f64>()
+                    + gains.f_tail() * window[window.len() - 1];
                 let uaux = inv[axis].step(black_box(0.001));
                 reset |= uaux.abs() > UAUX_THRESHOLD;
                 gen[axis].step(uref + uaux);

@@ -11,8 +11,9 @@ use crate::transfer::TransferFunction;
 /// Gains of the preview controller for one axis, computed once from [`PreviewParams`].
 ///
 /// Holds the exact discretisation `(A0, b0, c)` (eq. 5), the stabilising Riccati solution `P`,
-/// the state feedback `K` (eq. 8), the preview gains `f_1..f_N` (eq. 9) and the closed loop
-/// `A = A0 - b0 K` driven by the internal signal `u` (eq. 10-12).
+/// the state feedback `K` (eq. 8), the preview gains `f_1..f_N` (eq. 9), the remainder
+/// `f_{N+1} + f_{N+2} + ...` of the infinite preview ([`PreviewGains::f_tail`]) and the closed
+/// loop `A = A0 - b0 K` driven by the internal signal `u` (eq. 10-12).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreviewGains {
     params: PreviewParams,
@@ -25,6 +26,8 @@ pub struct PreviewGains {
     f: Vec<f64>,
     /// `f_prefix[i] = f_1 + ... + f_i` (length `N + 1`), for clamped reference ends.
     f_prefix: Vec<f64>,
+    /// `sum_{i > N} f_i`, in closed form.
+    f_tail: f64,
 }
 
 impl PreviewGains {
@@ -58,7 +61,18 @@ impl PreviewGains {
             f_prefix.push(sum);
             v = at * v;
         }
-        if !(k.iter().chain(f.iter()).all(|x| x.is_finite())) {
+        // sum_{i > N} f_i = (R + b0'P b0)^-1 b0' (I - A')^-1 A'^N c'Q, and v = A'^N c'Q now;
+        // I - A' is invertible as A is stable (checked above).
+        let f_tail = (Matrix3::identity() - at)
+            .lu()
+            .solve(&v)
+            .map_or(f64::NAN, |w| b0.dot(&w) / denom);
+        if !(k
+            .iter()
+            .chain(f.iter())
+            .chain([&f_tail])
+            .all(|x| x.is_finite()))
+        {
             return Err(ZmpError::NonFinite {
                 what: "preview gains",
                 t: None,
@@ -74,6 +88,7 @@ impl PreviewGains {
             a,
             f,
             f_prefix,
+            f_tail,
         })
     }
 
@@ -120,6 +135,19 @@ impl PreviewGains {
     /// Transfer function `G(z) = c (zI - A)^-1 b` from `u` to `p` (eq. 16).
     pub fn transfer_function(&self) -> TransferFunction {
         TransferFunction::from_state_space(&self.a, &self.b0, &self.c)
+    }
+
+    /// The preview gains beyond the horizon, `f_{N+1} + f_{N+2} + ...` (eq. 9 summed to
+    /// infinity): the weight of the reference held at its last previewed value
+    /// `pref[k+N]` after the horizon in the preview input ([`crate::preview_input`]).
+    ///
+    /// All gains together weigh a standing state exactly: `f_1 + ... + f_N + f_tail = K [1, 0, 1]'`,
+    /// so a pattern standing at any `x` with `pref = x` stays there. The truncated sum alone
+    /// (the paper's eq. 12) falls short of `K [1, 0, 1]'` by 0.75 % for the table's `N = 320`:
+    /// the pattern then settles at 99.25 % of a constant reference, an error that grows with the
+    /// distance from the origin of the world frame (21 cm after 28 m of walking).
+    pub fn f_tail(&self) -> f64 {
+        self.f_tail
     }
 
     /// Partial sums `f_1 + ... + f_i` for `i = 0..=N`.

@@ -6,12 +6,20 @@
 //! so `gp(tau) = W(m) + alpha (W(m+1) - W(m))` with the window sums
 //! `W(m) = sum_j f_j pref[m + j]`: `gp` is exactly linear between grid points `m dt`. This gives
 //! a fast evaluation and exact roots by linear interpolation between grid points.
+//!
+//! The sum of eq. (25) stops at the horizon `N`; the preview input adds the gains beyond it,
+//! `f_tail = f_{N+1} + f_{N+2} + ...` ([`PreviewGains::f_tail`]), on the last previewed value
+//! `pref(tau + N dt)`, i.e. the infinite preview of a reference that stays where the horizon
+//! ends. Without that remainder the pattern is not the same wherever the walk is: it settles at
+//! 99.25 % of a constant reference (`N = 320`), so its CoM falls behind the footsteps by 0.75 %
+//! of the distance walked.
 
 use crate::preview::PreviewGains;
 use crate::reference::ReferenceTrack;
 
-/// `gp(tau) = sum_{j=1..N} f_j pref(tau + j dt)` (eq. 25); for `tau = k dt` this is `u^ref[k]`
-/// of eq. (12). Allocation-free.
+/// `gp(tau) = sum_{j=1..N} f_j pref(tau + j dt) + f_tail pref(tau + N dt)`: eq. (25) with the
+/// remainder of the infinite preview (see the module doc); for `tau = k dt` this is `u^ref[k]`
+/// of eq. (12) with the same remainder. Allocation-free.
 pub fn preview_input(gains: &PreviewGains, track: &ReferenceTrack, tau: f64) -> f64 {
     let dt = gains.params().dt;
     if track.dt() == dt {
@@ -26,12 +34,14 @@ pub fn preview_input(gains: &PreviewGains, track: &ReferenceTrack, tau: f64) -> 
             w0 + alpha * (window_sum(gains, track, m + 1) - w0)
         }
     } else {
+        let n = gains.f().len();
         gains
             .f()
             .iter()
             .enumerate()
             .map(|(j, fj)| fj * track.value(tau + (j + 1) as f64 * dt))
-            .sum()
+            .sum::<f64>()
+            + gains.f_tail() * track.value(tau + n as f64 * dt)
     }
 }
 
@@ -46,7 +56,7 @@ fn clamp_index(m: f64, gains: &PreviewGains, track: &ReferenceTrack) -> i64 {
     }
 }
 
-/// `W(m) = sum_{j=1..N} f_j S(m + j)` with `S(i) = pref[clamp(i, 0, n - 1)]`.
+/// `W(m) = sum_{j=1..N} f_j S(m + j) + f_tail S(m + N)` with `S(i) = pref[clamp(i, 0, n - 1)]`.
 fn window_sum(gains: &PreviewGains, track: &ReferenceTrack, m: i64) -> f64 {
     let f = gains.f();
     let prefix = gains.f_prefix();
@@ -72,7 +82,7 @@ fn window_sum(gains: &PreviewGains, track: &ReferenceTrack, m: i64) -> f64 {
         let ss = &s[start..start + fs.len()];
         sum += dot(fs, ss);
     }
-    sum
+    sum + gains.f_tail() * s[(m + n_f).clamp(0, last) as usize]
 }
 
 /// Dot product with four independent accumulators (deterministic order).

@@ -194,7 +194,8 @@ fn preview_gains_follow_the_recurrence() {
         assert!((f[i - 1] - fi).abs() <= 1e-9 * fi.abs().max(1e-12), "f_{i}");
     }
     // Steady state: a constant reference 1 gives p -> sum(f) G(1). With the infinite preview
-    // (sum in closed form) this is ~1; the N = 320 truncation loses the tail of f.
+    // (sum in closed form) this is 1; the N = 320 truncation loses the tail of f, which
+    // `f_tail` restores.
     let g1 = (gains.c() * (Matrix3::identity() - gains.a()).try_inverse().unwrap() * b)[0];
     let infinite = (b.transpose()
         * (Matrix3::identity() - at).try_inverse().unwrap()
@@ -208,6 +209,29 @@ fn preview_gains_follow_the_recurrence() {
     );
     assert!((infinite * g1 - 1.0).abs() < 1e-3);
     assert!((total * g1 - 1.0).abs() < 1e-2);
+    assert!(((total + gains.f_tail()) * g1 - 1.0).abs() < 1e-9);
+    assert!((gains.f_tail() - (infinite - total)).abs() < 1e-9 * infinite.abs());
+}
+
+/// The gains within and beyond the horizon together weigh a standing state `[x, 0, x]` as the
+/// state feedback does (`sum f_i + f_tail = K [1, 0, 1]'`), for any horizon: a pattern standing
+/// on its reference stays there.
+#[test]
+fn preview_gains_with_their_tail_weigh_a_standing_state_like_k() {
+    for horizon in [1, 50, 320, 1000, 4000] {
+        let gains = PreviewGains::new(&PreviewParams {
+            horizon,
+            ..PreviewParams::default()
+        })
+        .unwrap();
+        let k = gains.k();
+        let standing = k[0] + k[2];
+        let all = gains.f().iter().sum::<f64>() + gains.f_tail();
+        assert!(
+            (all - standing).abs() <= 1e-9 * standing.abs(),
+            "N = {horizon}: {all} vs K [1, 0, 1]' = {standing}"
+        );
+    }
 }
 
 #[test]

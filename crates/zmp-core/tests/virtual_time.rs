@@ -2,7 +2,10 @@
 
 mod common;
 
-use zmp_core::{preview_input, PreviewGains, PreviewParams, ReferenceTrack, TauOutcome, TauSearch};
+use zmp_core::{
+    preview_input, AxisGenerator, CartState, PreviewGains, PreviewParams, ReferenceTrack,
+    TauOutcome, TauSearch,
+};
 
 fn setup() -> (PreviewGains, ReferenceTrack) {
     let gains = PreviewGains::new(&PreviewParams::default()).unwrap();
@@ -11,15 +14,18 @@ fn setup() -> (PreviewGains, ReferenceTrack) {
     (gains, track)
 }
 
-/// eq. (25) evaluated term by term with the track's interpolation.
+/// eq. (25) evaluated term by term with the track's interpolation, plus the remainder of the
+/// infinite preview on the last previewed value.
 fn naive_gp(gains: &PreviewGains, track: &ReferenceTrack, tau: f64) -> f64 {
     let dt = gains.params().dt;
+    let n = gains.f().len();
     gains
         .f()
         .iter()
         .enumerate()
         .map(|(j, f)| f * track.value(tau + (j + 1) as f64 * dt))
-        .sum()
+        .sum::<f64>()
+        + gains.f_tail() * track.value(tau + n as f64 * dt)
 }
 
 #[test]
@@ -33,6 +39,45 @@ fn preview_input_matches_the_term_by_term_sum() {
             (fast - slow).abs() <= 1e-11 * slow.abs().max(1.0),
             "tau {tau}: {fast} vs {slow}"
         );
+    }
+}
+
+/// The pattern of a plan moved by `offset` is the pattern moved by `offset`: the preview input
+/// weighs the reference like the state feedback weighs a standing state, so nothing depends on
+/// where the origin of the world frame is. Checked for the paper's horizon and a short one,
+/// 30 m and 1 km away (a long walk), on the track's grid and between its samples.
+#[test]
+fn the_pattern_is_the_same_wherever_the_walk_is() {
+    let plan = common::fig5_plan();
+    for horizon in [320, 100] {
+        let gains = PreviewGains::new(&PreviewParams {
+            horizon,
+            ..PreviewParams::default()
+        })
+        .unwrap();
+        for offset in [30.0, 1000.0] {
+            let here = ReferenceTrack::from_fn(0.005, 8.0, |t| plan.sagittal(t)).unwrap();
+            let there = ReferenceTrack::from_fn(0.005, 8.0, |t| offset + plan.sagittal(t)).unwrap();
+            let start = |x: f64| CartState { x, xd: 0.0, p: x };
+            let mut a = AxisGenerator::new(&gains, start(0.0));
+            let mut b = AxisGenerator::new(&gains, start(offset));
+            let mut worst = 0.0f64;
+            for k in 0..1600 {
+                // Every third sample between grid points, as after a jump of virtual time.
+                let tau = k as f64 * 0.005 + if k % 3 == 0 { 0.0021 } else { 0.0 };
+                a.step(preview_input(&gains, &here, tau));
+                b.step(preview_input(&gains, &there, tau));
+                let (sa, sb) = (a.state(), b.state());
+                worst = worst
+                    .max((sb.x - offset - sa.x).abs())
+                    .max((sb.p - offset - sa.p).abs())
+                    .max((sb.xd - sa.xd).abs());
+            }
+            assert!(
+                worst < 1e-9 * offset,
+                "N = {horizon}, {offset} m away: the pattern differs by {worst} m"
+            );
+        }
     }
 }
 
