@@ -2,8 +2,9 @@
 //! hostile values for every numeric flag of the walk and every numeric key of a walk
 //! configuration and of a scenario file, each refused before any work with exit status 2 and
 //! one line naming the flag or key (never a panic, 101, or an abort, 134/139); SIGINT, SIGTERM
-//! and SIGHUP during a walk; full disks (`/dev/full`, a small tmpfs); the same file given for two
-//! outputs; inputs that would be read without end.
+//! and SIGHUP in every phase of a walk; full disks (`/dev/full`, a small tmpfs); the same file
+//! given for two outputs; inputs that would be read or waited on without end (devices, FIFOs);
+//! model options out of their bounds and a simulation that diverges.
 //!
 //! Most cases fail during validation, before any simulation, so the whole file runs in a few
 //! seconds; the signal and full-disk cases run walks of one step or stop a walk after ~0.3 s.
@@ -539,9 +540,9 @@ fn endless_inputs_are_refused_quickly() {
     let dir = tempfile::tempdir().unwrap();
     let start = Instant::now();
     let out = sim_in(dir.path(), &["pattern", "/dev/zero", "--out", "out"]);
-    assert_bad_input(&out, &["/dev/zero", "limit of 1048576 bytes"], "pattern");
+    assert_bad_input(&out, &["/dev/zero: file: not a regular file"], "pattern");
     let out = sim_in(dir.path(), &["--config", "/dev/zero"]);
-    assert_bad_input(&out, &["/dev/zero", "limit of 1048576 bytes"], "config");
+    assert_bad_input(&out, &["/dev/zero: file: not a regular file"], "config");
     let out = sim_in(dir.path(), &["--model", "/dev/zero"]);
     assert_bad_input(&out, &["--model: /dev/zero is not a regular file"], "model");
     assert!(start.elapsed() < Duration::from_secs(10));
@@ -850,4 +851,233 @@ fn sigterm_stops_the_walk_cleanly() {
 #[test]
 fn sighup_stops_the_walk_cleanly() {
     signal_stops_the_walk_cleanly("HUP", 129);
+}
+
+/// Starts `sim` with `args` in `dir`, sends `signal` `delay` after the run's log has been
+/// started (the outputs exist before any phase of the walk), and returns the exit status and
+/// how long the process took to end after the signal.
+fn signal_after(
+    dir: &Path,
+    args: &[&str],
+    signal: &str,
+    delay: Duration,
+) -> (std::process::ExitStatus, Duration) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !names(dir)
+        .iter()
+        .any(|n| n.starts_with(".run.mcap.") && n.ends_with(".part"))
+    {
+        assert!(start.elapsed() < Duration::from_secs(30), "no log started");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(delay);
+    let kill = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let sent = Instant::now();
+    let exit = loop {
+        if let Some(exit) = child.try_wait().unwrap() {
+            break exit;
+        }
+        if sent.elapsed() > Duration::from_secs(20) {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("{args:?}: still running 20 s after SIG{signal}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (exit, sent.elapsed())
+}
+
+/// Every phase of a walk ends within a second of a signal, with a complete summary and log:
+/// the settling before the controller starts (here 10 s of it), and the multibody correction
+/// of a 1000-step plan before the first control cycle (seconds of work).
+#[test]
+fn signals_stop_every_phase_of_a_walk_within_a_second() {
+    let outputs = ["--mcap", "run.mcap", "--summary", "summary.json"];
+    for (phase, args, signal, status) in [
+        (
+            "settling",
+            &["--set", "fall.settle_time=10"][..],
+            "INT",
+            130,
+        ),
+        ("correction", &["--steps", "1000"][..], "TERM", 143),
+        ("correction", &["--steps", "1000"][..], "HUP", 129),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let all: Vec<&str> = args.iter().chain(&outputs).copied().collect();
+        let (exit, took) = signal_after(dir.path(), &all, signal, Duration::from_millis(300));
+        assert_eq!(exit.code(), Some(status), "{phase}, SIG{signal}: {exit:?}");
+        assert!(
+            took < Duration::from_secs(1),
+            "{phase}: SIG{signal} took {took:?} to end the run"
+        );
+        let summary: BTreeMap<String, Value> = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["outcome"], "interrupted", "{phase}");
+        assert_eq!(summary["steps_completed"], 0, "{phase}");
+        complete_mcap_states(&std::fs::read(dir.path().join("run.mcap")).unwrap());
+        assert_eq!(names(dir.path()), ["run.mcap", "summary.json"], "{phase}");
+    }
+}
+
+/// A FIFO given as an input file is refused at once (it would be waited on for ever): as the
+/// walk configuration, as a scenario and as the robot model.
+#[test]
+fn a_fifo_as_an_input_file_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("input.fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let start = Instant::now();
+    let out = sim_in(dir.path(), &["--config", "input.fifo"]);
+    assert_bad_input(&out, &["input.fifo: file: not a regular file"], "config");
+    let out = sim_in(dir.path(), &["pattern", "input.fifo", "--out", "out"]);
+    assert_bad_input(&out, &["input.fifo: file: not a regular file"], "pattern");
+    let out = sim_in(dir.path(), &["--model", "input.fifo"]);
+    assert_bad_input(
+        &out,
+        &["--model: input.fifo is not a regular file"],
+        "model",
+    );
+    assert!(start.elapsed() < Duration::from_secs(10));
+    assert_eq!(names(dir.path()), ["input.fifo"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Runaway physics and model options
+
+/// The robot model with `from` replaced by `to` (which must occur once), written to `dir/name`.
+fn model_variant(dir: &Path, name: &str, from: &str, to: &str) {
+    let xml = include_str!("../models/hrp2c/hrp2c.xml");
+    assert_eq!(xml.matches(from).count(), 1, "{from}");
+    std::fs::write(dir.join(name), xml.replacen(from, to, 1)).unwrap();
+}
+
+/// Physics options out of their documented bounds are refused before any work, with one line
+/// that names the model and the option, by the walk and by the sweep.
+#[test]
+fn model_options_out_of_their_bounds_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let gravity = r#"gravity="0 0 -9.81""#;
+    for (name, from, to, needle) in [
+        (
+            "g.xml",
+            gravity,
+            r#"gravity="0 0 -1e30""#,
+            "<option gravity>: [0.0, 0.0, -1e30]",
+        ),
+        (
+            "t.xml",
+            r#"timestep="0.001""#,
+            r#"timestep="0.05""#,
+            "<option timestep>: 0.05 s",
+        ),
+        (
+            "i.xml",
+            r#"iterations="50""#,
+            r#"iterations="1000000""#,
+            "<option iterations>: 1000000",
+        ),
+    ] {
+        model_variant(dir.path(), name, from, to);
+        let out = sim_in(dir.path(), &["--model", name]);
+        assert_bad_input(&out, &[&format!("--model {name}: "), needle], name);
+        let out = sim_in(
+            dir.path(),
+            &[
+                "sweep",
+                "--model",
+                name,
+                "--amplitudes",
+                "0.03",
+                "--seeds",
+                "0..1",
+                "--out",
+                "sweep",
+            ],
+        );
+        assert_bad_input(&out, &[&format!("--model {name}: "), needle], name);
+    }
+    // Nothing was written (the sweep may have made its empty output directory).
+    let written: Vec<String> = names(dir.path())
+        .into_iter()
+        .filter(|n| !n.ends_with(".xml"))
+        .collect();
+    assert!(written.iter().all(|n| n == "sweep"), "{written:?}");
+    if written.len() == 1 {
+        assert!(names(&dir.path().join("sweep")).is_empty());
+    }
+}
+
+/// A simulation that blows up (a head joint far too stiff for the explicit integrator; every
+/// option within its bounds) ends the run at once with exit status 3, the error on one line
+/// after MuJoCo's one warning, and a complete summary and log with the outcome `diverged`:
+/// while the robot settles, and in the walk (no settling).
+#[test]
+fn a_diverging_simulation_ends_the_run_with_a_complete_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    model_variant(
+        dir.path(),
+        "stiff.xml",
+        r#"<joint armature="0.02"/>"#,
+        r#"<joint armature="0.02" stiffness="1e9"/>"#,
+    );
+    for (phase, extra) in [("settling", None), ("walk", Some("fall.settle_time=0"))] {
+        let mut args = vec!["--model", "stiff.xml", "--mcap", "run.mcap"];
+        args.extend(["--summary", "summary.json"]);
+        if let Some(set) = extra {
+            args.extend(["--set", set]);
+        }
+        let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+            .args(&args)
+            .current_dir(dir.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if start.elapsed() > Duration::from_secs(30) {
+                child.kill().unwrap();
+                child.wait().unwrap();
+                panic!("{phase}: a diverged simulation still runs after 30 s");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let out = child.wait_with_output().unwrap();
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(3), "{phase}: {err}");
+        let lines: Vec<&str> = err.lines().collect();
+        assert_eq!(lines.len(), 2, "{phase}: {err}");
+        assert!(lines[0].starts_with("MuJoCo warning: "), "{phase}: {err}");
+        assert!(
+            lines[1].starts_with("error: the simulation diverged at t = "),
+            "{phase}: {err}"
+        );
+        let summary: BTreeMap<String, Value> = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["outcome"], "diverged", "{phase}");
+        assert_eq!(summary["steps_completed"], 0, "{phase}");
+        assert!(summary["sim_time"].as_f64().unwrap() < 0.3, "{phase}");
+        complete_mcap_states(&std::fs::read(dir.path().join("run.mcap")).unwrap());
+        assert_eq!(
+            names(dir.path()),
+            ["run.mcap", "stiff.xml", "summary.json"],
+            "{phase}"
+        );
+    }
 }

@@ -932,17 +932,17 @@ fn an_interrupted_or_failed_run_ends_the_log_with_its_outcome() {
     let cli = <Cli as clap::Parser>::try_parse_from(["sim", "--steps", "2"]).unwrap();
     let walk = prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap();
 
-    // Stopped before the first control cycle: the settling is logged, then the outcome.
+    // Stopped before the settling: nothing ran, the log holds the outcome.
     let path = temp_path(&dir, "interrupted.mcap");
     let mut log = WalkLog::create(LogOutputs::mcap(&path), &walk).unwrap();
     let result = walk.run(&mut log, &AtomicBool::new(true));
     log.finish(result.as_ref()).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let topics = check_schemas_and_messages(&bytes);
-    assert_eq!(topics["/state"].len(), 60, "the settling cycles");
+    assert_eq!(topics.get("/state").map_or(0, Vec::len), 0, "no cycle ran");
     let (_, message, level) = last_event(&topics);
     assert!(
-        message.starts_with("end: interrupted: at t = 0.300 s, 0 of 2 steps"),
+        message.starts_with("end: interrupted: at t = 0.000 s, 0 of 2 steps"),
         "{message}"
     );
     assert_eq!(level, 3, "WARNING");

@@ -2,10 +2,20 @@
 
 use std::ffi::{c_char, CStr};
 use std::io::Write;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, Once};
 
 static INSTALL: Once = Once::new();
 static LOAD_LOCK: Mutex<()> = Mutex::new(());
+
+/// Most MuJoCo warnings a process prints to stderr; the last one printed says that the rest
+/// are not. A simulation that blows up makes MuJoCo warn at every step (it resets the state and
+/// carries on), which would otherwise flood stderr; the warnings stay counted in each `Data`
+/// ([`crate::Data::warning_count`]).
+pub const MAX_PRINTED_WARNINGS: usize = 20;
+
+/// Warnings of the process so far.
+static WARNINGS: AtomicUsize = AtomicUsize::new(0);
 
 /// Text of a C message, lossily decoded.
 ///
@@ -21,11 +31,29 @@ unsafe fn message(msg: *const c_char) -> String {
         .into_owned()
 }
 
+/// The line printed for warning number `n` (0-based) of the process: the first
+/// [`MAX_PRINTED_WARNINGS`] are printed, the last of them with a notice; then none.
+fn warning_line(n: usize, text: &str) -> Option<String> {
+    match n.cmp(&(MAX_PRINTED_WARNINGS - 1)) {
+        std::cmp::Ordering::Less => Some(format!("MuJoCo warning: {text}")),
+        std::cmp::Ordering::Equal => Some(format!(
+            "MuJoCo warning: {text} (further MuJoCo warnings are not printed)"
+        )),
+        std::cmp::Ordering::Greater => None,
+    }
+}
+
 unsafe extern "C" fn on_warning(msg: *const c_char) {
+    let n = WARNINGS.fetch_add(1, Ordering::Relaxed);
+    if n >= MAX_PRINTED_WARNINGS {
+        return;
+    }
     // SAFETY: MuJoCo passes a NUL-terminated message.
     let text = unsafe { message(msg) };
-    // A failed write to stderr is ignored: nothing better can be done inside a C callback.
-    let _ = writeln!(std::io::stderr(), "MuJoCo warning: {text}");
+    if let Some(line) = warning_line(n, &text) {
+        // A failed write to stderr is ignored: nothing better can be done inside a C callback.
+        let _ = writeln!(std::io::stderr(), "{line}");
+    }
 }
 
 unsafe extern "C" fn on_error(msg: *const c_char) {
@@ -50,4 +78,25 @@ pub(crate) fn load_guard() -> MutexGuard<'static, ()> {
         }
     });
     guard
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_first_warnings_are_printed_and_the_last_says_so() {
+        assert_eq!(
+            warning_line(0, "bad qacc").as_deref(),
+            Some("MuJoCo warning: bad qacc")
+        );
+        let last = warning_line(MAX_PRINTED_WARNINGS - 1, "bad qacc").unwrap();
+        assert!(
+            last.ends_with("(further MuJoCo warnings are not printed)"),
+            "{last}"
+        );
+        for n in [MAX_PRINTED_WARNINGS, MAX_PRINTED_WARNINGS + 1, usize::MAX] {
+            assert_eq!(warning_line(n, "bad qacc"), None);
+        }
+    }
 }

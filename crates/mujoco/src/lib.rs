@@ -10,7 +10,9 @@
 //! - Every load checks that the shared library's `mj_version()` equals the header version the
 //!   bindings were generated for ([`mujoco_sys::MJ_VERSION_HEADER`]).
 //! - On first load the crate installs MuJoCo error/warning handlers: warnings go to stderr
-//!   (instead of `MUJOCO_LOG.TXT` plus stdout); a fatal MuJoCo error prints its message to
+//!   (instead of `MUJOCO_LOG.TXT` plus stdout), the first [`MAX_PRINTED_WARNINGS`] of a process
+//!   only (a diverging simulation warns at every step; [`Data::warning_count`] counts them
+//!   all); a fatal MuJoCo error prints its message to
 //!   stderr and aborts the process (MuJoCo's own handler would wait for Enter, then `exit(1)`;
 //!   MuJoCo cannot continue after such an error either way). Loads are serialised by a lock,
 //!   so the handlers are installed before any load and the MJCF parser/compiler, which uses
@@ -48,5 +50,6 @@ mod vfs;
 pub use contact::Contact;
 pub use data::Data;
 pub use error::{check_version, library_version, MjError};
+pub use handlers::MAX_PRINTED_WARNINGS;
 pub use model::Model;
 pub use types::{GeomType, JointType, ObjType, Warning};

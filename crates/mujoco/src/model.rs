@@ -224,6 +224,11 @@ impl Model {
         Ok(())
     }
 
+    /// Largest number of iterations of the constraint solver per step (`opt.iterations`).
+    pub fn solver_iterations(&self) -> i32 {
+        self.m().opt.iterations
+    }
+
     /// Gravity vector (`opt.gravity`, m/s^2).
     pub fn gravity(&self) -> [f64; 3] {
         self.m().opt.gravity
@@ -436,6 +441,19 @@ fn path_to_cstring(path: &Path) -> Result<CString, MjError> {
     })
 }
 
+/// MuJoCo's multi-line message (`XML Error: ...`, an empty line, `Element 'x', line N`) as one
+/// line: its non-empty lines, trimmed, joined by `; ` (by a space after a line ending in `:`).
+fn one_line(text: &str) -> String {
+    let mut line = String::new();
+    for part in text.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        if !line.is_empty() {
+            line.push_str(if line.ends_with(':') { " " } else { "; " });
+        }
+        line.push_str(part);
+    }
+    line
+}
+
 /// Checks the version, then runs `mj_loadXML` under the load lock.
 fn load(file: &CStr, vfs: Option<&Vfs>, label: &str) -> Result<Model, MjError> {
     check_version(MJ_VERSION_HEADER, library_version())?;
@@ -464,7 +482,7 @@ fn load(file: &CStr, vfs: Option<&Vfs>, label: &str) -> Result<Model, MjError> {
             let message = if text.trim().is_empty() {
                 "mj_loadXML failed without a message".to_owned()
             } else {
-                text.trim().to_owned()
+                one_line(&text)
             };
             Err(MjError::Load {
                 path_or_name: label.to_owned(),

@@ -91,6 +91,9 @@ fn malformed_xml_gives_mujocos_message() {
         } => {
             assert_eq!(path_or_name, "<xml string>");
             assert!(!message.is_empty());
+            // MuJoCo's text has several lines (the error, the element and its line); one here.
+            assert_eq!(message.lines().count(), 1, "{message:?}");
+            assert!(message.to_lowercase().contains("line"), "{message}");
             println!("parse error: {message}");
         }
         other => panic!("expected Load, got {other:?}"),
@@ -137,10 +140,13 @@ fn included_files_come_from_the_virtual_file_system() {
     let m = Model::from_xml_str_with_files(main, &[("robot.xml", robot)]).unwrap();
     assert_eq!((m.nq(), m.nv()), (7, 6));
     assert_eq!(m.name2id(ObjType::Body, "b").unwrap(), 1);
-    assert!(matches!(
-        Model::from_xml_str_with_files(main, &[]),
-        Err(MjError::Load { .. })
-    ));
+    match Model::from_xml_str_with_files(main, &[]) {
+        Err(MjError::Load { message, .. }) => {
+            assert_eq!(message.lines().count(), 1, "{message:?}");
+            assert!(message.contains("robot.xml"), "{message}");
+        }
+        other => panic!("expected Load, got {other:?}"),
+    }
 }
 
 #[test]

@@ -55,6 +55,14 @@ pub enum SimError {
     /// The robot model does not fit the controller (e.g. its soles are not boxes).
     #[error("robot model: {0}")]
     RobotModel(String),
+    /// A physics option of the robot model (`<option>`) is out of its documented bound
+    /// ([`crate::world::scene::check_options`]); `model` is `--model PATH` or the built-in one.
+    #[error("{model}: <option {option}>: {reason}")]
+    ModelOption {
+        model: String,
+        option: &'static str,
+        reason: String,
+    },
     /// MuJoCo gave a negative or out-of-range address for an object of the model.
     #[error("bad model address {0}")]
     ModelAddress(i32),
@@ -117,6 +125,7 @@ impl SimError {
             | SimError::Model(_)
             | SimError::Terrain(_)
             | SimError::RobotModel(_)
+            | SimError::ModelOption { .. }
             | SimError::TerrainMarker { .. }
             | SimError::ControlPeriod { .. }
             | SimError::LiveView { .. } => 2,

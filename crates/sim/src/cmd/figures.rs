@@ -183,6 +183,7 @@ impl RecordedWalk {
                 self.result.steps_completed
             ),
             Outcome::Interrupted => "interrupted".into(),
+            Outcome::Diverged { time } => format!("diverged at t = {:.2} s", time - self.t0()),
         }
     }
 

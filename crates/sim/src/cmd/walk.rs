@@ -1,6 +1,7 @@
 //! The default command: one closed-loop walk on flat or random terrain, a short human summary
 //! on stdout, optionally the summary as JSON and the run as an MCAP log. Exit status 0 walked,
-//! 1 fell, 2 bad input, 128 + N stopped by signal N.
+//! 1 fell, 2 bad input, 3 the simulation diverged (the summary and the log are complete, with
+//! the outcome `diverged`) or another failure, 128 + N stopped by signal N.
 //!
 //! Every output path is checked before the simulation starts, so a path that cannot be written,
 //! or the same file given for `--mcap` and `--summary` (or an input), fails at once (exit status
@@ -248,7 +249,7 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Some(log) => log,
         None => &mut NoObserver,
     };
-    let result = walk.run(observer, signals.stop_flag());
+    let result = walk.run_to_end(observer, signals.stop_flag());
     // The log records how the run ended, an error included, and is kept also when the run
     // failed, so that the failure can be looked at; a log that cannot be finished is removed.
     let finished = log.map(|log| log.finish(result.as_ref()));
@@ -303,6 +304,11 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Outcome::Walked => ExitCode::SUCCESS,
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
+        Outcome::Diverged { time } => {
+            let error = SimError::Diverged { time };
+            eprintln!("error: {error}");
+            ExitCode::from(error.exit_status())
+        }
     })
 }
 

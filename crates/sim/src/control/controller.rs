@@ -25,6 +25,8 @@
 //! a waist whose real pose lags the commanded one; once landed, the correction decays, and the
 //! stance leg takes the body back onto the pattern over the foot.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
@@ -40,6 +42,10 @@ use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
 use crate::SimError;
+
+/// How often the multibody correction before a walk polls the stop flag [samples of the plan]:
+/// a few milliseconds of work each.
+pub const STOP_POLL_SAMPLES: usize = 200;
 
 /// What one cycle decided, for logs and summaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,13 +127,15 @@ pub struct WalkController {
 
 impl WalkController {
     /// A controller for the robot standing in `data` (half-sitting, settled): the pattern
-    /// starts at its measured CoM.
+    /// starts at its measured CoM. `None` if `stop` was set while the multibody correction
+    /// ran (it is polled every [`STOP_POLL_SAMPLES`] samples of the plan).
     pub fn new(
         config: WalkConfig,
         model: &Model,
         data: &Data,
         robot: RobotIndex,
-    ) -> Result<WalkController, SimError> {
+        stop: &AtomicBool,
+    ) -> Result<Option<WalkController>, SimError> {
         let plan = GaitPlan::new(config.plan);
         let gains = PreviewGains::new(&config.preview)?;
         let dt = config.preview.dt;
@@ -176,17 +184,24 @@ impl WalkController {
             pattern,
             links,
         };
-        if correction.enabled {
-            controller.correct_reference(correction.iterations, [com[0], com[1]])?;
+        if correction.enabled
+            && !controller.correct_reference(correction.iterations, [com[0], com[1]], stop)?
+        {
+            return Ok(None);
         }
-        Ok(controller)
+        Ok(Some(controller))
     }
 
     /// The multibody correction of the reference ZMP (see
     /// [`crate::config::MultibodyCorrectionConfig`]): replaces the pattern by one whose preview
     /// tracks are `pref - c`. Runs before the walk (allocates); leaves the controller's state
-    /// as it was.
-    fn correct_reference(&mut self, iterations: usize, com: [f64; 2]) -> Result<(), SimError> {
+    /// as it was. Returns `false`, the pattern unchanged, if `stop` was set meanwhile.
+    fn correct_reference(
+        &mut self,
+        iterations: usize,
+        com: [f64; 2],
+        stop: &AtomicBool,
+    ) -> Result<bool, SimError> {
         let dt = self.config.preview.dt;
         let gains = PreviewGains::new(&self.config.preview)?;
         let original: [Vec<f64>; 2] = [0, 1].map(|a| self.pattern.tracks()[a].samples().to_vec());
@@ -203,6 +218,11 @@ impl WalkController {
             let mut pattern = BipedPattern::new(gains.clone(), tracks.clone(), com, dry_aux)?;
             self.model_zmp.clear();
             for k in 0..samples {
+                if k % STOP_POLL_SAMPLES == 0 && stop.load(Ordering::Relaxed) {
+                    (self.targets, self.waist_offset) = saved;
+                    self.model_zmp.clear();
+                    return Ok(false);
+                }
                 let out = pattern.step([0.0; 2]);
                 let footholds =
                     planned_soles(&self.plan, pattern.tau(), self.config.swing.clearance);
@@ -231,7 +251,7 @@ impl WalkController {
         (self.targets, self.waist_offset) = saved;
         self.last_targets = self.targets;
         self.ik_clamps = 0;
-        Ok(())
+        Ok(true)
     }
 
     /// The footstep plan.

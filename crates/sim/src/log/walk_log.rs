@@ -125,6 +125,9 @@ impl WalkLog {
                         format!("at t = {time:.3} s ({}), {steps}", reason.describe())
                     }
                     Outcome::Interrupted => format!("at t = {:.3} s, {steps}", r.sim_time),
+                    Outcome::Diverged { time } => {
+                        format!("the simulation diverged at t = {time:.3} s, {steps}")
+                    }
                 };
                 (r.outcome.name(), summary, r.sim_time.max(self.last_t))
             }

@@ -1,4 +1,5 @@
-//! How a run ends (SPEC section 5): walked, fell (and why), interrupted; and the fall test.
+//! How a run ends (SPEC section 5): walked, fell (and why), interrupted, diverged; and the fall
+//! test.
 
 use mujoco::Data;
 use serde::Serialize;
@@ -37,15 +38,21 @@ pub enum Outcome {
     },
     /// Stopped early by the user (a signal).
     Interrupted,
+    /// The physics blew up in the step that ends at simulation time `time` (see
+    /// [`mujoco::Data::diverged`]): the run could not complete.
+    Diverged {
+        time: f64,
+    },
 }
 
 impl Outcome {
-    /// `walked`, `fell` or `interrupted`.
+    /// `walked`, `fell`, `interrupted` or `diverged`.
     pub fn name(&self) -> &'static str {
         match self {
             Outcome::Walked => "walked",
             Outcome::Fell { .. } => "fell",
             Outcome::Interrupted => "interrupted",
+            Outcome::Diverged { .. } => "diverged",
         }
     }
 }

@@ -8,6 +8,12 @@
 //! settling too, [`WalkObserver::settle`]). The run ends when the robot falls
 //! ([`crate::run::outcome::fall`]), or when virtual time has passed the end of the plan by
 //! `[fall].stand_after` (then it "walked" if every planned step was completed).
+//!
+//! In every phase (settling, the multibody correction before the walk, the walk) the stop flag
+//! is polled at least every control period (every 200 samples of the correction), and every
+//! physics step is checked for divergence (a non-finite state, or MuJoCo's bad-qpos/qvel/qacc
+//! warnings: MuJoCo then resets the state, time included, and would run on for ever): the run
+//! then ends at once, [`Outcome::Interrupted`] or [`Outcome::Diverged`], with its result.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -16,7 +22,7 @@ use mujoco::{Data, Model};
 
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
-use crate::control::gait::Phase;
+use crate::control::gait::{GaitPlan, Phase};
 use crate::run::outcome::{fall, FallReason, Outcome};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
@@ -198,14 +204,37 @@ pub struct WalkResult {
 
 impl PreparedWalk {
     /// Runs the walk, reporting every cycle and event to `observer`; stops at the next cycle
-    /// once `stop` is set (outcome [`Outcome::Interrupted`]).
+    /// once `stop` is set (outcome [`Outcome::Interrupted`]). A simulation that diverges is
+    /// the error [`SimError::Diverged`] (see [`PreparedWalk::run_to_end`] for its result).
     pub fn run(
+        &self,
+        observer: &mut dyn WalkObserver,
+        stop: &AtomicBool,
+    ) -> Result<WalkResult, SimError> {
+        let result = self.run_to_end(observer, stop)?;
+        match result.outcome {
+            Outcome::Diverged { time } => Err(SimError::Diverged { time }),
+            _ => Ok(result),
+        }
+    }
+
+    /// [`PreparedWalk::run`], but a simulation that diverges ends the run with the outcome
+    /// [`Outcome::Diverged`] and the numbers of the run up to then, for a complete summary.
+    pub fn run_to_end(
         &self,
         observer: &mut dyn WalkObserver,
         stop: &AtomicBool,
     ) -> Result<WalkResult, SimError> {
         run_loop(&self.model, &self.config, observer, stop)
     }
+}
+
+/// Advances `data` by one physics step; `Some(time)` of the step if the simulation diverged in
+/// it (MuJoCo may have reset the state, so the time is taken before the step).
+fn physics_step(data: &mut Data) -> Option<f64> {
+    let time = data.time() + data.model().timestep();
+    data.step();
+    data.diverged().then_some(time)
 }
 
 fn run_loop(
@@ -230,29 +259,54 @@ fn run_loop(
     for (i, act) in robot.actuator.iter().enumerate() {
         data.ctrl_mut()[*act] = robot.half_sitting[i];
     }
+    let plan = GaitPlan::new(config.plan);
+    let end = plan.end_time() + config.fall.stand_after;
+    // Room for every cycle of the plan run at half speed (virtual time may run slow).
+    let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
+    let mut tracking = Tracking::new(model, &robot, &plan, max_cycles, dt)?;
     let mut physics_steps = 0u64;
+    // The result of a run that ends before the walk starts.
+    let unstarted = |outcome, sim_time, physics_steps, tracking: Tracking| WalkResult {
+        outcome,
+        steps_completed: 0,
+        sim_time,
+        time_shift: 0.0,
+        resets: 0,
+        tau_adjust_failures: 0,
+        tracking: tracking.finish(),
+        ik_clamps: 0,
+        physics_steps,
+        wall_time_s: wall.elapsed().as_secs_f64(),
+    };
     // The observer sees the settling too, one control period apart; the initial state's
     // kinematics are computed for it (this changes nothing the physics steps compute).
     data.forward();
     while data.time() < config.fall.settle_time {
+        if stop.load(Ordering::Relaxed) {
+            let t = data.time();
+            return Ok(unstarted(Outcome::Interrupted, t, physics_steps, tracking));
+        }
         observer.settle(&data, data.time())?;
         for _ in 0..substeps {
             if data.time() >= config.fall.settle_time {
                 break;
             }
-            data.step();
             physics_steps += 1;
+            if let Some(time) = physics_step(&mut data) {
+                let outcome = Outcome::Diverged { time };
+                return Ok(unstarted(outcome, time, physics_steps, tracking));
+            }
         }
     }
     data.forward();
     let waist_start = data.xpos()[robot.waist_body][2];
-    let mut controller = WalkController::new(config.clone(), model, &data, robot.clone())?;
-    let end = controller.plan().end_time() + config.fall.stand_after;
+    let Some(mut controller) =
+        WalkController::new(config.clone(), model, &data, robot.clone(), stop)?
+    else {
+        let t = data.time();
+        return Ok(unstarted(Outcome::Interrupted, t, physics_steps, tracking));
+    };
     let t0 = data.time();
-
-    // Room for every cycle of the plan run at half speed (virtual time may run slow).
-    let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
-    let mut tracking = Tracking::new(model, &robot, controller.plan(), max_cycles, dt)?;
     let mut steps_completed = 0;
     let mut previous_ctrl = robot.half_sitting;
     for (q, act) in previous_ctrl.iter_mut().zip(&robot.actuator) {
@@ -316,24 +370,32 @@ fn run_loop(
         } else {
             servo
         };
+        let mut diverged = None;
         for j in 0..substeps {
             let s = (j + 1) as f64 / substeps as f64;
             for (i, act) in robot.actuator.iter().enumerate() {
                 data.ctrl_mut()[*act] = from[i] + s * (servo[i] - from[i]);
             }
-            data.step();
+            physics_steps += 1;
+            diverged = physics_step(&mut data);
+            if diverged.is_some() {
+                break;
+            }
         }
         previous_ctrl = *servo;
-        physics_steps += substeps as u64;
-        if data.diverged() {
-            return Err(SimError::Diverged { time: data.time() });
+        if let Some(time) = diverged {
+            break Outcome::Diverged { time };
         }
+    };
+    let sim_time = match outcome {
+        Outcome::Diverged { time } => time,
+        _ => data.time(),
     };
     Ok(WalkResult {
         outcome,
         steps_completed,
-        sim_time: data.time(),
-        time_shift: controller.pattern().tau() - (data.time() - t0),
+        sim_time,
+        time_shift: controller.pattern().tau() - (sim_time - t0),
         resets: controller.pattern().resets(),
         tau_adjust_failures: controller.pattern().tau_adjust_failures(),
         tracking: tracking.finish(),

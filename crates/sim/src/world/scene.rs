@@ -14,6 +14,7 @@
 
 use std::borrow::Cow;
 use std::fmt::Write as _;
+use std::io::Read;
 use std::path::PathBuf;
 
 use crate::world::side::Feet;
@@ -59,6 +60,16 @@ pub enum RobotModel {
     File(PathBuf),
 }
 
+impl std::fmt::Display for RobotModel {
+    /// `--model PATH`, or `the built-in model`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RobotModel::Embedded => write!(f, "the built-in model"),
+            RobotModel::File(path) => write!(f, "--model {}", path.display()),
+        }
+    }
+}
+
 impl RobotModel {
     /// The MJCF text of the model.
     pub fn xml(&self) -> Result<Cow<'static, str>, SimError> {
@@ -69,15 +80,23 @@ impl RobotModel {
                     path: path.clone(),
                     source,
                 };
-                let len = std::fs::metadata(path).map_err(io)?.len();
-                if len > MAX_MODEL_BYTES {
-                    return Err(SimError::InputFile {
-                        path: path.clone(),
-                        location: "file".into(),
-                        reason: format!("longer than the limit of {MAX_MODEL_BYTES} bytes"),
-                    });
+                let file = crate::toml_input::open_regular(path)?;
+                let mut bytes = Vec::new();
+                file.take(MAX_MODEL_BYTES + 1)
+                    .read_to_end(&mut bytes)
+                    .map_err(io)?;
+                let refuse = |reason: String| SimError::InputFile {
+                    path: path.clone(),
+                    location: "file".into(),
+                    reason,
+                };
+                if bytes.len() as u64 > MAX_MODEL_BYTES {
+                    return Err(refuse(format!(
+                        "longer than the limit of {MAX_MODEL_BYTES} bytes"
+                    )));
                 }
-                Ok(Cow::Owned(std::fs::read_to_string(path).map_err(io)?))
+                let text = String::from_utf8(bytes).map_err(|_| refuse("not UTF-8 text".into()))?;
+                Ok(Cow::Owned(text))
             }
         }
     }
@@ -169,12 +188,55 @@ pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError>
     }
 }
 
+/// Largest magnitude of the model's gravity `<option gravity>` [m/s^2] (the bound of
+/// `preview.g`); any direction, zero included.
+pub const MAX_GRAVITY: f64 = 100.0;
+/// Range of the model's physics step `<option timestep>` [s] (it must also divide
+/// `preview.dt`).
+pub const TIMESTEP_RANGE: [f64; 2] = [1e-5, 0.01];
+/// Range of the model's constraint solver iterations per step `<option iterations>`.
+pub const SOLVER_ITERATIONS_RANGE: [i32; 2] = [1, 1000];
+
 /// The scene of `robot` on `terrain`, compiled by MuJoCo. Errors: the model file cannot be
-/// read ([`SimError::Io`]), has no terrain marker ([`SimError::TerrainMarker`]), or MuJoCo
-/// rejects it ([`SimError::Model`]).
+/// read ([`SimError::Io`]), has no terrain marker ([`SimError::TerrainMarker`]), MuJoCo
+/// rejects it ([`SimError::Model`]), or one of its options is out of its bound
+/// ([`check_options`]).
 pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
     let xml = scene_xml(&robot.xml()?, terrain)?;
-    Ok(mujoco::Model::from_xml_str(&xml)?)
+    let model = mujoco::Model::from_xml_str(&xml)?;
+    check_options(&model).map_err(|(option, reason)| SimError::ModelOption {
+        model: robot.to_string(),
+        option,
+        reason,
+    })?;
+    Ok(model)
+}
+
+/// Checks the physics options of `model` against [`MAX_GRAVITY`], [`TIMESTEP_RANGE`] and
+/// [`SOLVER_ITERATIONS_RANGE`]; the error names the option.
+pub fn check_options(model: &mujoco::Model) -> Result<(), (&'static str, String)> {
+    let g = model.gravity();
+    let magnitude = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if magnitude.is_nan() || magnitude > MAX_GRAVITY {
+        return Err((
+            "gravity",
+            format!("{g:?} m/s^2 has magnitude {magnitude:?}, more than {MAX_GRAVITY}"),
+        ));
+    }
+    let dt = model.timestep();
+    let [lo, hi] = TIMESTEP_RANGE;
+    if !(lo..=hi).contains(&dt) {
+        return Err((
+            "timestep",
+            format!("{dt:?} s is outside [{lo:?}, {hi:?}] s"),
+        ));
+    }
+    let n = model.solver_iterations();
+    let [lo, hi] = SOLVER_ITERATIONS_RANGE;
+    if !(lo..=hi).contains(&n) {
+        return Err(("iterations", format!("{n} is outside [{lo}, {hi}]")));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -204,6 +266,30 @@ mod tests {
                 "runout_end"
             ]
         );
+    }
+
+    #[test]
+    fn model_options_out_of_their_bounds_are_named() {
+        let with = |option: &str| {
+            let xml = format!(
+                r#"<mujoco><option {option}/><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>"#
+            );
+            check_options(&mujoco::Model::from_xml_str(&xml).unwrap()).map_err(|(o, _)| o)
+        };
+        assert_eq!(with(r#"gravity="0 0 -9.81""#), Ok(()));
+        assert_eq!(with(r#"gravity="0 0 9.81""#), Ok(()));
+        assert_eq!(with(r#"gravity="0 0 0""#), Ok(()));
+        assert_eq!(with(r#"gravity="0 0 -1e30""#), Err("gravity"));
+        assert_eq!(with(r#"gravity="80 0 -80""#), Err("gravity"));
+        assert_eq!(with(r#"timestep="0.001""#), Ok(()));
+        assert_eq!(with(r#"timestep="0.02""#), Err("timestep"));
+        assert_eq!(with(r#"timestep="1e-6""#), Err("timestep"));
+        assert_eq!(with(r#"iterations="1000""#), Ok(()));
+        assert_eq!(with(r#"iterations="100000""#), Err("iterations"));
+        assert_eq!(with(r#"iterations="0""#), Err("iterations"));
+        // The robot's own model is within every bound.
+        let robot = load_scene(&RobotModel::Embedded, &Terrain::flat()).unwrap();
+        assert_eq!(check_options(&robot), Ok(()));
     }
 
     #[test]
