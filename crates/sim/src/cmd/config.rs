@@ -86,6 +86,9 @@ impl ConfigFlags {
             let (section, name) = key.split_once('.').unwrap_or((&key, ""));
             let on = match section {
                 "feedback" | "inverse" => effective.feedback.enabled,
+                "support_polygon" => {
+                    effective.feedback.enabled && effective.support_polygon.enabled
+                }
                 "tau_adjust" => effective.tau_adjust.enabled,
                 "zmp_filter" => effective.zmp_filter.enabled,
                 "touchdown" => effective.touchdown.enabled,
@@ -93,8 +96,11 @@ impl ConfigFlags {
                 "compliance" => effective.compliance.enabled,
                 _ => true,
             };
-            // `inverse` turns the feedback's paux into uaux: off with the feedback.
-            let switch = if section == "inverse" {
+            // `inverse` turns the feedback's paux into uaux: off with the feedback; the support
+            // polygon's correction is part of paux, so off with the feedback too.
+            let switch = if section == "inverse"
+                || (section == "support_polygon" && !effective.feedback.enabled)
+            {
                 "feedback"
             } else {
                 section

@@ -9,6 +9,8 @@
 //! - `[inverse]`: the poles of the stabilised inverse system (eq. 23);
 //! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28) when `|uaux|` passes a
 //!   threshold, the search window for `tau*`, and how fast the feet rejoin the plan after a jump;
+//! - `[support_polygon]`: Section II.B, the auxiliary ZMP that moves the commanded ZMP into
+//!   the support polygon the feet really make (part of `paux`: off with `[feedback]`);
 //! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (SPEC section 5);
@@ -43,6 +45,7 @@ pub struct WalkConfig {
     pub feedback: FeedbackConfig,
     pub inverse: InverseConfig,
     pub tau_adjust: TauAdjustConfig,
+    pub support_polygon: SupportPolygonConfig,
     pub zmp_filter: ZmpFilterConfig,
     pub swing: SwingConfig,
     pub touchdown: TouchdownConfig,
@@ -188,6 +191,42 @@ impl Default for TauAdjustConfig {
             window_forward: 0.25,
             window_backward: 0.1,
             feet_rejoin: 0.05,
+        }
+    }
+}
+
+/// `[support_polygon]`: Section II.B of the paper, "the pattern generator should move the ZMP
+/// into the actual support polygon by using the auxiliary ZMP"
+/// ([`crate::control::support_polygon`]).
+///
+/// Each cycle, from the robot's own measurements only: the feet whose vertical force is above
+/// `load` support the robot; the polygon is the sole of the one loaded foot, or the convex hull
+/// of both soles, each shrunk by `margin` (the sole is 0.24 by 0.14 m), with the soles'
+/// measured yaw, placed where the measured ZMP of eq. (29) is put (on the commanded footholds).
+/// When the commanded ZMP `pref + paux` (paux of eq. 29) lies outside it, an extra auxiliary
+/// ZMP moves it to the nearest point of the polygon; that correction is low-pass filtered with
+/// `time_constant` and added to `paux`, so it goes through the same inverse system, reset and
+/// eq. (28) as eq. (29)'s. It is part of the auxiliary ZMP: the open-loop variant (no
+/// `[feedback]`) has none.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupportPolygonConfig {
+    pub enabled: bool,
+    /// Distance by which each sole's rectangle is shrunk [m], [0, 0.07].
+    pub margin: f64,
+    /// Vertical force above which a foot counts as supporting [N], (0, 2000].
+    pub load: f64,
+    /// Time constant of the low-pass filter on the correction [s], [0, 1] (0: unfiltered).
+    pub time_constant: f64,
+}
+
+impl Default for SupportPolygonConfig {
+    fn default() -> Self {
+        SupportPolygonConfig {
+            enabled: true,
+            margin: 0.02,
+            load: 60.0,
+            time_constant: 0.02,
         }
     }
 }
@@ -552,6 +591,16 @@ impl WalkConfig {
             false,
         )?;
         in_range("tau_adjust.feet_rejoin", t.feet_rejoin, 0.0, 10.0, true)?;
+        let s = &self.support_polygon;
+        in_range("support_polygon.margin", s.margin, 0.0, 0.07, false)?;
+        in_range("support_polygon.load", s.load, 0.0, 2000.0, true)?;
+        in_range(
+            "support_polygon.time_constant",
+            s.time_constant,
+            0.0,
+            1.0,
+            false,
+        )?;
         let f = &self.zmp_filter;
         in_range("zmp_filter.time_constant", f.time_constant, 0.0, 1.0, true)?;
         in_range("swing.clearance", self.swing.clearance, 0.0, 0.3, false)?;

@@ -3,7 +3,9 @@
 //! Each cycle:
 //! 1. eq. (29) turns the measured body lean, its rate and the ZMP error into the auxiliary
 //!    ZMP of both axes: `paux = k1 theta + k2 theta' + k3 (pref - p)`, with the forward lean
-//!    for `x` and the sideways lean for `y`;
+//!    for `x` and the sideways lean for `y`; with `[support_polygon]` (Section II.B,
+//!    [`crate::control::support_polygon`]) `paux` also carries the correction that moves the
+//!    commanded ZMP `pref + paux` into the support polygon the loaded feet really make;
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
 //!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
 //!    adjusts virtual time (eq. 24, 28);
@@ -33,6 +35,7 @@ use crate::config::{PlacementConfig, WalkConfig};
 use crate::control::compliance::FootCompliance;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
+use crate::control::support_polygon::SupportPolygon;
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
 use crate::world::link_coms::LinkComs;
@@ -52,8 +55,12 @@ pub struct CycleReport {
     pub phase: Phase,
     /// Reference ZMP `pref(tau)` `[x, y]`.
     pub pref: [f64; 2],
-    /// Auxiliary ZMP of eq. (29) `[x, y]`.
+    /// Auxiliary ZMP `[x, y]` given to the pattern generator: eq. (29)'s plus
+    /// `paux_support`.
     pub paux: [f64; 2],
+    /// The part of `paux` that moves the commanded ZMP into the measured support polygon
+    /// (Section II.B, [`crate::control::support_polygon`]); 0 without it.
+    pub paux_support: [f64; 2],
     /// Inverse-system output `[x, y]`.
     pub uaux: [f64; 2],
     /// Pattern CoM `[x, y]` commanded for the next cycle.
@@ -117,6 +124,8 @@ pub struct WalkController {
     ik_clamps: usize,
     /// ZMP of the commanded whole-body motion (diagnostic).
     model_zmp: MultibodyZmp,
+    /// The auxiliary ZMP of the measured support polygon (Section II.B).
+    support: SupportPolygon,
 }
 
 impl WalkController {
@@ -169,6 +178,7 @@ impl WalkController {
             servo_targets: targets,
             ik_clamps: 0,
             model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
+            support: SupportPolygon::new(model, &robot)?,
             config,
             robot,
             legs: LegGeometry::default(),
@@ -291,6 +301,20 @@ impl WalkController {
         } else {
             [0.0; 2]
         };
+        // Section II.B: the commanded ZMP of the next sample, pref(tau + dt) + paux, moved into
+        // the support polygon of the loaded feet; part of the auxiliary ZMP, so none in the
+        // open loop.
+        let polygon = &self.config.support_polygon;
+        let paux_support = if feedback.enabled && polygon.enabled {
+            let dt = self.config.preview.dt;
+            let ahead = self.plan.reference_zmp(tau + dt);
+            let want = [ahead.0 + paux[0], ahead.1 + paux[1]];
+            self.support
+                .update(polygon, dt, m, &self.last_footholds, want)
+        } else {
+            [0.0; 2]
+        };
+        let paux = [0, 1].map(|a| paux[a] + paux_support[a]);
         if paux.iter().any(|v| !v.is_finite()) {
             return Err(SimError::NonFinite {
                 signal: "auxiliary ZMP",
@@ -367,6 +391,7 @@ impl WalkController {
             phase,
             pref,
             paux,
+            paux_support,
             uaux: out.uaux,
             com_ref,
             footholds,

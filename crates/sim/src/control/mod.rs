@@ -7,4 +7,5 @@ pub mod compliance;
 pub mod controller;
 pub mod gait;
 pub mod multibody;
+pub mod support_polygon;
 pub mod swing;

@@ -23,7 +23,13 @@
 //! - **landing error**: per swing, the horizontal distance between where the foot stands (its
 //!   measured sole centre, world frame) and where the plan puts it, read at the first cycle
 //!   after the swing in which it carries the robot (the next single support, or the final
-//!   double support); reported as median and maximum over the walk's swings.
+//!   double support); reported as median and maximum over the walk's swings;
+//! - **step durations**: how long each step (its single plus its double support) took in real
+//!   time, from the cycle whose virtual time first reaches the step's planned lift-off to the
+//!   one that first reaches the next step's (the last step's ends at the end of the plan);
+//!   with eq. (28) virtual time runs faster or slower than real time and the steps' durations
+//!   spread around the planned one. Reported per completed step and as minimum, median,
+//!   maximum and standard deviation.
 //!
 //! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
 //! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
@@ -105,6 +111,16 @@ pub struct TrackingMetrics {
     pub com_servo_error_max: f64,
     /// Single-support samples not stored because the preallocated buffers were full.
     pub samples_dropped: usize,
+    /// Real-time duration of each completed step (single plus double support) [s], step 1 first.
+    pub step_durations: Vec<f64>,
+    /// Shortest of `step_durations` [s] (`None` before a step is complete).
+    pub step_duration_min: Option<f64>,
+    /// Median (nearest rank) of `step_durations` [s].
+    pub step_duration_median: Option<f64>,
+    /// Longest of `step_durations` [s].
+    pub step_duration_max: Option<f64>,
+    /// Standard deviation of `step_durations` (over the steps, not a sample estimate) [s].
+    pub step_duration_std: Option<f64>,
 }
 
 /// One single-support cycle seen from its stance sole.
@@ -171,6 +187,15 @@ pub struct Tracking {
     solve_max: f64,
     servo_max: f64,
     prev: Option<Commanded>,
+    /// Control period [s].
+    dt: f64,
+    /// Cycles recorded so far.
+    cycles: usize,
+    /// Real time (from the controller's start) at which virtual time first reached the
+    /// lift-off of step `i + 1` (the end of the plan for `i = steps`), `None` until then.
+    step_starts: Vec<Option<f64>>,
+    /// Number of `step_starts` reached.
+    steps_started: usize,
 }
 
 impl Tracking {
@@ -204,6 +229,10 @@ impl Tracking {
             solve_max: 0.0,
             servo_max: 0.0,
             prev: None,
+            dt,
+            cycles: 0,
+            step_starts: vec![None; steps + 1],
+            steps_started: 0,
         })
     }
 
@@ -237,6 +266,7 @@ impl Tracking {
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
         self.record_landing(m, report.phase);
+        self.record_step_start(report.tau_next);
         let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
@@ -282,6 +312,23 @@ impl Tracking {
             footholds: report.footholds,
         });
         support
+    }
+
+    /// Notes the real time at which virtual time `tau_next` (the next cycle's) first reaches
+    /// the planned start of a step.
+    fn record_step_start(&mut self, tau_next: f64) {
+        self.cycles += 1;
+        let t = self.cycles as f64 * self.dt;
+        let p = self.plan.params();
+        let period = p.single_support + p.double_support;
+        // Virtual time reaches the steps' starts in order (a jump may pass several at once).
+        while let Some(start @ None) = self.step_starts.get_mut(self.steps_started) {
+            if tau_next < p.start + self.steps_started as f64 * period {
+                break;
+            }
+            *start = Some(t);
+            self.steps_started += 1;
+        }
     }
 
     /// Reads the landing error of the swing that ended before `phase`, once per swing.
@@ -356,6 +403,18 @@ impl Tracking {
         let window = |s: &[f64]| s.iter().copied().reduce(f64::max);
         let first = window(&per_step[..per_step.len().min(DRIFT_WINDOW)]);
         let last = window(&per_step[per_step.len().saturating_sub(DRIFT_WINDOW)..]);
+        let step_durations: Vec<f64> = self
+            .step_starts
+            .windows(2)
+            .map_while(|w| Some(w[1]? - w[0]?))
+            .collect();
+        let mut sorted = step_durations.clone();
+        let (step_median, _) = quantiles(&mut sorted);
+        let n = step_durations.len() as f64;
+        let mean = step_durations.iter().sum::<f64>() / n;
+        let step_std = (!step_durations.is_empty()).then(|| {
+            (step_durations.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt()
+        });
         TrackingMetrics {
             ss_cycles: self.ss_cycles,
             ss_zmp_error_median: median,
@@ -377,6 +436,11 @@ impl Tracking {
             com_servo_error_median: servo_median,
             com_servo_error_max: self.servo_max,
             samples_dropped: self.dropped,
+            step_duration_min: sorted.first().copied(),
+            step_duration_median: step_median,
+            step_duration_max: sorted.last().copied(),
+            step_duration_std: step_std,
+            step_durations,
         }
     }
 }

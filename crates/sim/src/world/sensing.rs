@@ -28,6 +28,8 @@ pub struct Measurement {
     pub foot_cop: Feet<Option<[f64; 2]>>,
     /// Horizontal position of each sole centre `[right, left]`.
     pub sole_xy: Feet<[f64; 2]>,
+    /// Yaw of each sole (rotation of its `x` axis about the vertical) [rad].
+    pub sole_yaw: Feet<f64>,
     /// Body lean `[pitch, lean_y]` [rad]: forward lean about `y` (the sagittal `theta` of
     /// eq. 29), and sideways lean towards `+y` (minus the roll about `x`, the lateral `theta`).
     pub lean: [f64; 2],
@@ -99,9 +101,15 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
         let p = data.site_xpos()[s];
         [p[0], p[1]]
     });
+    // Row-major world-from-site matrix: the sole's x axis is the first column.
+    let sole_yaw = robot.sole_site.map(|s| {
+        let r = data.site_xmat()[s];
+        r[3].atan2(r[0])
+    });
     Measurement {
         zmp,
         sole_xy,
+        sole_yaw,
         zmp_z,
         foot_fz,
         foot_ground_z,

@@ -1,0 +1,304 @@
+//! Section II.B of the paper: on uneven ground the robot may not be able to realise `pref`
+//! "because of the ground shape"; then "the pattern generator should move the ZMP into the
+//! actual support polygon by using the auxiliary ZMP" (eq. 1: expected ZMP = `pref + paux`).
+//!
+//! Every cycle, from the robot's own measurements only (no terrain map): the feet whose
+//! vertical force passes `[support_polygon].load` support the robot. The polygon is the sole
+//! rectangle of the one loaded foot, or the convex hull of both in double support, each
+//! rectangle shrunk by `margin`, turned by its sole's measured yaw and centred on the sole
+//! target the controller commanded (the frame of the plan: the controller puts the measured ZMP
+//! of eq. (29) there too, [`crate::control::controller`]). When the commanded ZMP lies outside
+//! it, the correction that moves it to the nearest point of the polygon becomes an extra
+//! auxiliary ZMP, low-pass filtered with `time_constant`; the controller adds it to eq. (29)'s
+//! `paux`, so it goes through the same inverse system, reset and eq. (28). Without any loaded
+//! foot (the robot in the air for a few milliseconds) the correction is held.
+//!
+//! A foot that lands late (a lower plate) leaves the support on the other sole while the plan
+//! moves `pref` towards it: the correction holds the commanded ZMP on the loaded sole. A foot
+//! that lands early and takes the load lets the commanded ZMP onto it.
+
+use mujoco::Model;
+
+use crate::config::SupportPolygonConfig;
+use crate::world::robot::RobotIndex;
+use crate::world::sensing::Measurement;
+use crate::world::side::{Feet, Side};
+use crate::SimError;
+
+/// The support polygon's auxiliary ZMP, with its filter state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupportPolygon {
+    /// Half-size `[x, y]` of each sole's box geom [m].
+    sole_half: Feet<[f64; 2]>,
+    /// Filtered correction `[x, y]` [m].
+    correction: [f64; 2],
+}
+
+impl SupportPolygon {
+    /// The soles of `robot` in `model`. Errors if a sole geom's half-size is not finite and
+    /// positive.
+    pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, SimError> {
+        let sizes = model.geom_size();
+        let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
+        if sole_half
+            .iter()
+            .flat_map(|(_, h)| h)
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(SimError::RobotModel(format!(
+                "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
+            )));
+        }
+        Ok(SupportPolygon {
+            sole_half,
+            correction: [0.0; 2],
+        })
+    }
+
+    /// The current (filtered) correction `[x, y]` [m].
+    pub fn correction(&self) -> [f64; 2] {
+        self.correction
+    }
+
+    /// One cycle: the measurement `m`, the sole centres `soles` the last cycle commanded (plan
+    /// frame) and the commanded ZMP `want` (`pref + paux` of eq. 29). Returns the filtered
+    /// correction to add to `paux`. Allocation-free.
+    pub fn update(
+        &mut self,
+        config: &SupportPolygonConfig,
+        dt: f64,
+        m: &Measurement,
+        soles: &Feet<[f64; 3]>,
+        want: [f64; 2],
+    ) -> [f64; 2] {
+        let mut points = [[0.0; 2]; 8];
+        let mut n = 0;
+        for side in Side::BOTH {
+            if m.foot_fz[side] > config.load {
+                let half = self.sole_half[side].map(|h| (h - config.margin).max(0.0));
+                let (s, c) = m.sole_yaw[side].sin_cos();
+                let centre = soles[side];
+                for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+                    let (dx, dy) = (sx * half[0], sy * half[1]);
+                    points[n] = [centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy];
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            return self.correction;
+        }
+        let nearest = nearest_in_hull(&mut points[..n], want);
+        let target = [nearest[0] - want[0], nearest[1] - want[1]];
+        let alpha = dt / (dt + config.time_constant);
+        for (c, t) in self.correction.iter_mut().zip(target) {
+            *c += alpha * (t - *c);
+        }
+        if self.correction.iter().any(|c| !c.is_finite()) {
+            self.correction = [0.0; 2];
+        }
+        self.correction
+    }
+}
+
+/// The point of the convex hull of `points` (at most 8: two soles' corners) nearest `q` (`q`
+/// itself if inside). Reorders `points`; allocation-free.
+fn nearest_in_hull(points: &mut [[f64; 2]], q: [f64; 2]) -> [f64; 2] {
+    let n = hull(points);
+    let hull = &points[..n];
+    match n {
+        0 => q,
+        1 => hull[0],
+        _ => {
+            // Counter-clockwise: inside when left of (or on) every edge.
+            let mut inside = n >= 3;
+            let mut best = hull[0];
+            let mut best_d = f64::INFINITY;
+            for i in 0..n {
+                let a = hull[i];
+                let b = hull[(i + 1) % n];
+                if cross(a, b, q) < 0.0 {
+                    inside = false;
+                }
+                let p = nearest_on_segment(a, b, q);
+                let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+                if d < best_d {
+                    best_d = d;
+                    best = p;
+                }
+            }
+            if inside {
+                q
+            } else {
+                best
+            }
+        }
+    }
+}
+
+/// `(b - a) x (c - a)`: positive when `c` is left of the line from `a` to `b`.
+fn cross(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
+fn nearest_on_segment(a: [f64; 2], b: [f64; 2], q: [f64; 2]) -> [f64; 2] {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let s = if len2 > 0.0 {
+        (((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    [a[0] + s * d[0], a[1] + s * d[1]]
+}
+
+/// Convex hull of `points` (Andrew's monotone chain), in place: the first `n` points on return
+/// are the hull's vertices counter-clockwise, collinear points dropped; returns `n`.
+/// Non-finite points sort last and are left out; only the first 8 finite points count.
+fn hull(points: &mut [[f64; 2]]) -> usize {
+    let finite = points.iter().filter(|p| p.iter().all(|v| v.is_finite())).count();
+    points.sort_unstable_by(|a, b| {
+        let key = |p: &[f64; 2]| !p.iter().all(|v| v.is_finite());
+        key(a)
+            .cmp(&key(b))
+            .then(a[0].total_cmp(&b[0]))
+            .then(a[1].total_cmp(&b[1]))
+    });
+    let len = finite;
+    if len < 3 {
+        // Two points make a segment (or one a point); equal points collapse.
+        return if len == 2 && points[0] == points[1] {
+            1
+        } else {
+            len
+        };
+    }
+    // The two chains hold at most 2 len - 1 points; they are built in stack buffers.
+    let len = len.min(8);
+    let sorted: [[f64; 2]; 8] = std::array::from_fn(|i| points[i.min(len - 1)]);
+    let mut out = [[0.0; 2]; 17];
+    let mut k = 0;
+    for p in sorted.iter().take(len) {
+        while k >= 2 && cross(out[k - 2], out[k - 1], *p) <= 0.0 {
+            k -= 1;
+        }
+        out[k] = *p;
+        k += 1;
+    }
+    let lower = k + 1;
+    for p in sorted.iter().take(len - 1).rev() {
+        while k >= lower && cross(out[k - 2], out[k - 1], *p) <= 0.0 {
+            k -= 1;
+        }
+        out[k] = *p;
+        k += 1;
+    }
+    // The last point repeats the first.
+    let n = (k - 1).max(1);
+    points[..n].copy_from_slice(&out[..n]);
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn polygon() -> SupportPolygon {
+        SupportPolygon {
+            sole_half: Feet {
+                right: [0.12, 0.07],
+                left: [0.12, 0.07],
+            },
+            correction: [0.0; 2],
+        }
+    }
+
+    fn config() -> SupportPolygonConfig {
+        SupportPolygonConfig {
+            enabled: true,
+            margin: 0.02,
+            load: 60.0,
+            time_constant: 0.0,
+        }
+    }
+
+    fn measurement(fz: [f64; 2]) -> Measurement {
+        Measurement {
+            foot_fz: Feet {
+                right: fz[0],
+                left: fz[1],
+            },
+            ..Default::default()
+        }
+    }
+
+    const SOLES: Feet<[f64; 3]> = Feet {
+        right: [0.3, -0.08, 0.0],
+        left: [0.0, 0.08, 0.0],
+    };
+
+    #[test]
+    fn one_loaded_sole_holds_the_commanded_zmp_on_it() {
+        let mut p = polygon();
+        // Only the left (rear) foot carries load; pref has moved onto the right foot.
+        let m = measurement([10.0, 500.0]);
+        let c = p.update(&config(), 0.005, &m, &SOLES, [0.3, -0.08]);
+        // Nearest point of the shrunk left sole (x <= 0.10, y >= 0.03).
+        assert!((c[0] + 0.2).abs() < 1e-12 && (c[1] - 0.11).abs() < 1e-12, "{c:?}");
+        // Inside the sole: nothing.
+        let c = p.update(&config(), 0.005, &m, &SOLES, [0.05, 0.1]);
+        assert_eq!(c, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn both_loaded_soles_span_their_hull() {
+        let mut p = polygon();
+        let m = measurement([300.0, 300.0]);
+        // Between the feet: inside the hull.
+        assert_eq!(p.update(&config(), 0.005, &m, &SOLES, [0.15, 0.0]), [0.0; 2]);
+        // Beyond the front toe: back onto the front edge of the right sole.
+        let c = p.update(&config(), 0.005, &m, &SOLES, [0.5, -0.08]);
+        assert!((c[0] + 0.1).abs() < 1e-12 && c[1].abs() < 1e-12, "{c:?}");
+        // Outside the hull's diagonal edge: onto that edge, perpendicular.
+        let q = [0.25, 0.1];
+        let c = p.update(&config(), 0.005, &m, &SOLES, q);
+        let r = [q[0] + c[0], q[1] + c[1]];
+        // The hull's edge from the left sole's front outer corner (0.10, 0.13) to the right
+        // sole's front inner corner (0.40, -0.03): r lies on it and c is perpendicular to it.
+        let (a, b) = ([0.10, 0.13], [0.40, -0.03]);
+        assert!(cross(a, b, r).abs() < 1e-12, "{r:?}");
+        let d = [b[0] - a[0], b[1] - a[1]];
+        assert!((c[0] * d[0] + c[1] * d[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_support_holds_the_correction_and_the_filter_smooths() {
+        let mut p = polygon();
+        let cfg = SupportPolygonConfig {
+            time_constant: 0.015,
+            ..config()
+        };
+        let m = measurement([10.0, 500.0]);
+        let c = p.update(&cfg, 0.005, &m, &SOLES, [0.3, 0.08]);
+        assert!((c[0] + 0.05).abs() < 1e-12, "a quarter of -0.2: {c:?}");
+        let held = p.update(&cfg, 0.005, &measurement([0.0, 0.0]), &SOLES, [9.0, 9.0]);
+        assert_eq!(held, c);
+    }
+
+    #[test]
+    fn degenerate_and_hostile_hulls() {
+        let q = [1.0, 1.0];
+        // A segment.
+        let mut seg = [[0.0, 0.0], [2.0, 0.0], [2.0, 0.0], [0.0, 0.0]];
+        assert_eq!(nearest_in_hull(&mut seg, q), [1.0, 0.0]);
+        // A point.
+        let mut one = [[0.5, 0.5]; 4];
+        assert_eq!(nearest_in_hull(&mut one, q), [0.5, 0.5]);
+        // NaN corners are left out.
+        let mut bad = [[f64::NAN, 0.0], [0.0, 0.0], [0.0, 2.0], [2.0, 0.0]];
+        let r = nearest_in_hull(&mut bad, [2.0, 2.0]);
+        assert!((r[0] - 1.0).abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12, "{r:?}");
+        let mut none = [[f64::NAN; 2]; 4];
+        assert_eq!(nearest_in_hull(&mut none, q), q);
+    }
+}
