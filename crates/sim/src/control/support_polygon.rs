@@ -90,9 +90,15 @@ impl SupportPolygon {
         }
         let nearest = nearest_in_hull(&mut points[..n], want);
         let target = [nearest[0] - want[0], nearest[1] - want[1]];
+        // A correction that grows is followed at once (the commanded ZMP never leaves the
+        // polygon); one that shrinks, as a foot takes load, is released with the filter.
         let alpha = dt / (dt + config.time_constant);
         for (c, t) in self.correction.iter_mut().zip(target) {
-            *c += alpha * (t - *c);
+            if t.abs() >= c.abs() && t * *c >= 0.0 {
+                *c = t;
+            } else {
+                *c += alpha * (t - *c);
+            }
         }
         if self.correction.iter().any(|c| !c.is_finite()) {
             self.correction = [0.0; 2];
