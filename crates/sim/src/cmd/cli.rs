@@ -198,11 +198,14 @@ pub struct ConfigArgs {
 pub enum TerrainKind {
     Flat,
     Random,
+    /// Level plates, one of them (`--plate-index`) at `--plate-height`.
+    Plate,
 }
 
 #[derive(Debug, Args)]
 pub struct WalkArgs {
-    /// Ground: flat, or random plates of height uniform in [-amplitude, +amplitude].
+    /// Ground: flat, random plates of height uniform in [-amplitude, +amplitude], or level
+    /// plates with one plate at another height (plate: a single touchdown error).
     #[arg(long, value_enum, default_value_t = TerrainKind::Flat)]
     pub terrain: TerrainKind,
     /// Seed of the plate heights (random terrain) [default: 0].
@@ -211,6 +214,14 @@ pub struct WalkArgs {
     /// Plate height amplitude in metres, [0, 0.2] (random terrain) [default: 0.03].
     #[arg(long, allow_hyphen_values = true)]
     pub amplitude: Option<f64>,
+    /// The plate of `--terrain plate` that is not level: footstep N lands on plate N (plate 0
+    /// carries the initial stance), [1, steps + 1] [default: 2].
+    #[arg(long, allow_negative_numbers = true)]
+    pub plate_index: Option<usize>,
+    /// Height of that plate in metres, [-0.2, 0.2] (below 0: the foot lands late)
+    /// [default: -0.04].
+    #[arg(long, allow_hyphen_values = true)]
+    pub plate_height: Option<f64>,
     /// Number of steps, the closing step included, [1, 1000] (default: `[plan].steps`).
     #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<usize>,

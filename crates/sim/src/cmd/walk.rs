@@ -11,8 +11,9 @@
 //! served to Foxglove as it runs ([`crate::log::live`]): it starts once a viewer subscribes and is
 //! paced to `--rate` times real time.
 //!
-//! `--seed` and `--amplitude` describe random plates: given with `--terrain flat` they have no
-//! effect, and a warning on stderr says so.
+//! `--seed` and `--amplitude` describe random plates, `--plate-index` and `--plate-height` the
+//! single plate of `--terrain plate`: given with another terrain they have no effect, and a
+//! warning on stderr says so.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -52,8 +53,13 @@ pub struct Summary {
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
-    /// Plate height amplitude of the terrain walked [m] (0 on flat ground).
+    /// Plate height amplitude of the terrain walked [m] (0 on flat ground, `|plate_height|`
+    /// for `--terrain plate`).
     pub amplitude: f64,
+    /// The plate that is not level (`--terrain plate`), `None` otherwise.
+    pub plate_index: Option<usize>,
+    /// Its height [m].
+    pub plate_height: Option<f64>,
     pub variant: &'static str,
     /// Short hash of the effective configuration ([`file::short_hash`]).
     pub config_hash: String,
@@ -86,6 +92,8 @@ impl Summary {
             terrain: spec.terrain.name(),
             seed: spec.terrain.seed().unwrap_or(0),
             amplitude: spec.terrain.amplitude(),
+            plate_index: spec.terrain.plate().map(|(i, _)| i),
+            plate_height: spec.terrain.plate().map(|(_, h)| h),
             variant: spec.variant.name(),
             config_hash: file::short_hash(&config)?,
             config,
@@ -99,6 +107,10 @@ impl Summary {
 pub const DEFAULT_SEED: u64 = 0;
 /// Default `--amplitude` of a walk [m].
 pub const DEFAULT_AMPLITUDE: f64 = 0.03;
+/// Default `--plate-index` of `--terrain plate`: the second footstep's plate.
+pub const DEFAULT_PLATE_INDEX: usize = 2;
+/// Default `--plate-height` of `--terrain plate` [m]: 4 cm below the plan, a late touchdown.
+pub const DEFAULT_PLATE_HEIGHT: f64 = -0.04;
 
 /// The walk the flags describe. `--amplitude` is range-checked also on flat ground, where it
 /// has no effect; a negative zero amplitude is taken as 0 (it is printed and named as 0).
@@ -115,6 +127,10 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
             seed: args.seed.unwrap_or(DEFAULT_SEED),
             amplitude: args.amplitude.unwrap_or(DEFAULT_AMPLITUDE) + 0.0,
         },
+        TerrainKind::Plate => TerrainSpec::Plate {
+            index: args.plate_index.unwrap_or(DEFAULT_PLATE_INDEX),
+            height: args.plate_height.unwrap_or(DEFAULT_PLATE_HEIGHT) + 0.0,
+        },
     };
     Ok(WalkSpec {
         terrain,
@@ -124,22 +140,27 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
     })
 }
 
-/// Warnings about flags that the walk ignores: `--seed` and `--amplitude` on flat ground.
+/// Warnings about flags that the walk ignores: `--seed` and `--amplitude` without random
+/// plates, `--plate-index` and `--plate-height` without `--terrain plate`.
 pub fn ignored_flags(args: &WalkArgs) -> Vec<String> {
-    let mut warnings = Vec::new();
-    if args.terrain == TerrainKind::Flat {
-        for (flag, given) in [
-            ("--seed", args.seed.is_some()),
-            ("--amplitude", args.amplitude.is_some()),
-        ] {
-            if given {
-                warnings.push(format!(
-                    "{flag} has no effect with --terrain flat (it sets the random plates)"
-                ));
-            }
-        }
-    }
-    warnings
+    let terrain = match args.terrain {
+        TerrainKind::Flat => "flat",
+        TerrainKind::Random => "random",
+        TerrainKind::Plate => "plate",
+    };
+    let flags = [
+        ("--seed", args.seed.is_some(), TerrainKind::Random, "the random plates"),
+        ("--amplitude", args.amplitude.is_some(), TerrainKind::Random, "the random plates"),
+        ("--plate-index", args.plate_index.is_some(), TerrainKind::Plate, "--terrain plate"),
+        ("--plate-height", args.plate_height.is_some(), TerrainKind::Plate, "--terrain plate"),
+    ];
+    flags
+        .into_iter()
+        .filter(|&(_, given, kind, _)| given && kind != args.terrain)
+        .map(|(flag, _, _, what)| {
+            format!("{flag} has no effect with --terrain {terrain} (it sets {what})")
+        })
+        .collect()
 }
 
 /// The default `--mcap` file of a walk, relative to the current directory:

@@ -35,6 +35,12 @@ pub enum TerrainSpec {
         seed: u64,
         amplitude: f64,
     },
+    /// Level plates of the walk's step length with plate `index` (footstep `index` lands on
+    /// it; 1 to `steps + 1`) at `height` (see [`Terrain::one_plate`]): one touchdown error.
+    Plate {
+        index: usize,
+        height: f64,
+    },
 }
 
 impl TerrainSpec {
@@ -43,22 +49,32 @@ impl TerrainSpec {
         match self {
             TerrainSpec::Flat => "flat",
             TerrainSpec::Random { .. } => "random",
+            TerrainSpec::Plate { .. } => "plate",
         }
     }
 
-    /// The plate height amplitude (0 on flat ground).
+    /// The plate height amplitude (0 on flat ground; `|height|` of a single plate).
     pub fn amplitude(&self) -> f64 {
         match self {
             TerrainSpec::Flat => 0.0,
             TerrainSpec::Random { amplitude, .. } => *amplitude,
+            TerrainSpec::Plate { height, .. } => height.abs(),
         }
     }
 
-    /// The seed of the plates (`None` on flat ground).
+    /// The seed of the plates (`None` on flat ground and for a single plate).
     pub fn seed(&self) -> Option<u64> {
         match self {
-            TerrainSpec::Flat => None,
+            TerrainSpec::Flat | TerrainSpec::Plate { .. } => None,
             TerrainSpec::Random { seed, .. } => Some(*seed),
+        }
+    }
+
+    /// The single plate `(index, height)` of [`TerrainSpec::Plate`], `None` otherwise.
+    pub fn plate(&self) -> Option<(usize, f64)> {
+        match *self {
+            TerrainSpec::Plate { index, height } => Some((index, height)),
+            _ => None,
         }
     }
 
@@ -70,6 +86,12 @@ impl TerrainSpec {
             TerrainSpec::Random { seed, amplitude } => Ok(Terrain::random(
                 seed,
                 amplitude,
+                config.plan.step_length,
+                config.plan.steps + 2,
+            )?),
+            TerrainSpec::Plate { index, height } => Ok(Terrain::one_plate(
+                index,
+                height,
                 config.plan.step_length,
                 config.plan.steps + 2,
             )?),

@@ -1,4 +1,6 @@
-//! The ground the robot walks on: flat, or a row of flat plates of random height (SPEC section 5).
+//! The ground the robot walks on: flat, a row of flat plates of random height (the paper's
+//! Section VI), or level plates with one of them at a given height (a single touchdown error:
+//! a lower plate makes the foot land late, a higher one early).
 //!
 //! Plate `i` covers `x` in `[(i - 0.5) L, (i + 0.5) L]` for a plate length `L` equal to the step
 //! length, so footstep `i` (at `x = i L`) lands in the middle of plate `i` and the only
@@ -32,6 +34,10 @@ pub enum TerrainError {
     PlateLength(f64),
     #[error("plate count must be in [1, {MAX_PLATES}], got {0}")]
     PlateCount(usize),
+    #[error("plate height must be in [-{MAX_AMPLITUDE}, {MAX_AMPLITUDE}] m, got {0}")]
+    PlateHeight(f64),
+    #[error("plate index must be in [1, {last}] (plate 0 carries the initial stance), got {index}")]
+    PlateIndex { index: usize, last: usize },
 }
 
 /// Half of the plate width across the walking direction (m).
@@ -113,6 +119,32 @@ impl Terrain {
         })
     }
 
+    /// `plate_count` level plates of length `plate_length` (as [`Terrain::random`] lays them),
+    /// all at height 0 but plate `index`, at `height`. The terrain's `amplitude` is
+    /// `|height|` and it has no seed.
+    ///
+    /// Errors: `height` outside `[-MAX_AMPLITUDE, MAX_AMPLITUDE]`, `index` 0 (the initial
+    /// stance) or past the last plate, and the errors of [`Terrain::random`].
+    pub fn one_plate(
+        index: usize,
+        height: f64,
+        plate_length: f64,
+        plate_count: usize,
+    ) -> Result<Terrain, TerrainError> {
+        if !(height.is_finite() && height.abs() <= MAX_AMPLITUDE) {
+            return Err(TerrainError::PlateHeight(height));
+        }
+        let mut terrain = Terrain::random(0, 0.0, plate_length, plate_count)?;
+        let last = plate_count - 1;
+        match terrain.plates.get_mut(index) {
+            Some(plate) if index >= 1 => plate.height = height + 0.0,
+            _ => return Err(TerrainError::PlateIndex { index, last }),
+        }
+        terrain.amplitude = height.abs();
+        terrain.seed = None;
+        Ok(terrain)
+    }
+
     /// Height of the ground at `x`: the height of the plate containing `x`, 0 on the run-outs and
     /// on flat ground (also for a non-finite `x`, which lies on no plate).
     pub fn height_at(&self, x: f64) -> f64 {
@@ -136,6 +168,26 @@ mod tests {
     fn zero_amplitude_gives_flat_plates() {
         let t = Terrain::random(7, 0.0, 0.3, 5).unwrap();
         assert!(t.plates.iter().all(|p| p.height == 0.0));
+    }
+
+    #[test]
+    fn one_plate_lies_at_its_height_and_the_rest_level() {
+        let t = Terrain::one_plate(2, -0.04, 0.3, 5).unwrap();
+        let heights: Vec<f64> = t.plates.iter().map(|p| p.height).collect();
+        assert_eq!(heights, [0.0, 0.0, -0.04, 0.0, 0.0]);
+        assert_eq!(t.height_at(0.6), -0.04);
+        assert_eq!((t.amplitude, t.seed), (0.04, None));
+        assert_eq!(
+            Terrain::one_plate(0, -0.04, 0.3, 5),
+            Err(TerrainError::PlateIndex { index: 0, last: 4 })
+        );
+        assert!(Terrain::one_plate(5, -0.04, 0.3, 5).is_err());
+        for h in [f64::NAN, -0.21, f64::INFINITY] {
+            assert!(matches!(
+                Terrain::one_plate(1, h, 0.3, 5),
+                Err(TerrainError::PlateHeight(_))
+            ));
+        }
     }
 
     #[test]
