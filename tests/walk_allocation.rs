@@ -1,12 +1,13 @@
 //! The closed loop allocates nothing per control cycle: measurement, eq. (29), the two-axis
 //! pattern with resets and tau adjust, foot targets, CoM solve, IK and the physics steps, over a
-//! whole walk on ±30 mm plates (allocations counted by dhat's global allocator; one test in
-//! this binary, as dhat requires).
+//! whole walk on ±30 mm plates, with the support polygon's auxiliary ZMP (Section II.B) on
+//! (allocations counted by dhat's global allocator; one test in this binary, as dhat
+//! requires).
 
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
-use sim::config::{Variant, WalkConfig};
+use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkSpec};
 use sim::world::scene::RobotModel;
@@ -41,7 +42,13 @@ fn the_control_loop_allocates_nothing_per_cycle() {
             seed: 0,
             amplitude: 0.03,
         },
-        config: WalkConfig::default(),
+        config: WalkConfig {
+            support_polygon: SupportPolygonConfig {
+                enabled: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
         variant: Variant::Tau,
         model: RobotModel::Embedded,
     })

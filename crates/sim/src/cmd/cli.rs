@@ -169,7 +169,8 @@ pub struct MergeArgs {
 
 #[derive(Debug, Args)]
 pub struct FiguresArgs {
-    /// Output directory for the PNGs (fig05.png ... fig18.png and zmp_tracking.png).
+    /// Output directory for the PNGs (fig05.png ... fig18.png, zmp_tracking.png and
+    /// step_durations.png).
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the random plates of the closed-loop walks (Figs. 15-18).

@@ -29,7 +29,12 @@
 //!   percentile) from its own [`crate::run::tracking::TrackingMetrics`], which compares the
 //!   centre of pressure of both feet in the plan's frame: it is the distance between the two
 //!   kinds of line wherever the other foot carries nothing and the sole lies flat and
-//!   unyawed.
+//!   unyawed;
+//! - `step_durations.png` (not a figure of the paper either): the real-time duration of each
+//!   step (single plus double support, [`crate::run::tracking`]) of the walk of Figs. 15-17,
+//!   and of the same walk with the support polygon's auxiliary ZMP (Section II.B,
+//!   `[support_polygon]`) switched the other way, against the planned duration: the side
+//!   effect of eq. (28) on the walking speed.
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
 //! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
@@ -468,6 +473,54 @@ pub fn zmp_tracking_figure(walk: &RecordedWalk, title: &str) -> Figure {
     figure
 }
 
+/// `step_durations.png`: each step's duration in real time, for the walks `walks` (label,
+/// walk), with the planned duration (see the module documentation).
+pub fn step_durations_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Figure {
+    let p = walks.first().map(|(_, w)| *w.plan.params());
+    let planned = p.map_or(0.0, |p| p.single_support + p.double_support);
+    let steps = p.map_or(0, |p| p.steps);
+    let mut series: Vec<Series> = walks
+        .iter()
+        .zip([PALETTE[4], PALETTE[2]])
+        .map(|((label, walk), color)| {
+            let d = &walk.result.tracking.step_durations;
+            Series::new(
+                format!(
+                    "{label}: spread (std) {}",
+                    walk.result
+                        .tracking
+                        .step_duration_std
+                        .map_or("-".into(), |s| format!("{:.1} ms", s * 1e3))
+                ),
+                color,
+                d.iter()
+                    .enumerate()
+                    .map(|(i, d)| ((i + 1) as f64, *d))
+                    .collect(),
+            )
+            .with_mark(Mark::LinePoints)
+        })
+        .collect();
+    series.push(Series {
+        width: 1,
+        ..Series::new(
+            format!("planned ({planned:.2} s)"),
+            PALETTE[0],
+            vec![(1.0, planned), (steps.max(1) as f64, planned)],
+        )
+    });
+    Figure {
+        title: title.into(),
+        x_label: "step (single support + double support)".into(),
+        panels: vec![Panel {
+            y_label: "duration in real time [s]".into(),
+            series,
+        }],
+        size: (1400, 700),
+        x_margin: 0.03,
+    }
+}
+
 /// Millimetres with one decimal, `-` for no value.
 fn mm(v: Option<f64>) -> String {
     v.map_or("-".into(), |v| format!("{:.1} mm", v * 1e3))
@@ -578,6 +631,30 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     pngs.push(render(
         "zmp_tracking.png",
         &zmp_tracking_figure(&tau, &tracking),
+    )?);
+    let mut switched = config.clone();
+    switched.support_polygon.enabled = !config.support_polygon.enabled;
+    let other = record_walk(args.seed, &switched, Variant::Tau, &model)?;
+    let (with, without) = if config.support_polygon.enabled {
+        (&tau, &other)
+    } else {
+        (&other, &tau)
+    };
+    let durations = format!(
+        "Step durations ({}): with the support polygon's auxiliary ZMP {}, without {}",
+        tau.describe(),
+        with.ending(),
+        without.ending()
+    );
+    pngs.push(render(
+        "step_durations.png",
+        &step_durations_figure(
+            &[
+                ("with the support polygon (Section II.B)", with),
+                ("without", without),
+            ],
+            &durations,
+        ),
     )?);
 
     let files: Vec<(&str, &[u8])> = pngs

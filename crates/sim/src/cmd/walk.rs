@@ -149,10 +149,30 @@ pub fn ignored_flags(args: &WalkArgs) -> Vec<String> {
         TerrainKind::Plate => "plate",
     };
     let flags = [
-        ("--seed", args.seed.is_some(), TerrainKind::Random, "the random plates"),
-        ("--amplitude", args.amplitude.is_some(), TerrainKind::Random, "the random plates"),
-        ("--plate-index", args.plate_index.is_some(), TerrainKind::Plate, "--terrain plate"),
-        ("--plate-height", args.plate_height.is_some(), TerrainKind::Plate, "--terrain plate"),
+        (
+            "--seed",
+            args.seed.is_some(),
+            TerrainKind::Random,
+            "the random plates",
+        ),
+        (
+            "--amplitude",
+            args.amplitude.is_some(),
+            TerrainKind::Random,
+            "the random plates",
+        ),
+        (
+            "--plate-index",
+            args.plate_index.is_some(),
+            TerrainKind::Plate,
+            "--terrain plate",
+        ),
+        (
+            "--plate-height",
+            args.plate_height.is_some(),
+            TerrainKind::Plate,
+            "--terrain plate",
+        ),
     ];
     flags
         .into_iter()

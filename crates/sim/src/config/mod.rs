@@ -207,7 +207,9 @@ impl Default for TauAdjustConfig {
 /// ZMP moves it to the nearest point of the polygon; that correction is low-pass filtered with
 /// `time_constant` and added to `paux`, so it goes through the same inverse system, reset and
 /// eq. (28) as eq. (29)'s. It is part of the auxiliary ZMP: the open-loop variant (no
-/// `[feedback]`) has none.
+/// `[feedback]`) has none. Off by default: with the stabilised inverse system and the
+/// threshold reset of `[inverse]` and `[tau_adjust]` it makes the tracking worse and walks
+/// fewer ±50 mm plates (`docs/support-polygon.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupportPolygonConfig {
@@ -223,7 +225,7 @@ pub struct SupportPolygonConfig {
 impl Default for SupportPolygonConfig {
     fn default() -> Self {
         SupportPolygonConfig {
-            enabled: true,
+            enabled: false,
             margin: 0.02,
             load: 60.0,
             time_constant: 0.02,

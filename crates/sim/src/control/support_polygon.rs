@@ -162,7 +162,10 @@ fn nearest_on_segment(a: [f64; 2], b: [f64; 2], q: [f64; 2]) -> [f64; 2] {
 /// are the hull's vertices counter-clockwise, collinear points dropped; returns `n`.
 /// Non-finite points sort last and are left out; only the first 8 finite points count.
 fn hull(points: &mut [[f64; 2]]) -> usize {
-    let finite = points.iter().filter(|p| p.iter().all(|v| v.is_finite())).count();
+    let finite = points
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .count();
     points.sort_unstable_by(|a, b| {
         let key = |p: &[f64; 2]| !p.iter().all(|v| v.is_finite());
         key(a)
@@ -250,7 +253,10 @@ mod tests {
         let m = measurement([10.0, 500.0]);
         let c = p.update(&config(), 0.005, &m, &SOLES, [0.3, -0.08]);
         // Nearest point of the shrunk left sole (x <= 0.10, y >= 0.03).
-        assert!((c[0] + 0.2).abs() < 1e-12 && (c[1] - 0.11).abs() < 1e-12, "{c:?}");
+        assert!(
+            (c[0] + 0.2).abs() < 1e-12 && (c[1] - 0.11).abs() < 1e-12,
+            "{c:?}"
+        );
         // Inside the sole: nothing.
         let c = p.update(&config(), 0.005, &m, &SOLES, [0.05, 0.1]);
         assert_eq!(c, [0.0, 0.0]);
@@ -261,7 +267,10 @@ mod tests {
         let mut p = polygon();
         let m = measurement([300.0, 300.0]);
         // Between the feet: inside the hull.
-        assert_eq!(p.update(&config(), 0.005, &m, &SOLES, [0.15, 0.0]), [0.0; 2]);
+        assert_eq!(
+            p.update(&config(), 0.005, &m, &SOLES, [0.15, 0.0]),
+            [0.0; 2]
+        );
         // Beyond the front toe: back onto the front edge of the right sole.
         let c = p.update(&config(), 0.005, &m, &SOLES, [0.5, -0.08]);
         assert!((c[0] + 0.1).abs() < 1e-12 && c[1].abs() < 1e-12, "{c:?}");
@@ -303,7 +312,10 @@ mod tests {
         // NaN corners are left out.
         let mut bad = [[f64::NAN, 0.0], [0.0, 0.0], [0.0, 2.0], [2.0, 0.0]];
         let r = nearest_in_hull(&mut bad, [2.0, 2.0]);
-        assert!((r[0] - 1.0).abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12, "{r:?}");
+        assert!(
+            (r[0] - 1.0).abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12,
+            "{r:?}"
+        );
         let mut none = [[f64::NAN; 2]; 4];
         assert_eq!(nearest_in_hull(&mut none, q), q);
     }

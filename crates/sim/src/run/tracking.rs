@@ -413,7 +413,12 @@ impl Tracking {
         let n = step_durations.len() as f64;
         let mean = step_durations.iter().sum::<f64>() / n;
         let step_std = (!step_durations.is_empty()).then(|| {
-            (step_durations.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt()
+            (step_durations
+                .iter()
+                .map(|d| (d - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt()
         });
         TrackingMetrics {
             ss_cycles: self.ss_cycles,

@@ -36,7 +36,9 @@ pub enum TerrainError {
     PlateCount(usize),
     #[error("plate height must be in [-{MAX_AMPLITUDE}, {MAX_AMPLITUDE}] m, got {0}")]
     PlateHeight(f64),
-    #[error("plate index must be in [1, {last}] (plate 0 carries the initial stance), got {index}")]
+    #[error(
+        "plate index must be in [1, {last}] (plate 0 carries the initial stance), got {index}"
+    )]
     PlateIndex { index: usize, last: usize },
 }
 

@@ -1,0 +1,145 @@
+//! A late touchdown (Section II.B of the paper): level plates with the plate of footstep 2 at
+//! -40 mm (`--terrain plate --plate-index 2 --plate-height -0.04`), so that the left foot meets
+//! the ground after the planned touchdown while the plan moves `pref` onto it. From the run's
+//! own data (every control cycle, as `sim`'s observers see it):
+//! - the foot is really late: the plan is past the touchdown and the left foot carries
+//!   nothing for several cycles;
+//! - with the support polygon's auxiliary ZMP (`[support_polygon]`) the commanded ZMP of every
+//!   such cycle stays within the loaded (right) sole; without it, it leaves the sole;
+//! - the paper's consequence, that virtual time then falls behind real time (the walk waits
+//!   for the foot), is checked by an ignored test: with today's inverse system and reset it
+//!   does not happen (`docs/support-polygon.md`).
+
+use std::sync::atomic::AtomicBool;
+
+use mujoco::Data;
+use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
+use sim::run::outcome::Outcome;
+use sim::run::walk::{prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkSpec};
+use sim::world::scene::RobotModel;
+use sim::SimError;
+
+/// Half-size of the sole (x, y) [m] (models/hrp2c: 0.24 by 0.14 m).
+const SOLE_HALF: [f64; 2] = [0.12, 0.07];
+
+#[derive(Default)]
+struct Cycles(Vec<CycleRecord>);
+
+impl WalkObserver for Cycles {
+    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), SimError> {
+        self.0.push(*record);
+        Ok(())
+    }
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+        Ok(())
+    }
+}
+
+fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
+    let config = WalkConfig {
+        support_polygon: SupportPolygonConfig {
+            enabled: polygon,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let walk = prepare(&WalkSpec {
+        terrain: TerrainSpec::Plate {
+            index: 2,
+            height: -0.04,
+        },
+        config: config.clone(),
+        variant: Variant::Tau,
+        model: RobotModel::Embedded,
+    })
+    .unwrap();
+    let mut cycles = Cycles::default();
+    let result = walk.run(&mut cycles, &AtomicBool::new(false)).unwrap();
+    (cycles.0, result.outcome, config)
+}
+
+/// The indices of the cycles in which the plan is past the planned touchdown of swing 2 (the
+/// left foot onto plate 2) and the left foot does not carry `load` yet, up to its landing.
+fn late_cycles(cycles: &[CycleRecord], config: &WalkConfig) -> Vec<usize> {
+    let p = &config.plan;
+    let touchdown = p.start + (p.single_support + p.double_support) + p.single_support;
+    let load = config.support_polygon.load;
+    cycles
+        .iter()
+        .enumerate()
+        .skip_while(|(_, c)| c.report.tau < touchdown)
+        .take_while(|(_, c)| c.measurement.foot_fz.left <= load)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Largest distance, over `late`, by which the commanded ZMP of the next sample
+/// (`pref(tau[k+1]) + paux[k]`, the pairing of the tracking metrics) lies outside the right
+/// sole's outline around its commanded centre; 0 if always inside.
+fn outside_right_sole(cycles: &[CycleRecord], late: &[usize]) -> f64 {
+    late.iter()
+        .filter_map(|&k| Some((&cycles[k], cycles.get(k + 1)?)))
+        .map(|(c, next)| {
+            let centre = c.report.footholds.right;
+            (0..2)
+                .map(|a| {
+                    let cmd = next.report.pref[a] + c.report.paux[a];
+                    ((cmd - centre[a]).abs() - SOLE_HALF[a]).max(0.0)
+                })
+                .fold(0.0, f64::hypot)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
+    let (cycles, outcome, config) = late_walk(true);
+    assert_eq!(outcome, Outcome::Walked);
+    let late = late_cycles(&cycles, &config);
+    assert!(
+        late.len() >= 10,
+        "the foot is late for {} cycles",
+        late.len()
+    );
+    // The right foot carries the robot all that time.
+    for &k in &late {
+        let fz = cycles[k].measurement.foot_fz;
+        assert!(fz.right > config.support_polygon.load, "cycle {k}: {fz:?}");
+    }
+    let outside = outside_right_sole(&cycles, &late);
+    assert!(outside < 1e-3, "commanded ZMP {outside} m outside the sole");
+
+    // Without the support polygon the plan takes the commanded ZMP off the loaded sole.
+    let (cycles, _, config) = late_walk(false);
+    let late = late_cycles(&cycles, &config);
+    assert!(
+        late.len() >= 10,
+        "the foot is late for {} cycles",
+        late.len()
+    );
+    let outside = outside_right_sole(&cycles, &late);
+    assert!(
+        outside > 0.05,
+        "commanded ZMP only {outside} m outside the sole"
+    );
+}
+
+/// The paper's side effect (Section II.B with eq. 28): while the foot is late, virtual time
+/// falls behind real time by at least a fifth of the 0.1 s double support. Fails today: the
+/// threshold crossings of `uaux` find no root of eq. (28) in the window, so nothing is reset
+/// and `tau` keeps pace with `t` (`docs/support-polygon.md`).
+#[test]
+#[ignore = "tau does not yield with the stabilised inverse and today's reset (docs/support-polygon.md)"]
+fn virtual_time_falls_behind_while_the_foot_is_late() {
+    let (cycles, outcome, config) = late_walk(true);
+    assert_eq!(outcome, Outcome::Walked);
+    let late = late_cycles(&cycles, &config);
+    let t0 = cycles[0].t;
+    let shift = |k: usize| cycles[k].report.tau - (cycles[k].t - t0);
+    let before = shift(late[0]);
+    let least = late.iter().map(|&k| shift(k)).fold(f64::INFINITY, f64::min);
+    assert!(
+        least < before - 0.02,
+        "tau - t went from {before:.3} s to at least {least:.3} s"
+    );
+}
