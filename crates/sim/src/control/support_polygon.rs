@@ -287,17 +287,23 @@ mod tests {
     }
 
     #[test]
-    fn no_support_holds_the_correction_and_the_filter_smooths() {
+    fn the_correction_holds_at_once_and_is_released_through_the_filter() {
         let mut p = polygon();
         let cfg = SupportPolygonConfig {
             time_constant: 0.015,
             ..config()
         };
         let m = measurement([10.0, 500.0]);
+        // Growing: followed at once, the commanded ZMP never leaves the sole.
         let c = p.update(&cfg, 0.005, &m, &SOLES, [0.3, 0.08]);
-        assert!((c[0] + 0.05).abs() < 1e-12, "a quarter of -0.2: {c:?}");
+        assert!((c[0] + 0.2).abs() < 1e-12 && c[1] == 0.0, "{c:?}");
+        // Without support it is held.
         let held = p.update(&cfg, 0.005, &measurement([0.0, 0.0]), &SOLES, [9.0, 9.0]);
         assert_eq!(held, c);
+        // The front foot takes load: released by a quarter (dt / (dt + T)) per cycle.
+        let both = measurement([300.0, 300.0]);
+        let c = p.update(&cfg, 0.005, &both, &SOLES, [0.3, -0.08]);
+        assert!((c[0] + 0.15).abs() < 1e-12 && c[1] == 0.0, "{c:?}");
     }
 
     #[test]
