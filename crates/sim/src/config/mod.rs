@@ -204,9 +204,10 @@ impl Default for TauAdjustConfig {
 /// of both soles, each shrunk by `margin` (the sole is 0.24 by 0.14 m), with the soles'
 /// measured yaw, placed where the measured ZMP of eq. (29) is put (on the commanded footholds).
 /// When the commanded ZMP `pref + paux` (paux of eq. 29) lies outside it, an extra auxiliary
-/// ZMP moves it to the nearest point of the polygon; that correction is low-pass filtered with
-/// `time_constant` and added to `paux`, so it goes through the same inverse system, reset and
-/// eq. (28) as eq. (29)'s. It is part of the auxiliary ZMP: the open-loop variant (no
+/// ZMP moves it to the nearest point of the polygon. The correction follows that target
+/// through a first-order filter of `time_constant` (a smooth release when a foot takes load),
+/// but never leaves the commanded ZMP outside the polygon; it is added to `paux`, so it goes
+/// through the same inverse system, reset and eq. (28) as eq. (29)'s. It is part of the auxiliary ZMP: the open-loop variant (no
 /// `[feedback]`) has none. Off by default: with the stabilised inverse system and the
 /// threshold reset of `[inverse]` and `[tau_adjust]` it makes the tracking worse and walks
 /// fewer ±50 mm plates (`docs/support-polygon.md`).
@@ -218,7 +219,7 @@ pub struct SupportPolygonConfig {
     pub margin: f64,
     /// Vertical force above which a foot counts as supporting [N], (0, 2000].
     pub load: f64,
-    /// Time constant of the low-pass filter on the correction [s], [0, 1] (0: unfiltered).
+    /// Time constant of the filter on the correction [s], [0, 1] (0: unfiltered).
     pub time_constant: f64,
 }
 

@@ -9,7 +9,10 @@
 //! target the controller commanded (the frame of the plan: the controller puts the measured ZMP
 //! of eq. (29) there too, [`crate::control::controller`]). When the commanded ZMP lies outside
 //! it, the correction that moves it to the nearest point of the polygon becomes an extra
-//! auxiliary ZMP, low-pass filtered with `time_constant`; the controller adds it to eq. (29)'s
+//! auxiliary ZMP. The correction follows that target through a first-order filter of
+//! `time_constant`, so that it is released smoothly when the polygon widens, but a filtered
+//! value that would leave the commanded ZMP outside the polygon is projected back onto it at
+//! once (the commanded ZMP never lags outside). The controller adds it to eq. (29)'s
 //! `paux`, so it goes through the same inverse system, reset and eq. (28). Without any loaded
 //! foot (the robot in the air for a few milliseconds) the correction is held.
 //!
@@ -61,8 +64,8 @@ impl SupportPolygon {
     }
 
     /// One cycle: the measurement `m`, the sole centres `soles` the last cycle commanded (plan
-    /// frame) and the commanded ZMP `want` (`pref + paux` of eq. 29). Returns the filtered
-    /// correction to add to `paux`. Allocation-free.
+    /// frame) and the commanded ZMP `want` (`pref + paux` of eq. 29). Returns the correction
+    /// to add to `paux`. Allocation-free.
     pub fn update(
         &mut self,
         config: &SupportPolygonConfig,
@@ -88,18 +91,19 @@ impl SupportPolygon {
         if n == 0 {
             return self.correction;
         }
-        let nearest = nearest_in_hull(&mut points[..n], want);
+        let corners = hull(&mut points[..n]);
+        let hull = &points[..corners];
+        let nearest = nearest_in_hull(hull, want);
         let target = [nearest[0] - want[0], nearest[1] - want[1]];
-        // A correction that grows is followed at once (the commanded ZMP never leaves the
-        // polygon); one that shrinks, as a foot takes load, is released with the filter.
+        // The correction moves towards `target` through the filter (so a release, as a foot
+        // takes load and the polygon widens, is smooth), but the commanded ZMP it gives is
+        // never left outside the polygon: a filtered step that would leave it is projected
+        // back onto the polygon at once.
         let alpha = dt / (dt + config.time_constant);
-        for (c, t) in self.correction.iter_mut().zip(target) {
-            if t.abs() >= c.abs() && t * *c >= 0.0 {
-                *c = t;
-            } else {
-                *c += alpha * (t - *c);
-            }
-        }
+        let step = [0, 1].map(|a| self.correction[a] + alpha * (target[a] - self.correction[a]));
+        let commanded = [want[0] + step[0], want[1] + step[1]];
+        let inside = nearest_in_hull(hull, commanded);
+        self.correction = [inside[0] - want[0], inside[1] - want[1]];
         if self.correction.iter().any(|c| !c.is_finite()) {
             self.correction = [0.0; 2];
         }
@@ -107,11 +111,11 @@ impl SupportPolygon {
     }
 }
 
-/// The point of the convex hull of `points` (at most 8: two soles' corners) nearest `q` (`q`
-/// itself if inside). Reorders `points`; allocation-free.
-fn nearest_in_hull(points: &mut [[f64; 2]], q: [f64; 2]) -> [f64; 2] {
-    let n = hull(points);
-    let hull = &points[..n];
+/// The point of the convex polygon `hull` (counter-clockwise vertices, as [`hull`] leaves
+/// them) nearest `q`: `q` itself if inside, the only vertex of a point, the nearest point of a
+/// segment; `q` for an empty polygon.
+fn nearest_in_hull(hull: &[[f64; 2]], q: [f64; 2]) -> [f64; 2] {
+    let n = hull.len();
     match n {
         0 => q,
         1 => hull[0],
@@ -304,25 +308,36 @@ mod tests {
         let both = measurement([300.0, 300.0]);
         let c = p.update(&cfg, 0.005, &both, &SOLES, [0.3, -0.08]);
         assert!((c[0] + 0.15).abs() < 1e-12 && c[1] == 0.0, "{c:?}");
+        // Only the front foot carries the robot: the commanded ZMP (0.15, -0.08) is moved onto
+        // its sole at once, although the correction changes sign.
+        let front = measurement([500.0, 10.0]);
+        let c = p.update(&cfg, 0.005, &front, &SOLES, [0.3, -0.08]);
+        assert!((c[0] + 0.1).abs() < 1e-12 && c[1] == 0.0, "{c:?}");
+        let c = p.update(&cfg, 0.005, &front, &SOLES, [0.0, 0.08]);
+        assert!((c[0] - 0.2).abs() < 1e-12 && (c[1] + 0.11).abs() < 1e-12, "{c:?}");
     }
 
     #[test]
     fn degenerate_and_hostile_hulls() {
         let q = [1.0, 1.0];
+        let nearest = |points: &mut [[f64; 2]], q| {
+            let n = hull(points);
+            nearest_in_hull(&points[..n], q)
+        };
         // A segment.
         let mut seg = [[0.0, 0.0], [2.0, 0.0], [2.0, 0.0], [0.0, 0.0]];
-        assert_eq!(nearest_in_hull(&mut seg, q), [1.0, 0.0]);
+        assert_eq!(nearest(&mut seg, q), [1.0, 0.0]);
         // A point.
         let mut one = [[0.5, 0.5]; 4];
-        assert_eq!(nearest_in_hull(&mut one, q), [0.5, 0.5]);
+        assert_eq!(nearest(&mut one, q), [0.5, 0.5]);
         // NaN corners are left out.
         let mut bad = [[f64::NAN, 0.0], [0.0, 0.0], [0.0, 2.0], [2.0, 0.0]];
-        let r = nearest_in_hull(&mut bad, [2.0, 2.0]);
+        let r = nearest(&mut bad, [2.0, 2.0]);
         assert!(
             (r[0] - 1.0).abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12,
             "{r:?}"
         );
         let mut none = [[f64::NAN; 2]; 4];
-        assert_eq!(nearest_in_hull(&mut none, q), q);
+        assert_eq!(nearest(&mut none, q), q);
     }
 }
