@@ -159,6 +159,13 @@ fn walk_summary_has_every_key() {
         "com_drift_per_step",
         "landing_error_median",
         "landing_error_max",
+        "step_durations",
+        "step_duration_min",
+        "step_duration_median",
+        "step_duration_max",
+        "step_duration_std",
+        "plate_index",
+        "plate_height",
         "ik_clamps",
         "seed",
         "amplitude",
@@ -173,6 +180,70 @@ fn walk_summary_has_every_key() {
     assert_eq!(summary["terrain"], "flat");
     assert_eq!(summary["amplitude"], 0.0);
     assert!(summary["physics_steps_per_s"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn plate_terrain_checks_its_plate_and_records_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // Ten steps lay plates 0 to 11; plate 0 carries the initial stance.
+    for (flag, value, needle) in [
+        ("--plate-height", "0.25", "plate height"),
+        ("--plate-height", "nan", "plate height"),
+        ("--plate-index", "0", "plate index"),
+        ("--plate-index", "12", "plate index"),
+    ] {
+        let out = sim_in(dir.path(), &["--terrain", "plate", flag, value]);
+        assert_bad_input(&out, needle);
+    }
+    let path = dir.path().join("plate.json");
+    let out = sim_in(
+        dir.path(),
+        &[
+            "--terrain",
+            "plate",
+            "--plate-index",
+            "1",
+            "--plate-height",
+            "-0.02",
+            "--steps",
+            "2",
+            "--seed",
+            "3",
+            "--summary",
+            path.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        stderr(&out).contains("--seed has no effect with --terrain plate"),
+        "{}",
+        stderr(&out)
+    );
+    let summary = read_json(&path);
+    assert_eq!(summary["terrain"], "plate");
+    assert_eq!(summary["plate_index"], 1);
+    assert_eq!(summary["plate_height"], -0.02);
+    assert_eq!(summary["amplitude"], 0.02);
+    if summary["outcome"] == "walked" {
+        assert_eq!(summary["step_durations"].as_array().unwrap().len(), 2);
+    }
+    // The plate flags describe --terrain plate only.
+    let out = sim_in(
+        dir.path(),
+        &[
+            "--steps",
+            "1",
+            "--plate-height",
+            "-0.02",
+            "--summary",
+            path.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        stderr(&out).contains("--plate-height has no effect with --terrain flat"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(read_json(&path)["plate_height"], Value::Null);
 }
 
 #[test]

@@ -314,7 +314,10 @@ mod tests {
         let c = p.update(&cfg, 0.005, &front, &SOLES, [0.3, -0.08]);
         assert!((c[0] + 0.1).abs() < 1e-12 && c[1] == 0.0, "{c:?}");
         let c = p.update(&cfg, 0.005, &front, &SOLES, [0.0, 0.08]);
-        assert!((c[0] - 0.2).abs() < 1e-12 && (c[1] + 0.11).abs() < 1e-12, "{c:?}");
+        assert!(
+            (c[0] - 0.2).abs() < 1e-12 && (c[1] + 0.11).abs() < 1e-12,
+            "{c:?}"
+        );
     }
 
     #[test]
