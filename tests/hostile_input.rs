@@ -301,12 +301,32 @@ fn every_numeric_walk_flag_refuses_hostile_values() {
             limit,
         ));
     }
+    // The single plate of --terrain plate: its height, and its index among the 12 plates of
+    // the default 10 steps (plate 0 carries the initial stance).
+    for (value, limit) in hostile(float(-0.2, 0.2, false)) {
+        cases.push((
+            vec!["--terrain", "plate", "--plate-height"],
+            value,
+            "--plate-height",
+            limit,
+        ));
+    }
+    for (value, limit) in hostile(count(1.0, 11.0)) {
+        cases.push((
+            vec!["--terrain", "plate", "--plate-index"],
+            value,
+            "--plate-index",
+            limit,
+        ));
+    }
     for (flags, value, name, limit) in &cases {
         let mut args = flags.clone();
         args.push(value);
         let out = sim_in(dir.path(), &args);
         let limit_text = match *name {
             "--steps" => "[1, 1000]",
+            "--plate-height" => "[-0.2, 0.2]",
+            "--plate-index" => "[1, 11]",
             _ => "[0, 0.2]",
         };
         let mut needles = vec![*name];

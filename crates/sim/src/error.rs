@@ -46,8 +46,9 @@ pub enum SimError {
     /// MuJoCo rejected the model, or the model lacks an object the simulation needs.
     #[error(transparent)]
     Model(#[from] mujoco::MjError),
-    /// The terrain cannot be built (amplitude, plates out of range).
-    #[error("--amplitude: {0}")]
+    /// The terrain cannot be built (amplitude, plates out of range); the message names the
+    /// flag that sets the value.
+    #[error("{flag}: {0}", flag = terrain_flag(.0))]
     Terrain(#[from] TerrainError),
     /// The robot model does not have exactly one terrain marker.
     #[error("the robot model must contain the marker {marker} exactly once (found {found})")]
@@ -130,6 +131,17 @@ impl SimError {
             | SimError::Encode { .. }
             | SimError::Plot { .. }
             | SimError::Threads(_) => 3,
+        }
+    }
+}
+
+/// The command-line flag that sets the value of a terrain error.
+fn terrain_flag(e: &TerrainError) -> &'static str {
+    match e {
+        TerrainError::PlateHeight(_) => "--plate-height",
+        TerrainError::PlateIndex { .. } => "--plate-index",
+        TerrainError::Amplitude(_) | TerrainError::PlateLength(_) | TerrainError::PlateCount(_) => {
+            "--amplitude"
         }
     }
 }
