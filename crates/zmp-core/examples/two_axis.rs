@@ -5,7 +5,10 @@
 //! generator reset and shift virtual time (eq. 24, 28). Run with
 //! `cargo run --release -p zmp-core --example two_axis`.
 
-use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack, ZmpError};
+use zmp_core::{
+    AuxConfig, BipedPattern, InverseKind, PreviewGains, PreviewParams, ReferenceTrack, ResetPolicy,
+    ZmpError,
+};
 
 fn main() -> Result<(), ZmpError> {
     let params = PreviewParams::default(); // the paper's table: dt = 5 ms, N = 320, R = 1e-10
@@ -32,8 +35,8 @@ fn main() -> Result<(), ZmpError> {
         ReferenceTrack::from_fn(params.dt, horizon, y)?,
     ];
     let config = AuxConfig {
-        poles: [0.95, 0.951, 0.0], // stabilised inverse system (eq. 23)
-        tau_adjust: Some(3.0),     // reset and tau adjust when |uaux| passes 3 (eq. 24, 28)
+        inverse: InverseKind::Stabilised([0.95, 0.951, 0.0]), // eq. (23)
+        reset: Some(ResetPolicy::uaux_threshold(3.0)), // reset and tau adjust when |uaux| passes 3 (eq. 24, 28)
         tau_window: 0.25,
         tau_backward: 0.0, // virtual time never runs backwards
     };
@@ -48,7 +51,7 @@ fn main() -> Result<(), ZmpError> {
         };
         let cycle = pattern.step(paux);
         max_com_y = max_com_y.max(cycle.next[1].x.abs());
-        if let Some(reset) = cycle.reset.filter(|r| r.root_found) {
+        if let Some(reset) = cycle.reset.filter(|r| r.done()) {
             println!(
                 "t = {t:.3} s: reset of axis {}, virtual time jumps by {:+.3} s",
                 reset.axis, reset.tau_jump

@@ -25,6 +25,8 @@ pub struct InverseSystem {
     c1: RowVector3<f64>,
     d1: f64,
     kinv: RowVector3<f64>,
+    /// Left eigenvector of the plain `A1` for its unstable eigenvalue, scaled to 1 on `x`.
+    divergent: RowVector3<f64>,
     x: Vector3<f64>,
 }
 
@@ -37,12 +39,15 @@ impl InverseSystem {
         let cb = c.dot(&b.transpose());
         let c1 = -(c * a) / cb;
         let d1 = 1.0 / cb;
+        let a1 = a + b * c1;
+        let omega = (gains.params().g / gains.params().zc).sqrt();
         Self {
-            a1: a + b * c1,
+            a1,
             b1: b * d1,
             c1,
             d1,
             kinv: RowVector3::zeros(),
+            divergent: left_eigenvector(&a1, (omega * gains.params().dt).exp()),
             x: Vector3::zeros(),
         }
     }
@@ -93,6 +98,16 @@ impl InverseSystem {
         self.x = Vector3::zeros();
     }
 
+    /// The divergent component of the state, `xi = v xinv` [m]: `v` is the left eigenvector
+    /// of the plain inverse's `A1` for its unstable eigenvalue `exp(w dt)` (Fig. 7), scaled so
+    /// that `xi = dx + dx' / w + e dp` (`e` small). `xinv` is the pattern's deviation
+    /// `[dx, dx', dp]` caused by `paux` since the last reset, so `xi` is the deviation of the
+    /// pattern's divergent (capture-point) component; without stabilisation it grows by
+    /// `exp(w dt)` per sample, whatever the feedback does.
+    pub fn divergent_component(&self) -> f64 {
+        self.divergent.tr_dot(&self.x)
+    }
+
     /// Current state `xinv`.
     pub fn state(&self) -> Vector3<f64> {
         self.x
@@ -121,6 +136,30 @@ impl InverseSystem {
     /// Stabilising feedback `Kinv` of eq. (23) (zero for the plain inverse).
     pub fn kinv(&self) -> RowVector3<f64> {
         self.kinv
+    }
+}
+
+/// The left eigenvector `v` (`v A = lambda v`) of a 3 x 3 matrix with the simple eigenvalue
+/// `lambda`, scaled to `v[0] = 1`: `v` is orthogonal to the columns of `A - lambda I`, which has
+/// rank 2, so it is the cross product of its two most independent columns.
+fn left_eigenvector(a: &Matrix3<f64>, lambda: f64) -> RowVector3<f64> {
+    let n = a - Matrix3::identity() * lambda;
+    let cols = [
+        n.column(0).into_owned(),
+        n.column(1).into_owned(),
+        n.column(2).into_owned(),
+    ];
+    let mut best = Vector3::zeros();
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        let v = cols[i].cross(&cols[j]);
+        if v.norm() > best.norm() {
+            best = v;
+        }
+    }
+    if best[0] == 0.0 {
+        RowVector3::zeros()
+    } else {
+        (best / best[0]).transpose()
     }
 }
 

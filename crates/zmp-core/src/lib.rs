@@ -20,7 +20,9 @@
 //! A two-axis pattern with an auxiliary ZMP (see `examples/two_axis.rs` for a longer one):
 //!
 //! ```
-//! use zmp_core::{AuxConfig, BipedPattern, PreviewGains, PreviewParams, ReferenceTrack};
+//! use zmp_core::{
+//!     AuxConfig, BipedPattern, InverseKind, PreviewGains, PreviewParams, ReferenceTrack, ResetPolicy,
+//! };
 //!
 //! let params = PreviewParams::default();
 //! let gains = PreviewGains::new(&params)?;
@@ -28,8 +30,8 @@
 //! let x = ReferenceTrack::from_fn(params.dt, 5.0, |t| if t < 1.0 { 0.0 } else { 0.3 })?;
 //! let y = ReferenceTrack::from_fn(params.dt, 5.0, |t| if t < 1.0 { 0.0 } else { 0.08 })?;
 //! let config = AuxConfig {
-//!     poles: [0.95, 0.951, 0.0],
-//!     tau_adjust: Some(3.0),
+//!     inverse: InverseKind::Stabilised([0.95, 0.951, 0.0]),
+//!     reset: Some(ResetPolicy::uaux_threshold(3.0)),
 //!     tau_window: 0.25,
 //!     tau_backward: 0.0,
 //! };
@@ -62,7 +64,10 @@ pub mod riccati;
 pub mod transfer;
 pub mod virtual_time;
 
-pub use biped::{AuxConfig, BipedCycle, BipedPattern, Reset};
+pub use biped::{
+    AuxConfig, BipedCycle, BipedPattern, Coupling, InverseKind, NoRoot, Reset, ResetKind,
+    ResetPolicy, ResetTrigger,
+};
 pub use cart::CartState;
 pub use error::ZmpError;
 pub use generator::AxisGenerator;

@@ -241,3 +241,86 @@ fn segment_root(
     }
     Some(0.5 * (lo + hi))
 }
+
+impl TauSearch {
+    /// The `tau` in `[tau - backward, tau + window]` that minimises the sum of squared
+    /// residuals of eq. (28) over `N` tracks, `sum_i (gp_i(t) - targets[i])^2`, and those
+    /// residuals `gp_i(t) - targets[i]`. Of equal minima, the one nearest `tau + dt`.
+    /// Allocation-free.
+    ///
+    /// With one track this is the `tau*` that leaves the smallest jump of `u` when eq. (28) has
+    /// no root; with the two axes of a walk it is one `tau*` for both (the least-squares
+    /// compromise of their eq. 28). `gp` is evaluated at the grid points of the window and
+    /// at its ends and minimised exactly on each segment as the linear function it is with
+    /// the track at the controller's `dt` (otherwise as its linear interpolation). `None` for
+    /// a non-finite window or target.
+    pub fn least_squares<const N: usize>(
+        &self,
+        gains: &PreviewGains,
+        tracks: [&ReferenceTrack; N],
+        tau: f64,
+        targets: [f64; N],
+    ) -> Option<(f64, [f64; N])> {
+        let dt = gains.params().dt;
+        let start = tau - self.backward;
+        let end = tau + self.window;
+        if N == 0
+            || !(start.is_finite()
+                && end.is_finite()
+                && self.window >= 0.0
+                && self.backward >= 0.0
+                && targets.iter().all(|t| t.is_finite()))
+        {
+            return None;
+        }
+        // The finest grid of the tracks (in a walk both share the controller's dt).
+        let h = tracks.iter().map(|t| t.dt()).fold(f64::INFINITY, f64::min);
+        let aim = tau + dt;
+        let residuals = |t: f64| -> [f64; N] {
+            std::array::from_fn(|i| preview_input(gains, tracks[i], t) - targets[i])
+        };
+        let cost = |r: &[f64; N]| r.iter().map(|v| v * v).sum::<f64>();
+        let mut a = start;
+        let mut ra = residuals(start);
+        let mut best_t = start;
+        let mut best_c = cost(&ra);
+        let mut consider = |t: f64, r: [f64; N]| {
+            let c = cost(&r);
+            if c < best_c || (c == best_c && (t - aim).abs() < (best_t - aim).abs()) {
+                best_t = t;
+                best_c = c;
+            }
+        };
+        let mut m = (start / h).floor() as i64 + 1;
+        loop {
+            let grid = m as f64 * h;
+            let b = if grid < end { grid } else { end };
+            let rb = residuals(b);
+            if b > a {
+                // On [a, b]: r_i(s) = ra_i + s (rb_i - ra_i), s in [0, 1].
+                let (mut num, mut den) = (0.0, 0.0);
+                for i in 0..N {
+                    let d = rb[i] - ra[i];
+                    num -= ra[i] * d;
+                    den += d * d;
+                }
+                if den > 0.0 {
+                    let s = (num / den).clamp(0.0, 1.0);
+                    if s > 0.0 && s < 1.0 {
+                        let t = a + s * (b - a);
+                        let r: [f64; N] = std::array::from_fn(|i| ra[i] + s * (rb[i] - ra[i]));
+                        consider(t, r);
+                    }
+                }
+                consider(b, rb);
+            }
+            if b >= end {
+                break;
+            }
+            a = b;
+            ra = rb;
+            m += 1;
+        }
+        Some((best_t, residuals(best_t)))
+    }
+}

@@ -32,8 +32,8 @@ fn control_cycle_calls_do_not_allocate() {
         [track.clone(), y_track],
         [0.0, 0.0],
         zmp_core::AuxConfig {
-            poles: [0.95, 0.951, 0.0],
-            tau_adjust: Some(2.0),
+            inverse: zmp_core::InverseKind::Stabilised([0.95, 0.951, 0.0]),
+            reset: Some(zmp_core::ResetPolicy::uaux_threshold(2.0)),
             tau_window: 0.25,
             tau_backward: 0.1,
         },

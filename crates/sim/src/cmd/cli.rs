@@ -60,7 +60,11 @@ pub struct ConfigFlags {
 /// The variant flags of a single walk.
 #[derive(Debug, Args, Clone, Copy, Default)]
 pub struct VariantFlags {
-    /// Keep everything but eq. (28): stabilised inverse system only, no reset.
+    /// The paper's Fig. 18 baseline: the resets of `[tau_adjust]` without eq. (28) (virtual
+    /// time is not shifted, the internal signal u jumps at each reset).
+    #[arg(long, conflicts_with_all = ["no_tau_adjust", "no_feedback"])]
+    pub no_time_shift: bool,
+    /// Keep everything but the resets and eq. (28): the inverse system of `[inverse]` only.
     #[arg(long, conflicts_with = "no_feedback")]
     pub no_tau_adjust: bool,
     /// Switch the eq. (29) feedback off (open-loop pattern).

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
-use crate::config::{file, Variant, WalkConfig};
+use crate::config::{file, InverseMode, Variant, WalkConfig};
 use crate::world::scene::RobotModel;
 use crate::SimError;
 use zmp_core::PreviewGains;
@@ -67,16 +67,22 @@ impl ConfigFlags {
     }
 
     /// Warnings for the `--set` overrides that have no effect in `effective` (the
-    /// configuration with `variant` applied): a key of a section that is switched off, or an
-    /// `enabled` switch that the variant sets.
+    /// configuration with `variant` applied): a key of a section that is switched off, a
+    /// switch that the variant sets, the poles of a plain inverse, or the eq. (28) keys of
+    /// resets without the time shift.
     pub fn ineffective_overrides(&self, effective: &WalkConfig, variant: Variant) -> Vec<String> {
+        // The flag of the variant that switched `section` off.
         let by_variant = |section: &str| match (variant, section) {
-            (Variant::OpenLoop, "feedback") => " (--no-feedback)",
-            (Variant::OpenLoop | Variant::NoTau, "tau_adjust") => match variant {
-                Variant::NoTau => " (--no-tau-adjust)",
-                _ => " (--no-feedback)",
-            },
+            (Variant::OpenLoop, "feedback" | "tau_adjust") => " (--no-feedback)",
+            (Variant::NoTau, "tau_adjust") => " (--no-tau-adjust)",
             _ => "",
+        };
+        // The key the variant sets, and its flag.
+        let set_by_variant = match variant {
+            Variant::Tau => None,
+            Variant::NoTimeShift => Some(("tau_adjust.time_shift", "--no-time-shift")),
+            Variant::NoTau => Some(("tau_adjust.enabled", "--no-tau-adjust")),
+            Variant::OpenLoop => Some(("feedback.enabled", "--no-feedback")),
         };
         let mut warnings = Vec::new();
         for text in &self.set {
@@ -99,16 +105,36 @@ impl ConfigFlags {
             } else {
                 section
             };
-            let overruled = name == "enabled" && !by_variant(section).is_empty();
-            if overruled {
+            let overruled = set_by_variant.filter(|(k, _)| *k == key).or(
+                // --no-feedback also sets [tau_adjust].enabled.
+                (variant == Variant::OpenLoop && key == "tau_adjust.enabled")
+                    .then_some(("", "--no-feedback")),
+            );
+            if let Some((_, flag)) = overruled {
                 warnings.push(format!(
-                    "--set {key}={value} has no effect: the variant{} sets [{section}].enabled",
-                    by_variant(section)
+                    "--set {key}={value} has no effect: the variant ({flag}) sets [{section}].{name}"
                 ));
             } else if !on && name != "enabled" {
                 warnings.push(format!(
                     "--set {key}={value} has no effect: [{switch}] is off{}",
                     by_variant(switch)
+                ));
+            } else if key == "inverse.poles" && effective.inverse.mode == InverseMode::Plain {
+                warnings.push(format!(
+                    "--set {key}={value} has no effect: [inverse].mode is plain"
+                ));
+            } else if !effective.tau_adjust.time_shift
+                && matches!(
+                    key.as_str(),
+                    "tau_adjust.no_root"
+                        | "tau_adjust.deadline"
+                        | "tau_adjust.tolerance"
+                        | "tau_adjust.window_forward"
+                        | "tau_adjust.window_backward"
+                )
+            {
+                warnings.push(format!(
+                    "--set {key}={value} has no effect: virtual time is not shifted ([tau_adjust].time_shift is false)"
                 ));
             }
         }
@@ -124,12 +150,14 @@ impl ConfigFlags {
 }
 
 impl VariantFlags {
-    /// The variant the flags select (clap rejects both flags together).
+    /// The variant the flags select (clap rejects two flags together).
     pub fn variant(&self) -> Variant {
         if self.no_feedback {
             Variant::OpenLoop
         } else if self.no_tau_adjust {
             Variant::NoTau
+        } else if self.no_time_shift {
+            Variant::NoTimeShift
         } else {
             Variant::Tau
         }

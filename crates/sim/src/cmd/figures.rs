@@ -221,6 +221,7 @@ impl RecordedWalk {
             self.seed,
             match self.variant {
                 Variant::Tau => "tau adjust",
+                Variant::NoTimeShift => "reset without tau adjust",
                 Variant::NoTau => "no tau adjust",
                 Variant::OpenLoop => "open loop",
             }

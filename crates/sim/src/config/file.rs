@@ -3,7 +3,8 @@
 //! A file is a TOML document with the sections of [`WalkConfig`]; every key is optional (a
 //! missing key keeps its default), unknown sections and keys are errors. `--set
 //! section.key=VALUE` (for example `--set feedback.x.k3=0.1`, `--set tau_adjust.enabled=false`,
-//! `--set inverse.poles=[0.9,0.9,0]`) then changes single keys; `VALUE` is a TOML value.
+//! `--set inverse.poles=[0.9,0.9,0]`, `--set inverse.mode=plain`) then changes single keys;
+//! `VALUE` is a TOML value, or a bare word for a string.
 //!
 //! Errors name the key: `FILE: [section].key (line L): reason` for the file,
 //! `--set section.key=VALUE: reason` for an override.
@@ -96,8 +97,18 @@ pub fn apply_override(config: &WalkConfig, key: &str, value: &str) -> Result<Wal
         key: format!("{key}={value}"),
         reason,
     };
-    let parsed: toml::Table = toml::from_str(&format!("v = {value}")).map_err(|_| {
-        err("the value is not a TOML value (a number, true/false or [a, b])".into())
+    // A bare word is a string: `--set inverse.mode=plain` as `inverse.mode="plain"`.
+    let bare = value.starts_with(|c: char| c.is_ascii_alphabetic())
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let text = if bare && value != "true" && value != "false" && value != "inf" && value != "nan" {
+        format!("v = \"{value}\"")
+    } else {
+        format!("v = {value}")
+    };
+    let parsed: toml::Table = toml::from_str(&text).map_err(|_| {
+        err("the value is not a TOML value (a number, true/false, a word or [a, b])".into())
     })?;
     let new = parsed
         .get("v")
@@ -213,12 +224,19 @@ mod tests {
         assert_eq!(poles.inverse.poles, [0.9, 0.9, 0.0]);
         let off = apply_override(&c, "touchdown.enabled", "false").unwrap();
         assert!(!off.touchdown.enabled);
+        // A bare word is a string.
+        let plain = apply_override(&c, "inverse.mode", "plain").unwrap();
+        assert_eq!(plain.inverse.mode, crate::config::InverseMode::Plain);
+        let quoted = apply_override(&c, "tau_adjust.no_root", "\"defer\"").unwrap();
+        assert_eq!(quoted.tau_adjust.no_root, crate::config::NoRootPolicy::Defer);
         for (key, value, says) in [
             ("feedback.x.k4", "1", "unknown key"),
             ("nosuch.k", "1", "unknown key"),
             ("feedback", "1", "section"),
             ("inverse.poles", "[0.9, 0.9, 0, 7]", ""),
-            ("plan.steps", "ten", "not a TOML value"),
+            ("plan.steps", "ten", "invalid type: string"),
+            ("plan.steps", "[1,", "not a TOML value"),
+            ("inverse.mode", "plan", "expected `stabilised` or `plain`"),
             ("plan.steps", "1.5", ""),
         ] {
             let e = apply_override(&c, key, value).unwrap_err().to_string();

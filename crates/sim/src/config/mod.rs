@@ -6,18 +6,19 @@
 //! - `[preview]`: the pattern generator (eq. 2-9; the paper's table by default);
 //! - `[plan]`: the footstep plan and its timing (SPEC section 4);
 //! - `[feedback]`: eq. (29), `paux = k1 theta + k2 theta' + k3 (pref - p)`, gains per axis;
-//! - `[inverse]`: the poles of the stabilised inverse system (eq. 23);
-//! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28) when `|uaux|` passes a
-//!   threshold, the search window for `tau*`, and how fast the feet rejoin the plan after a jump;
+//! - `[inverse]`: the inverse system, plain (eq. 22) or stabilised with its poles (eq. 23);
+//! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28): what triggers a reset,
+//!   whether tau is shifted, what happens without a root, how the other axis follows, the
+//!   search window for `tau*`, and how fast the feet rejoin the plan after a jump;
 //! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (SPEC section 5);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
 //! - `[fall]`: when a run counts as a fall or as walked.
 //!
-//! The three variants of SPEC section 5 are presets over one configuration ([`Variant::apply`]):
-//! `tau` leaves it as it is, `no-tau` switches `[tau_adjust]` off, `open-loop` switches
-//! `[feedback]` and `[tau_adjust]` off.
+//! The variants are presets over one configuration ([`Variant::apply`]): `tau` leaves it as it
+//! is, `no-time-shift` (the paper's Fig. 18) keeps the resets but not eq. (28), `no-tau`
+//! switches `[tau_adjust]` off, `open-loop` switches `[feedback]` and `[tau_adjust]` off.
 //!
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`]
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
@@ -25,7 +26,9 @@
 pub mod file;
 
 use serde::{Deserialize, Deserializer, Serialize};
-use zmp_core::{AuxConfig, PreviewParams};
+use zmp_core::{
+    AuxConfig, Coupling, InverseKind, NoRoot, PreviewParams, ResetPolicy, ResetTrigger,
+};
 
 /// Largest number of steps of a walk.
 pub const MAX_STEPS: usize = 1000;
@@ -135,18 +138,32 @@ impl FeedbackConfig {
     }
 }
 
-/// `[inverse]`: the stabilised inverse system of eq. (23).
+/// `[inverse]`: the inverse system that turns `paux` into `uaux` (eq. 20-23).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InverseConfig {
-    /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three).
+    /// `stabilised` (eq. 23, with `poles`) or `plain` (eq. 22, kept bounded by resets only:
+    /// Section V.A).
+    pub mode: InverseMode,
+    /// Poles of `A1 + b1 Kinv`, each with `|pole| < 1` (exactly three); used when stabilised.
     #[serde(deserialize_with = "exactly")]
     pub poles: [f64; 3],
+}
+
+/// `[inverse].mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InverseMode {
+    /// eq. (23): stabilised by pole assignment.
+    Stabilised,
+    /// eq. (22): the plain inverse, unstable without resets.
+    Plain,
 }
 
 impl Default for InverseConfig {
     fn default() -> Self {
         InverseConfig {
+            mode: InverseMode::Stabilised,
             poles: [0.95, 0.951, 0.0],
         }
     }
@@ -162,29 +179,90 @@ pub fn number(v: f64) -> String {
     }
 }
 
-/// `[tau_adjust]`: reset and virtual-time shift (eq. 24, 28).
+/// `[tau_adjust]`: reset and virtual-time shift (eq. 24, 28); see `docs/paper-loop.md` for
+/// what each policy does in a walk.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TauAdjustConfig {
-    /// Off: the stabilised inverse only, never reset.
+    /// Off: never reset (the stabilised inverse only; a plain inverse then diverges).
     pub enabled: bool,
-    /// Reset an axis when its `|uaux|` rises past this value, (0, 1000].
+    /// Shift virtual time by eq. (28) at a reset. Off: the paper's Fig. 18 baseline, the reset
+    /// "without using eq. (28)": `tau` runs on and `u` jumps (Fig. 10); `no_root`,
+    /// `tolerance` and the windows play no part then.
+    pub time_shift: bool,
+    /// What the reset threshold is applied to: `uaux` (`|uaux|`, the paper's Section VI),
+    /// `uaux_state` (`|uaux - d1 paux|`), `divergent` (the divergent component of the inverse
+    /// system's state, in metres) or `periodic` (every `period`, no threshold).
+    pub trigger: Trigger,
+    /// Reset an axis when its trigger signal rises past this value, (0, 1000]: m/s for
+    /// `uaux` and `uaux_state`, m for `divergent`.
     pub threshold: f64,
+    /// With `trigger = "periodic"`: reset an axis once its inverse system has run this long
+    /// since its last reset [s], [0.005, 10].
+    pub period: f64,
+    /// When eq. (28) has no root in the window: `skip` the reset, reset `in_place` (tau not
+    /// shifted), reset at the `nearest` tau (the one of the window with the least
+    /// `|gp(tau) - target|`), or `defer` it (retry every cycle, at `deadline` as `nearest`).
+    pub no_root: NoRootPolicy,
+    /// With `no_root = "defer"`: how long a reset waits for a root [s], [0, 5].
+    pub deadline: f64,
+    /// Largest `|gp(tau*) - target|` that counts as a root of eq. (28) [m/s], [0, 1000]; a
+    /// residual `r` moves the pattern ZMP by `r dt` at once. 0: exact roots only.
+    pub tolerance: f64,
+    /// How the other axis follows: `shift_output` (the triggering axis is reset and picks
+    /// tau*; the other keeps its `u` continuous through its inverse system's output) or
+    /// `joint` (both axes reset at one tau*, the least squares of both axes' eq. 28).
+    pub other_axis: OtherAxis,
     /// How far after `tau` the search for `tau*` looks [s], [0, MAX_TAU_WINDOW].
     pub window_forward: f64,
-    /// How far before `tau` it may go [s], [0, MAX_TAU_WINDOW]; 0 is SPEC section 3's default
-    /// (virtual time never runs backwards).
+    /// How far before `tau` it may go [s], [0, MAX_TAU_WINDOW]; 0: virtual time never runs
+    /// backwards (the paper's setting).
     pub window_backward: f64,
     /// Time constant with which the commanded feet rejoin the plan after a jump of virtual
     /// time [s], (0, 10].
     pub feet_rejoin: f64,
 }
 
+/// `[tau_adjust].trigger`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Trigger {
+    Uaux,
+    UauxState,
+    Divergent,
+    Periodic,
+}
+
+/// `[tau_adjust].no_root`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoRootPolicy {
+    Skip,
+    InPlace,
+    Nearest,
+    Defer,
+}
+
+/// `[tau_adjust].other_axis`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OtherAxis {
+    ShiftOutput,
+    Joint,
+}
+
 impl Default for TauAdjustConfig {
     fn default() -> Self {
         TauAdjustConfig {
             enabled: true,
+            time_shift: true,
+            trigger: Trigger::Uaux,
             threshold: 6.0,
+            period: 0.4,
+            no_root: NoRootPolicy::Skip,
+            deadline: 0.2,
+            tolerance: 0.0,
+            other_axis: OtherAxis::ShiftOutput,
             window_forward: 0.25,
             window_backward: 0.1,
             feet_rejoin: 0.05,
@@ -417,26 +495,41 @@ impl Default for FallConfig {
     }
 }
 
-/// The variants compared in SPEC section 5, with identical gains.
+/// The variants compared, with identical gains: presets over one configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
-    /// eq. (29) feedback, stabilised inverse, reset and tau adjust (eq. 28).
+    /// The configuration as it is: eq. (29) feedback, the inverse system of `[inverse]`,
+    /// reset and tau adjust (eq. 28) by `[tau_adjust]`.
     Tau,
-    /// eq. (29) feedback through the stabilised inverse only (no reset, no eq. 28).
+    /// The paper's Fig. 18 baseline: the same resets, "without using eq. (28)" (virtual time
+    /// not shifted, `u` jumps at each reset as in Fig. 10).
+    NoTimeShift,
+    /// eq. (29) feedback through the inverse system only (no reset, no eq. 28).
     NoTau,
     /// No feedback: the open-loop pattern.
     OpenLoop,
 }
 
 impl Variant {
-    /// Every variant, in output order.
+    /// The variants `sim sweep` accepts and runs by default, in output order. The Fig. 18
+    /// baseline ([`Variant::NoTimeShift`]) is not among them yet: sweep it as a configuration,
+    /// `sim sweep --set tau_adjust.time_shift=false`.
     pub const ALL: [Variant; 3] = [Variant::Tau, Variant::NoTau, Variant::OpenLoop];
+
+    /// Every variant.
+    pub const EVERY: [Variant; 4] = [
+        Variant::Tau,
+        Variant::NoTimeShift,
+        Variant::NoTau,
+        Variant::OpenLoop,
+    ];
 
     /// This variant's preset over `config`.
     pub fn apply(self, mut config: WalkConfig) -> WalkConfig {
         match self {
             Variant::Tau => {}
+            Variant::NoTimeShift => config.tau_adjust.time_shift = false,
             Variant::NoTau => config.tau_adjust.enabled = false,
             Variant::OpenLoop => {
                 config.feedback.enabled = false;
@@ -450,14 +543,15 @@ impl Variant {
     pub fn name(self) -> &'static str {
         match self {
             Variant::Tau => "tau",
+            Variant::NoTimeShift => "no-time-shift",
             Variant::NoTau => "no-tau",
             Variant::OpenLoop => "open-loop",
         }
     }
 
-    /// The variant of a name (`tau`, `no-tau`, `open-loop`).
+    /// The variant of a name (`tau`, `no-time-shift`, `no-tau`, `open-loop`).
     pub fn from_name(name: &str) -> Option<Variant> {
-        Variant::ALL.into_iter().find(|v| v.name() == name)
+        Variant::EVERY.into_iter().find(|v| v.name() == name)
     }
 }
 
@@ -537,6 +631,15 @@ impl WalkConfig {
         }
         let t = &self.tau_adjust;
         in_range("tau_adjust.threshold", t.threshold, 0.0, 1000.0, true)?;
+        in_range("tau_adjust.period", t.period, 0.005, 10.0, false)?;
+        in_range(
+            "tau_adjust.deadline",
+            t.deadline,
+            0.0,
+            MAX_TAU_WINDOW,
+            false,
+        )?;
+        in_range("tau_adjust.tolerance", t.tolerance, 0.0, 1000.0, false)?;
         in_range(
             "tau_adjust.window_forward",
             t.window_forward,
@@ -590,12 +693,38 @@ impl WalkConfig {
         Ok(())
     }
 
-    /// The inverse-system and tau-adjust settings of `zmp-core` (eq. 23, 28).
+    /// The inverse-system and tau-adjust settings of `zmp-core` (eq. 22-24, 28).
     pub fn aux(&self) -> AuxConfig {
         let t = &self.tau_adjust;
+        let inverse = match self.inverse.mode {
+            InverseMode::Stabilised => InverseKind::Stabilised(self.inverse.poles),
+            InverseMode::Plain => InverseKind::Plain,
+        };
+        let trigger = match t.trigger {
+            Trigger::Uaux => ResetTrigger::Uaux(t.threshold),
+            Trigger::UauxState => ResetTrigger::UauxState(t.threshold),
+            Trigger::Divergent => ResetTrigger::Divergent(t.threshold),
+            Trigger::Periodic => ResetTrigger::Periodic(t.period),
+        };
+        let no_root = match t.no_root {
+            NoRootPolicy::Skip => NoRoot::Skip,
+            NoRootPolicy::InPlace => NoRoot::InPlace,
+            NoRootPolicy::Nearest => NoRoot::Nearest,
+            NoRootPolicy::Defer => NoRoot::Defer(t.deadline),
+        };
+        let coupling = match t.other_axis {
+            OtherAxis::ShiftOutput => Coupling::ShiftOutput,
+            OtherAxis::Joint => Coupling::Joint,
+        };
         AuxConfig {
-            poles: self.inverse.poles,
-            tau_adjust: t.enabled.then_some(t.threshold),
+            inverse,
+            reset: t.enabled.then_some(ResetPolicy {
+                trigger,
+                time_shift: t.time_shift,
+                no_root,
+                coupling,
+                tolerance: t.tolerance,
+            }),
             tau_window: t.window_forward,
             tau_backward: t.window_backward,
         }

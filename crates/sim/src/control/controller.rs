@@ -5,7 +5,7 @@
 //!    ZMP of both axes: `paux = k1 theta + k2 theta' + k3 (pref - p)`, with the forward lean
 //!    for `x` and the sideways lean for `y`;
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
-//!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
+//!    inverse systems (stabilised or plain) and, when the reset trigger fires, resets them and
 //!    adjusts virtual time (eq. 24, 28);
 //! 3. the footstep plan ([`crate::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
@@ -195,7 +195,7 @@ impl WalkController {
         let mut correction = [vec![0.0; original[0].len()], vec![0.0; original[1].len()]];
         let saved = (self.targets, self.waist_offset);
         let dry_aux = AuxConfig {
-            tau_adjust: None,
+            reset: None,
             ..self.config.aux()
         };
         let mut tracks = self.pattern.tracks().clone();
@@ -303,7 +303,7 @@ impl WalkController {
         let mut footholds = self.foot_targets(phase, m);
         // A jump of virtual time moves the planned feet at once; the commanded feet instead
         // take up the difference smoothly.
-        if out.reset.is_some_and(|r| r.root_found) {
+        if out.reset.is_some_and(|r| r.done() && r.shifted_tau()) {
             for (side, offset) in self.foot_offset.iter_mut() {
                 for axis in 0..3 {
                     offset[axis] = self.last_footholds[side][axis] - footholds[side][axis];

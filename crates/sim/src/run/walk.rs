@@ -291,7 +291,7 @@ fn run_loop(
             }
         }
         last_phase = Some(report.phase);
-        if let Some(r) = report.reset.filter(|r| r.root_found) {
+        if let Some(r) = report.reset.filter(|r| r.done()) {
             observer.event(
                 t,
                 &WalkEvent::Reset {
