@@ -39,6 +39,47 @@ fn control_cycle_calls_do_not_allocate() {
         },
     )
     .unwrap();
+    // The plain inverse with the other policies: every trigger, no-root policy and coupling.
+    let policies = [
+        zmp_core::ResetPolicy {
+            trigger: zmp_core::ResetTrigger::Divergent(0.004),
+            time_shift: true,
+            no_root: zmp_core::NoRoot::Defer(0.05),
+            coupling: zmp_core::Coupling::Joint,
+            tolerance: 0.5,
+        },
+        zmp_core::ResetPolicy {
+            trigger: zmp_core::ResetTrigger::Periodic(0.3),
+            time_shift: true,
+            no_root: zmp_core::NoRoot::Nearest,
+            coupling: zmp_core::Coupling::ShiftOutput,
+            tolerance: 0.0,
+        },
+        zmp_core::ResetPolicy {
+            trigger: zmp_core::ResetTrigger::UauxState(0.5),
+            time_shift: false,
+            no_root: zmp_core::NoRoot::InPlace,
+            coupling: zmp_core::Coupling::ShiftOutput,
+            tolerance: 0.0,
+        },
+    ];
+    let mut plain: Vec<BipedPattern> = policies
+        .iter()
+        .map(|&policy| {
+            BipedPattern::new(
+                gains.clone(),
+                biped.tracks().clone(),
+                [0.0, 0.0],
+                zmp_core::AuxConfig {
+                    inverse: zmp_core::InverseKind::Plain,
+                    reset: Some(policy),
+                    tau_window: 0.25,
+                    tau_backward: 0.1,
+                },
+            )
+            .unwrap()
+        })
+        .collect();
     let _profiler = dhat::Profiler::builder().testing().build();
     let mut checksum = 0.0;
     let before = dhat::HeapStats::get().total_blocks;
@@ -50,6 +91,10 @@ fn control_cycle_calls_do_not_allocate() {
         checksum += track.value(tau) + gen.state().x;
         let cycle = biped.step([0.02 * (k as f64 * 0.1).sin(), 0.01]);
         checksum += cycle.next[0].x + cycle.uaux[1];
+        for p in &mut plain {
+            let c = p.step([0.02 * (k as f64 * 0.1).sin(), 0.01]);
+            checksum += c.next[1].x;
+        }
         if k % 100 == 0 {
             inv.reset();
             if let zmp_core::TauOutcome::Found(t) = search.find(&gains, &track, tau, uref + uaux) {
@@ -63,5 +108,6 @@ fn control_cycle_calls_do_not_allocate() {
         biped.resets() > 0,
         "the two-axis pattern reset at least once"
     );
+    assert!(plain.iter().all(|p| p.resets() > 0), "every policy reset");
     assert_eq!(after - before, 0, "allocations during the control cycle");
 }

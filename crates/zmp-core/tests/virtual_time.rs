@@ -162,3 +162,44 @@ fn tau_search_is_fast_enough() {
     );
     assert!(per < 1e-3);
 }
+
+#[test]
+fn least_squares_finds_the_minimum_of_one_and_two_tracks() {
+    let (gains, x) = setup();
+    let y = ReferenceTrack::from_fn(0.005, 6.0, |t| 0.08 * (t * 4.0).sin()).unwrap();
+    let search = TauSearch {
+        window: 0.3,
+        backward: 0.1,
+    };
+    for i in 0..40 {
+        let tau = 0.4 + i as f64 * 0.0513;
+        let targets = [
+            preview_input(&gains, &x, tau) + 3.0 * ((i % 5) as f64 - 2.0),
+            preview_input(&gains, &y, tau) - 2.0 * ((i % 3) as f64 - 1.0),
+        ];
+        let cost1 = |t: f64| (preview_input(&gains, &x, t) - targets[0]).powi(2);
+        let cost2 = |t: f64| cost1(t) + (preview_input(&gains, &y, t) - targets[1]).powi(2);
+        let fine = |cost: &dyn Fn(f64) -> f64| {
+            (0..=4_000)
+                .map(|j| tau - 0.1 + j as f64 * 1e-4)
+                .map(cost)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (t1, r1) = search
+            .least_squares(&gains, [&x], tau, [targets[0]])
+            .unwrap();
+        assert!((tau - 0.1..=tau + 0.3).contains(&t1));
+        assert!((r1[0].powi(2) - cost1(t1)).abs() < 1e-9);
+        assert!(cost1(t1) <= fine(&cost1) + 1e-9, "tau {tau}");
+        // Where eq. (28) has a root, the least squares is a root.
+        if let TauOutcome::Found(_) = search.find(&gains, &x, tau, targets[0]) {
+            assert!(r1[0].abs() < 1e-9);
+        }
+        let (t2, r2) = search
+            .least_squares(&gains, [&x, &y], tau, targets)
+            .unwrap();
+        assert!((r2[0].powi(2) + r2[1].powi(2) - cost2(t2)).abs() < 1e-9);
+        assert!(cost2(t2) <= fine(&cost2) + 1e-9, "tau {tau}");
+    }
+    assert_eq!(search.least_squares(&gains, [&x], 1.0, [f64::NAN]), None);
+}

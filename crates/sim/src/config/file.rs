@@ -228,7 +228,10 @@ mod tests {
         let plain = apply_override(&c, "inverse.mode", "plain").unwrap();
         assert_eq!(plain.inverse.mode, crate::config::InverseMode::Plain);
         let quoted = apply_override(&c, "tau_adjust.no_root", "\"defer\"").unwrap();
-        assert_eq!(quoted.tau_adjust.no_root, crate::config::NoRootPolicy::Defer);
+        assert_eq!(
+            quoted.tau_adjust.no_root,
+            crate::config::NoRootPolicy::Defer
+        );
         for (key, value, says) in [
             ("feedback.x.k4", "1", "unknown key"),
             ("nosuch.k", "1", "unknown key"),
