@@ -88,21 +88,21 @@ fn the_plain_inverse_realises_a_sustained_paux_the_stabilised_one_does_not() {
     let mut plain = pattern(InverseKind::Plain, None);
     let mut stab = pattern(STABILISED, None);
     let paux = |k: usize| if k >= 100 { [0.02, -0.01] } else { [0.0; 2] };
-    let mut last = [[0.0; 2]; 2];
+    let mut stabilised_shift = [0.0; 2];
     for k in 0..260 {
         let f = free.step([0.0; 2]);
         let a = plain.step(paux(k));
         let b = stab.step(paux(k));
-        for axis in 0..2 {
-            last[0][axis] = a.next[axis].p - f.next[axis].p;
-            last[1][axis] = b.next[axis].p - f.next[axis].p;
-            if k >= 100 {
-                assert!((last[0][axis] - paux(k)[axis]).abs() < 1e-9, "k {k}");
+        let moved = [0, 1].map(|axis| a.next[axis].p - f.next[axis].p);
+        stabilised_shift = [0, 1].map(|axis| b.next[axis].p - f.next[axis].p);
+        if k >= 100 {
+            for (m, p) in moved.iter().zip(paux(k)) {
+                assert!((m - p).abs() < 1e-9, "k {k}");
             }
         }
     }
-    for axis in 0..2 {
-        let share = last[1][axis] / paux(200)[axis];
+    for (shift, p) in stabilised_shift.iter().zip(paux(200)) {
+        let share = shift / p;
         assert!((-0.2..0.0).contains(&share), "stabilised share {share}");
     }
     assert_eq!(plain.resets(), 0);
@@ -417,10 +417,9 @@ fn the_joint_coupling_takes_the_least_squares_tau_of_both_axes() {
             .unwrap();
         let got = tau + DT + r.tau_jump;
         assert!(cost(got) <= cost(best) + 1e-9, "k {k}: {got} vs {best}");
-        for a in 0..2 {
-            let track = if a == 0 { &x } else { &y };
-            let residual = preview_input(&g, track, got) - targets[a];
-            assert!((residual - r.u_jump[a]).abs() < 1e-9);
+        for ((track, target), jump) in [&x, &y].iter().zip(targets).zip(r.u_jump) {
+            let residual = preview_input(&g, track, got) - target;
+            assert!((residual - jump).abs() < 1e-9);
         }
         checked += 1;
     }
