@@ -230,14 +230,9 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
     assert!(err.contains("nowhere.xml"), "{err}");
 }
 
-/// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
-/// seven additions beyond eq. (29), each switched off, and in nothing else.
-#[test]
-fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
-    let dir = tempfile::tempdir().unwrap();
-    let paper = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/walk/paper.toml");
-    let mut table = effective(dir.path(), &["--config", paper]);
-    let off = [
+/// The seven additions beyond eq. (29), each as the paper's configurations switch it off.
+fn additions_off() -> [(&'static str, &'static str, toml::Value); 7] {
+    [
         ("touchdown", "enabled", toml::Value::Boolean(false)),
         ("placement", "enabled", toml::Value::Boolean(false)),
         ("compliance", "enabled", toml::Value::Boolean(false)),
@@ -249,17 +244,89 @@ fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
             toml::Value::Boolean(false),
         ),
         ("servo", "interpolation", toml::Value::Boolean(false)),
-    ];
-    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
-    for (section, name, value) in off {
-        let entry = table[section]
+    ]
+}
+
+fn config_file(stem: &str) -> String {
+    format!(
+        "{}/../../configs/walk/{stem}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+/// Checks that `table` has `value` at each of `keys` and puts `base`'s value there instead.
+fn restore(table: &mut toml::Table, base: &toml::Table, keys: &[(&str, &str, toml::Value)]) {
+    for (section, name, value) in keys {
+        let entry = table[*section]
             .as_table_mut()
             .unwrap()
-            .get_mut(name)
+            .get_mut(*name)
             .unwrap();
-        assert_eq!(*entry, value, "{section}.{name}");
-        // Put the default back: what remains must be the defaults.
-        *entry = defaults[section][name].clone();
+        assert_eq!(entry, value, "{section}.{name}");
+        *entry = base[*section][*name].clone();
     }
+}
+
+/// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
+/// seven additions beyond eq. (29), each switched off, and in nothing else.
+#[test]
+fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut table = effective(dir.path(), &["--config", &config_file("paper")]);
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    restore(&mut table, &defaults, &additions_off());
     assert_eq!(table, defaults);
+}
+
+/// `configs/walk/plain-inverse.toml` differs from the defaults only in the inverse system, the
+/// gains of eq. (29) and the reset policy; `paper-plain-inverse.toml` is the same loop with the
+/// seven additions off, and nothing else changed.
+#[test]
+fn the_plain_inverse_configurations_differ_where_they_say() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = effective(dir.path(), &["--config", &config_file("plain-inverse")]);
+    let mut paper = effective(
+        dir.path(),
+        &["--config", &config_file("paper-plain-inverse")],
+    );
+    restore(&mut paper, &plain, &additions_off());
+    assert_eq!(paper, plain);
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    let mut changed = plain.clone();
+    assert_eq!(changed["inverse"]["mode"].as_str(), Some("plain"));
+    for (section, keys) in [
+        ("feedback.x", &["k1", "k2", "k3"][..]),
+        ("feedback.y", &["k1", "k2", "k3"]),
+        ("inverse", &["mode"]),
+        (
+            "tau_adjust",
+            &[
+                "trigger",
+                "threshold",
+                "no_root",
+                "deadline",
+                "tolerance",
+                "other_axis",
+                "window_forward",
+                "window_backward",
+            ],
+        ),
+    ] {
+        let (top, sub) = section.split_once('.').unwrap_or((section, ""));
+        for k in keys {
+            let default = if sub.is_empty() {
+                defaults[top][*k].clone()
+            } else {
+                defaults[top][sub][*k].clone()
+            };
+            let table = changed[top].as_table_mut().unwrap();
+            let table = if sub.is_empty() {
+                table
+            } else {
+                table[sub].as_table_mut().unwrap()
+            };
+            table.insert((*k).to_owned(), default);
+        }
+    }
+    assert_eq!(changed, defaults);
 }

@@ -2,10 +2,17 @@
 //! default 10-step plan, against the committed expectations in `tests/regression/expected.csv`
 //! (outcome and completed steps). Every changed case is named in the failure.
 //!
-//! Cases: flat ground with the three variants, and random plates of +-30 mm with seeds 0..20
-//! and the three variants (63 walks of 10 steps); long walks: 50 steps on flat ground with the
-//! three variants, and 30 steps on the plates of seeds 0..3 with and without tau adjust (a slow
-//! divergence of the closed loop shows only in long walks). All run on two threads.
+//! Cases, with the default configuration: flat ground with the three variants, and random
+//! plates of +-30 mm with seeds 0..20 and the three variants (63 walks of 10 steps); long walks:
+//! 50 steps on flat ground with the three variants, and 30 steps on the plates of seeds 0..3
+//! with and without tau adjust (a slow divergence of the closed loop shows only in long walks).
+//! The paper's loops and their Fig. 18 baseline (`--no-time-shift`), with the configuration
+//! files of `configs/walk/` (docs/paper-loop.md): the plain-inverse loop with the product's
+//! additions on flat ground (10 and 50 steps) and on the +-30 mm plates of seeds 0..4, and the
+//! paper's loops without the additions (`paper.toml`, `paper-plain-inverse.toml`) on the plates
+//! of seeds 0..4, where they fall; and the default configuration on +-80 mm plates of seeds
+//! 0..4, beyond what it always survives. A fall is expected with its step. All run on two
+//! threads.
 //!
 //! After an intended change of the controller, regenerate the file with
 //! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
@@ -19,14 +26,21 @@ use clap::Parser;
 use sim::cmd::cli::Cli;
 use sim::run::walk::{run, NoObserver};
 
-const HEADER: &str = "terrain,seed,amplitude,variant,steps,outcome,steps_completed";
+const HEADER: &str = "terrain,seed,amplitude,config,variant,steps,outcome,steps_completed";
 const AMPLITUDE: &str = "0.03";
 const SEEDS: std::ops::Range<u64> = 0..20;
+/// The variants of the default configuration's cases, with their flags.
 const VARIANTS: [(&str, &[&str]); 3] = [
     ("tau", &[]),
     ("no-tau", &["--no-tau-adjust"]),
     ("open-loop", &["--no-feedback"]),
 ];
+/// The Fig. 18 baseline.
+const NO_TIME_SHIFT: (&str, &[&str]) = ("no-time-shift", &["--no-time-shift"]);
+/// Seeds of the paper's loops and of the hard plates.
+const PAPER_SEEDS: std::ops::Range<u64> = 0..4;
+/// Amplitude of the hard plates.
+const HARD: &str = "0.08";
 /// Steps of the long walk on flat ground.
 const LONG_FLAT: usize = 50;
 /// Steps and seeds of the long walks on plates.
@@ -35,12 +49,14 @@ const LONG_SEEDS: std::ops::Range<u64> = 0..3;
 /// Worker threads (CI has two cores).
 const THREADS: usize = 2;
 
-/// One walk: terrain, seed, amplitude and variant as written in the file.
+/// One walk: terrain, seed, amplitude, configuration (`default` or a file of
+/// `configs/walk/` by its stem) and variant as written in the file.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 struct Case {
     terrain: &'static str,
     seed: u64,
     amplitude: &'static str,
+    config: &'static str,
     variant: &'static str,
     steps: usize,
 }
@@ -48,15 +64,15 @@ struct Case {
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{},{},{},{},{}",
-            self.terrain, self.seed, self.amplitude, self.variant, self.steps
+            "{},{},{},{},{},{}",
+            self.terrain, self.seed, self.amplitude, self.config, self.variant, self.steps
         )
     }
 
     fn describe(&self) -> String {
         format!(
-            "terrain {} seed {} amplitude {} variant {} steps {}",
-            self.terrain, self.seed, self.amplitude, self.variant, self.steps
+            "terrain {} seed {} amplitude {} config {} variant {} steps {}",
+            self.terrain, self.seed, self.amplitude, self.config, self.variant, self.steps
         )
     }
 
@@ -75,8 +91,19 @@ impl Case {
             "--steps",
             &steps,
         ];
-        let flags = VARIANTS.iter().find(|(v, _)| *v == self.variant).unwrap().1;
+        let flags = VARIANTS
+            .iter()
+            .chain([&NO_TIME_SHIFT])
+            .find(|(v, _)| *v == self.variant)
+            .unwrap()
+            .1;
         args.extend_from_slice(flags);
+        let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../../configs/walk/{}.toml", self.config));
+        let file = file.to_str().unwrap().to_owned();
+        if self.config != "default" {
+            args.extend_from_slice(&["--config", &file]);
+        }
         let cli = Cli::try_parse_from(&args).unwrap();
         let spec = sim::cmd::walk::spec(&cli.walk).unwrap();
         assert_eq!(spec.variant.name(), self.variant);
@@ -87,28 +114,52 @@ impl Case {
 }
 
 fn cases() -> Vec<Case> {
-    let flat = |variant, steps| Case {
+    let flat = |config, variant, steps| Case {
         terrain: "flat",
         seed: 0,
         amplitude: "0",
+        config,
         variant,
         steps,
     };
-    let plates = |seed, variant, steps| Case {
+    let plates = |seed, amplitude, config, variant, steps| Case {
         terrain: "random",
         seed,
-        amplitude: AMPLITUDE,
+        amplitude,
+        config,
         variant,
         steps,
     };
     let names = VARIANTS.map(|(v, _)| v);
-    let mut cases: Vec<Case> = names.iter().map(|&v| flat(v, 10)).collect();
+    let mut cases: Vec<Case> = names.iter().map(|&v| flat("default", v, 10)).collect();
     for seed in SEEDS {
-        cases.extend(names.iter().map(|&v| plates(seed, v, 10)));
+        cases.extend(
+            names
+                .iter()
+                .map(|&v| plates(seed, AMPLITUDE, "default", v, 10)),
+        );
     }
-    cases.extend(names.iter().map(|&v| flat(v, LONG_FLAT)));
+    cases.extend(names.iter().map(|&v| flat("default", v, LONG_FLAT)));
     for seed in LONG_SEEDS {
-        cases.extend(names[..2].iter().map(|&v| plates(seed, v, LONG_PLATES)));
+        cases.extend(
+            names[..2]
+                .iter()
+                .map(|&v| plates(seed, AMPLITUDE, "default", v, LONG_PLATES)),
+        );
+    }
+    // The paper's loops and the Fig. 18 baseline.
+    let paper = [names[0], NO_TIME_SHIFT.0];
+    cases.extend(paper.iter().map(|&v| flat("plain-inverse", v, 10)));
+    cases.push(flat("plain-inverse", names[0], LONG_FLAT));
+    for seed in PAPER_SEEDS {
+        for config in ["plain-inverse", "paper", "paper-plain-inverse"] {
+            cases.extend(
+                paper
+                    .iter()
+                    .map(|&v| plates(seed, AMPLITUDE, config, v, 10)),
+            );
+        }
+        cases.push(plates(seed, HARD, "default", names[0], 10));
     }
     cases
 }
@@ -166,11 +217,11 @@ fn read_expected() -> BTreeMap<String, (String, usize)> {
     lines
         .map(|line| {
             let fields: Vec<&str> = line.split(',').collect();
-            assert_eq!(fields.len(), 7, "bad line in expected.csv: {line}");
-            let steps = fields[6]
+            assert_eq!(fields.len(), 8, "bad line in expected.csv: {line}");
+            let steps = fields[7]
                 .parse()
                 .unwrap_or_else(|e| panic!("bad steps in {line}: {e}"));
-            (fields[..5].join(","), (fields[5].to_owned(), steps))
+            (fields[..6].join(","), (fields[6].to_owned(), steps))
         })
         .collect()
 }
