@@ -7,7 +7,7 @@
 //!    [`crate::control::support_polygon`]) `paux` also carries the correction that moves the
 //!    commanded ZMP `pref + paux` into the support polygon the loaded feet really make;
 //! 2. the two-axis pattern generator ([`zmp_core::BipedPattern`]) realises `paux` through the
-//!    stabilised inverse systems and, when `|uaux|` passes the threshold, resets them and
+//!    inverse systems (stabilised or plain) and, when the reset trigger fires, resets them and
 //!    adjusts virtual time (eq. 24, 28);
 //! 3. the footstep plan ([`crate::control::gait`]) evaluated at the new virtual time gives the stance
 //!    and swing foot targets; the pattern CoM gives the waist position that puts the
@@ -220,7 +220,7 @@ impl WalkController {
         let mut correction = [vec![0.0; original[0].len()], vec![0.0; original[1].len()]];
         let saved = (self.targets, self.waist_offset);
         let dry_aux = AuxConfig {
-            tau_adjust: None,
+            reset: None,
             ..self.config.aux()
         };
         let mut tracks = self.pattern.tracks().clone();
@@ -347,7 +347,7 @@ impl WalkController {
         let mut footholds = self.foot_targets(phase, m);
         // A jump of virtual time moves the planned feet at once; the commanded feet instead
         // take up the difference smoothly.
-        if out.reset.is_some_and(|r| r.root_found) {
+        if out.reset.is_some_and(|r| r.done() && r.shifted_tau()) {
             for (side, offset) in self.foot_offset.iter_mut() {
                 for axis in 0..3 {
                     offset[axis] = self.last_footholds[side][axis] - footholds[side][axis];
