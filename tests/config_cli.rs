@@ -303,6 +303,7 @@ fn the_plain_inverse_configurations_differ_where_they_say() {
             &[
                 "trigger",
                 "threshold",
+                "period",
                 "no_root",
                 "deadline",
                 "tolerance",
