@@ -235,7 +235,8 @@ pub struct WalkArgs {
     pub summary: Option<PathBuf>,
     /// Write the run to an MCAP file for Foxglove. Without PATH:
     /// runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap in the current directory
-    /// (runs/ is created; flat ground has amplitude 0).
+    /// (runs/ is created; flat ground has amplitude 0), runs/plate-<index>-h<height in
+    /// mm>-<variant>.mcap for --terrain plate.
     #[arg(long, value_name = "PATH", num_args = 0..=1)]
     pub mcap: Option<Option<PathBuf>>,
     /// Serve the walk live to Foxglove (Open connection > Foxglove WebSocket) at IP:PORT

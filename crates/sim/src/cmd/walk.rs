@@ -47,7 +47,9 @@ pub struct Summary {
     pub tau_adjust_failures: usize,
     /// SPEC section 7: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
     /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`,
-    /// `landing_error_median`, `landing_error_max` and the attribution diagnostics (see [`crate::run::tracking`]).
+    /// `landing_error_median`, `landing_error_max`, the step durations (`step_durations`,
+    /// `step_duration_min`, `_median`, `_max`, `_std`) and the attribution diagnostics (see
+    /// [`crate::run::tracking`]).
     #[serde(flatten)]
     pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
@@ -184,16 +186,22 @@ pub fn ignored_flags(args: &WalkArgs) -> Vec<String> {
 }
 
 /// The default `--mcap` file of a walk, relative to the current directory:
-/// `runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap` (amplitude 0 on flat ground).
+/// `runs/<terrain>-seed<N>-a<amplitude in mm>-<variant>.mcap` (amplitude 0 on flat ground), and
+/// `runs/plate-<index>-h<height in mm>-<variant>.mcap` for `--terrain plate`.
 pub fn default_mcap_path(spec: &WalkSpec) -> PathBuf {
     // Millimetres, rounded to a micrometre so that 0.03 m is written as 30.
-    let mm = (spec.terrain.amplitude() * 1e6).round() / 1e3;
-    PathBuf::from("runs").join(format!(
-        "{}-seed{}-a{mm}-{}.mcap",
-        spec.terrain.name(),
-        spec.terrain.seed().unwrap_or(0),
-        spec.variant.name()
-    ))
+    let mm = |m: f64| (m * 1e6).round() / 1e3;
+    let variant = spec.variant.name();
+    let name = match spec.terrain.plate() {
+        Some((index, height)) => format!("plate-{index}-h{}-{variant}.mcap", mm(height)),
+        None => format!(
+            "{}-seed{}-a{}-{variant}.mcap",
+            spec.terrain.name(),
+            spec.terrain.seed().unwrap_or(0),
+            mm(spec.terrain.amplitude())
+        ),
+    };
+    PathBuf::from("runs").join(name)
 }
 
 /// The output files of a walk, checked and started before the simulation.
