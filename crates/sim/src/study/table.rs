@@ -140,6 +140,9 @@ impl RunResult {
         match r.outcome {
             Outcome::Walked => Some(RunResult::Walked(metrics)),
             Outcome::Fell { time, .. } => Some(RunResult::Fell { time, metrics }),
+            Outcome::Diverged { time } => Some(RunResult::Error(
+                crate::SimError::Diverged { time }.to_string(),
+            )),
             Outcome::Interrupted => None,
         }
     }
