@@ -1,5 +1,5 @@
-//! The MCAP run logger (`sim::log::mcap_writer`, `sim::log::walk_log`): files written from a
-//! stepped MuJoCo model and from real walks read back with the `mcap` crate as the Foxglove data
+//! The MCAP run logger (`sim::log::record`, `sim::log::mcap_writer`, `sim::log::walk_log`):
+//! files written from a stepped MuJoCo model and from real walks read back with the `mcap` crate as the Foxglove data
 //! the logger promises (SPEC section 6): Foxglove's official schemas (as published in
 //! `foxglove/schemas/`), every message valid against its channel's schema, data from t = 0, the
 //! `run` and `outcome` metadata and a final event for every outcome.
@@ -13,7 +13,8 @@ use mujoco::{Data, Model, ObjType};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use sim::cmd::cli::Cli;
-use sim::log::mcap_writer::{LogEvent, LogOutputs, RunLogger, StateRecord};
+use sim::log::mcap_writer::{LogOutputs, RunLogger};
+use sim::log::record::{LogEvent, StateRecord};
 use sim::log::walk_log::WalkLog;
 use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
 use sim::world::side::Feet;

@@ -1,7 +1,19 @@
-//! Poses between frames for `/tf` and the URDF, with nalgebra. MuJoCo quaternions are
-//! `[w, x, y, z]`.
+//! The frames of the log, one per MuJoCo body: their names, and poses between them for `/tf`
+//! and the URDF, with nalgebra. MuJoCo quaternions are `[w, x, y, z]`.
 
+use mujoco::ObjType;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+/// Body names by id; an unnamed body is called `body<id>`.
+pub(super) fn body_names(model: &mujoco::Model) -> Vec<String> {
+    (0..model.nbody())
+        .map(|i| match model.id2name(ObjType::Body, i) {
+            Some(name) => name.to_owned(),
+            None if i == 0 => "world".to_owned(),
+            None => format!("body{i}"),
+        })
+        .collect()
+}
 
 fn unit(q: [f64; 4]) -> UnitQuaternion<f64> {
     // MuJoCo keeps its quaternions normalised.

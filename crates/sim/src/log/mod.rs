@@ -1,12 +1,15 @@
-//! Run logs: a writer of Foxglove data to an MCAP file and a live view ([`mcap_writer`],
-//! [`live`]) and the observer that feeds it from a walk ([`walk_log`]). The writer's parts: the
-//! message types (`foxglove`) and their JSON schemas (`schemas`), the scene entities
-//! (`scene`), the URDF export (`urdf`) and frame poses (`frames`).
+//! Run logs, in layers. At the bottom the record of a run ([`record`]: the state of a cycle, its
+//! fields, the events). Above it the sinks: a writer of Foxglove data to an MCAP file and a live
+//! view ([`mcap_writer`], [`live`]); the writer's parts are the message types (`foxglove`) and
+//! their JSON schemas (`schemas`), the scene entities (`scene`), the URDF export (`urdf`) and
+//! the frames (`frames`). On top the observer that fills the record from a walk and feeds the
+//! writer ([`walk_log`]). Each module imports only modules below it.
 
 mod foxglove;
 mod frames;
 pub mod live;
 pub mod mcap_writer;
+pub mod record;
 mod scene;
 mod schemas;
 mod urdf;

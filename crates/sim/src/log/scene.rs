@@ -5,7 +5,7 @@ use mujoco::GeomType;
 
 use super::foxglove::*;
 use super::frames::rotate;
-use super::mcap_writer::StateRecord;
+use super::record::StateRecord;
 use super::urdf::decimal_f64;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 

@@ -7,7 +7,7 @@
 
 use serde_json::{json, Map, Value};
 
-use super::mcap_writer::{pattern_fields, state_fields, StateRecord};
+use super::record::{pattern_fields, state_fields, StateRecord};
 
 /// Schema name and JSON schema of `foxglove.FrameTransforms`.
 pub const FRAME_TRANSFORMS: (&str, &str) = (

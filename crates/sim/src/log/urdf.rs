@@ -2,8 +2,7 @@
 
 use mujoco::{GeomType, JointType, ObjType};
 
-use super::frames::rpy;
-use super::mcap_writer::body_names;
+use super::frames::{body_names, rpy};
 use crate::SimError;
 
 /// A URDF of `model`: one link per body (mass and CoM, visual boxes, cylinders, spheres and

@@ -27,7 +27,8 @@ use std::sync::atomic::AtomicBool;
 use mujoco::Data;
 
 use crate::config::file;
-use crate::log::mcap_writer::{LogEvent, LogOutputs, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
+use crate::log::mcap_writer::{LogOutputs, RunLogger};
+use crate::log::record::{LogEvent, StateRecord, SUPPORT_POLYGON_MAX};
 use crate::run::outcome::{FallReason, Outcome};
 use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
 use crate::world::robot::RobotIndex;
