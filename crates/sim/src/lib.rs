@@ -16,6 +16,8 @@
 //!   statistics, tables, journal, merge and resume;
 //! - [`cmd`]: the command line (walk, `pattern`, `sweep`, `figures`, `config`).
 
+#![forbid(unsafe_code)]
+
 pub mod cmd;
 pub mod config;
 

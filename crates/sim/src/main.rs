@@ -1,5 +1,7 @@
 //! `sim`: the command-line front end. See `sim --help` and the README.
 
+#![forbid(unsafe_code)]
+
 use std::process::ExitCode;
 
 use clap::Parser;

@@ -47,6 +47,7 @@
 //! The defaults are the paper's table (`R = 1e-10`); the printed eq. (16) corresponds to
 //! `Q/R = 1e3` for its third pole (see [`PreviewParams`]).
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod biped;
