@@ -516,9 +516,9 @@ fn resume_skips_the_finished_runs_and_completes_the_files() {
     );
 }
 
-/// Starts the sweep of [`DEFINITION`] on one thread into `dir`, waits until `rows` runs are in
-/// its journal, sends it `signal` (a `kill` name) and returns its output.
-fn signal_after_rows(dir: &Path, rows: usize, signal: &str) -> Output {
+/// Starts the sweep of [`DEFINITION`] on one thread into `dir` and waits until `rows` runs are
+/// in its journal.
+fn sweep_with_rows(dir: &Path, rows: usize) -> std::process::Child {
     let mut args = DEFINITION.to_vec();
     args.extend_from_slice(&["--jobs", "1", "--out"]);
     let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
@@ -539,6 +539,13 @@ fn signal_after_rows(dir: &Path, rows: usize, signal: &str) -> Output {
         assert!(child.try_wait().unwrap().is_none(), "sim sweep ended early");
         std::thread::sleep(Duration::from_millis(20));
     }
+    child
+}
+
+/// Starts the sweep of [`DEFINITION`] on one thread into `dir`, waits until `rows` runs are in
+/// its journal, sends it `signal` (a `kill` name) and returns its output.
+fn signal_after_rows(dir: &Path, rows: usize, signal: &str) -> Output {
+    let child = sweep_with_rows(dir, rows);
     let killed = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
@@ -594,14 +601,15 @@ fn after_sigkill_the_journal_holds_the_finished_runs_and_resume_completes_them()
     let dir = scratch("sigkill").join("out");
     let output = signal_after_rows(&dir, 2, "KILL");
     assert_eq!(output.status.code(), None, "killed, so no exit status");
-    // No ordered files yet, but the journal: its rows are the reference's (with node columns).
+    // No ordered files yet, but the journal: its rows are the reference's (with node columns
+    // and the line's check).
     assert!(!dir.join("runs.csv").exists());
     let journal = text(dir.join("runs.partial.csv"));
     let lines: Vec<&str> = journal.lines().collect();
     assert!(lines.len() >= 3, "{journal}");
     assert_eq!(
         lines[0],
-        format!("{RUNS_HEADER},host,cpu_model,mujoco_version,wall_time_s")
+        format!("{RUNS_HEADER},host,cpu_model,mujoco_version,wall_time_s,check")
     );
     let reference_rows = text(r.single.join("runs.csv"));
     for line in &lines[1..] {
@@ -670,5 +678,274 @@ fn errored_runs_exit_3_and_say_how_many() {
     assert_eq!(
         text(all.join("success.csv")).lines().nth(1),
         Some("0.02,0.0015,tau,0,0,,,,")
+    );
+}
+
+/// The output of `command`, which must end within `limit` (else it is killed and the test
+/// fails: it blocked).
+fn within(command: &mut Command, limit: Duration) -> Output {
+    let mut child = command
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + limit;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let output = child.wait_with_output().unwrap();
+            panic!(
+                "{command:?} still running after {limit:?}; stderr: {}",
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Asserts exit status 2 and one line on stderr holding every needle.
+fn assert_refused(output: &Output, needles: &[&str], case: &str) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{case}: {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{case}: {stderr}");
+    for needle in needles {
+        assert!(
+            stderr.contains(needle),
+            "{case}: {stderr} should hold {needle:?}"
+        );
+    }
+}
+
+/// A copy of the files `names` of `from` in a new directory `to`.
+fn copy_dir(from: &Path, to: &Path, names: &[&str]) {
+    std::fs::create_dir_all(to).unwrap();
+    for f in names {
+        std::fs::copy(from.join(f), to.join(f)).unwrap();
+    }
+}
+
+#[test]
+fn resume_and_merge_refuse_a_fifo_named_like_a_sweep_file_without_blocking() {
+    let r = reference();
+    let root = scratch("fifo");
+    for name in ["runs.partial.csv", "runs.csv", "nodes.csv", "sweep.json"] {
+        let dir = root.join(name.replace('.', "-"));
+        let others: Vec<&str> = ["runs.csv", "nodes.csv", "sweep.json"]
+            .into_iter()
+            .filter(|f| *f != name)
+            .collect();
+        copy_dir(&r.single, &dir, &others);
+        let made = Command::new("mkfifo").arg(dir.join(name)).status().unwrap();
+        assert!(made.success());
+        let mut resume = Command::new(env!("CARGO_BIN_EXE_sim"));
+        resume
+            .args(DEFINITION)
+            .args(["--jobs", "1", "--resume", "--out"])
+            .arg(&dir);
+        let output = within(&mut resume, Duration::from_secs(60));
+        assert_refused(&output, &[name, "not a regular file"], name);
+        let merged = root.join(format!("merged-{name}"));
+        let mut merge = Command::new(env!("CARGO_BIN_EXE_sim"));
+        merge
+            .args(["sweep", "merge"])
+            .arg(&dir)
+            .arg("--out")
+            .arg(&merged);
+        let output = within(&mut merge, Duration::from_secs(60));
+        assert_refused(&output, &[name, "not a regular file"], name);
+        assert!(!merged.exists(), "{name}: wrote output");
+    }
+}
+
+#[test]
+fn merge_refuses_values_that_are_not_results_naming_file_line_and_column() {
+    let r = reference();
+    let root = scratch("values");
+    let out = root.join("out");
+    let tampered = root.join("tampered");
+    copy_dir(&r.shards[1], &tampered, &["nodes.csv", "sweep.json"]);
+    let runs = text(r.shards[1].join("runs.csv"));
+    // Line 2 is the first run of shard 1, a walk of 2 steps that walked.
+    let line = runs.lines().nth(1).unwrap();
+    let fields: Vec<&str> = line.split(',').collect();
+    assert_eq!(
+        (fields[4], fields[5], fields[6]),
+        ("walked", "", "2"),
+        "{line}"
+    );
+    let mut cases: Vec<(Vec<(usize, &str)>, &str)> = Vec::new();
+    for (column, name) in [
+        (5, "fall_time"),
+        (6, "steps_completed"),
+        (8, "resets"),
+        (9, "ss_zmp_error_median"),
+        (10, "ss_zmp_error_p95"),
+        (11, "sole_edge_fraction"),
+        (12, "com_drift_last"),
+        (13, "landing_error_max"),
+    ] {
+        for value in ["abc", "NaN", "inf", "-1"] {
+            cases.push((vec![(column, value)], name));
+        }
+    }
+    for value in ["abc", "NaN", "-inf"] {
+        cases.push((vec![(7, value)], "time_shift"));
+    }
+    // Contradictions: a fall time of a walk that walked, one that fell without one, 99 of 2
+    // steps, an edge share above 1, a median above the 95th percentile, a message of a run
+    // that did not error.
+    cases.push((vec![(5, "1.5")], "fall_time"));
+    cases.push((vec![(4, "fell")], "fall_time"));
+    cases.push((vec![(6, "99")], "steps_completed"));
+    cases.push((vec![(11, "1.5")], "sole_edge_fraction"));
+    cases.push((vec![(9, "1"), (10, "0.5")], "ss_zmp_error_median"));
+    cases.push((vec![(14, "boom")], "error"));
+    cases.push((vec![(4, "error")], "steps_completed"));
+    for (changes, column) in cases {
+        let mut changed = fields.clone();
+        for (i, value) in &changes {
+            changed[*i] = value;
+        }
+        std::fs::write(
+            tampered.join("runs.csv"),
+            runs.replacen(line, &changed.join(","), 1),
+        )
+        .unwrap();
+        let output = merge(&[&r.shards[0], &tampered, &r.shards[2]], &[], &out);
+        let case = format!("{changes:?}");
+        assert_refused(
+            &output,
+            &["tampered/runs.csv: line 2, column ", column],
+            &case,
+        );
+        assert!(!out.exists(), "{case}: wrote output");
+    }
+}
+
+#[test]
+fn resume_refuses_an_edited_journal_row() {
+    let dir = scratch("edited").join("out");
+    let output = signal_after_rows(&dir, 2, "KILL");
+    assert_eq!(output.status.code(), None, "killed");
+    let journal = text(dir.join("runs.partial.csv"));
+    let second = journal.lines().nth(1).unwrap();
+    // A consistent row, but not what the run computed: it walked.
+    let edited = second.replacen(",walked,,", ",fell,1.25,", 1);
+    assert_ne!(edited, second);
+    std::fs::write(
+        dir.join("runs.partial.csv"),
+        journal.replacen(second, &edited, 1),
+    )
+    .unwrap();
+    let output = sweep_into(&["--jobs", "1", "--resume"], &dir);
+    assert_refused(&output, &["runs.partial.csv: line 2"], "edited journal");
+}
+
+#[test]
+fn a_second_sweep_into_the_directory_of_a_running_one_is_refused() {
+    let r = reference();
+    let root = scratch("locked");
+    let dir = root.join("out");
+    let first = sweep_with_rows(&dir, 1);
+    let output = sweep_into(&["--jobs", "1"], &dir);
+    assert_refused(&output, &["--out: ", "another sim"], "second sweep");
+    let output = merge(&[&dir], &["--allow-partial"], &root.join("merged"));
+    assert_refused(&output, &["sweep merge: ", "another sim"], "merge of it");
+    let output = merge(&[&r.shards[0], &r.shards[1], &r.shards[2]], &[], &dir);
+    assert_refused(&output, &["--out: ", "another sim"], "merge into it");
+    // The first sweep was not disturbed, and the directory is free once it ended.
+    let output = first.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for f in SAME_FILES {
+        assert!(read(r.single.join(f)) == read(dir.join(f)), "{f} differs");
+    }
+    let output = sweep_into(&["--jobs", "1", "--resume"], &dir);
+    assert_success(&output);
+    assert!(String::from_utf8_lossy(&output.stdout).contains("0 ran now"));
+}
+
+#[test]
+fn a_complete_runs_csv_is_preferred_to_a_stale_journal() {
+    let r = reference();
+    let root = scratch("stale");
+    let dir = root.join("out");
+    let output = signal_after_rows(&dir, 1, "KILL");
+    assert_eq!(output.status.code(), None, "killed");
+    // The complete files of the same sweep beside the journal of the killed one.
+    copy_dir(&r.single, &dir, &["runs.csv", "nodes.csv"]);
+    assert!(dir.join("runs.partial.csv").exists());
+    let merged = root.join("merged");
+    let output = merge(&[&dir], &[], &merged);
+    assert_success(&output);
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(merged.join(f)),
+            "merged {f} differs"
+        );
+    }
+    let output = sweep_into(&["--jobs", "1", "--resume"], &dir);
+    assert_success(&output);
+    assert!(String::from_utf8_lossy(&output.stdout).contains("0 ran now"));
+    for f in SAME_FILES {
+        assert!(
+            read(r.single.join(f)) == read(dir.join(f)),
+            "resumed {f} differs"
+        );
+    }
+}
+
+#[test]
+fn merge_refuses_shards_of_different_builds_unless_allowed() {
+    let r = reference();
+    let json = text(r.single.join("sweep.json"));
+    let version = format!("\"version\": \"{}", env!("CARGO_PKG_VERSION"));
+    assert!(json.contains(&version), "{json}");
+    let root = scratch("versions");
+    let other = root.join("other-build");
+    copy_dir(
+        &r.shards[0],
+        &other,
+        &["runs.csv", "nodes.csv", "sweep.json"],
+    );
+    let edited = text(other.join("sweep.json")).replacen(
+        "\"version\": \"",
+        "\"version\": \"0.0.0 other ",
+        1,
+    );
+    std::fs::write(other.join("sweep.json"), edited).unwrap();
+    let out = root.join("out");
+    let dirs = [other.as_path(), &r.shards[1], &r.shards[2]];
+    let output = merge(&dirs, &[], &out);
+    assert_refused(
+        &output,
+        &["sweep merge: ", "builds", "--allow-mixed-versions"],
+        "mixed",
+    );
+    assert!(!out.exists());
+    let output = merge(&dirs, &["--allow-mixed-versions"], &out);
+    assert_success(&output);
+    for f in ["runs.csv", "success.csv"] {
+        assert!(read(r.single.join(f)) == read(out.join(f)), "{f} differs");
+    }
+    assert!(text(out.join("sweep.json")).contains("0.0.0 other"));
+    // Nor is a directory of another build resumed.
+    let resume = root.join("resume");
+    copy_dir(&r.single, &resume, &["runs.csv", "nodes.csv", "sweep.json"]);
+    let edited = text(resume.join("sweep.json")).replacen(
+        "\"version\": \"",
+        "\"version\": \"0.0.0 other ",
+        1,
+    );
+    std::fs::write(resume.join("sweep.json"), edited).unwrap();
+    let output = sweep_into(&["--jobs", "1", "--resume"], &resume);
+    assert_refused(
+        &output,
+        &["--resume: ", "0.0.0 other"],
+        "resume of another build",
     );
 }

@@ -17,16 +17,24 @@
 //! `/dev/stdout`, a FIFO) is written in place: there is no file to replace, and renaming over
 //! it would replace the device.
 //!
+//! Reading: [`open_regular`] opens an input without blocking and refuses anything but a regular
+//! file (a FIFO named like an input would otherwise block the reader until a writer comes).
+//! Locking: [`DirLock`] is an advisory lock (`flock`) on a directory's lock file [`LOCK_FILE`],
+//! exclusive for a process that writes the directory, shared for one that reads it; the kernel
+//! releases it when the process ends, however it ends.
+//!
 //! The checks: [`OutputFile::create`] fails at once if the path is a directory or its directory
 //! does not exist or cannot be written; [`check_dir`] does the same for an output directory
 //! without creating it; [`check_distinct`] refuses the same file given for two outputs (or for
 //! an input and an output), comparing canonical paths, also for files that do not exist yet.
 
-use std::fs::{File, Permissions};
+use std::fs::{File, OpenOptions, Permissions};
 use std::io::Write;
-use std::os::unix::fs::PermissionsExt;
+use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
 use std::path::{Component, Path, PathBuf};
 
+use nix::errno::Errno;
+use nix::fcntl::{Flock, FlockArg, OFlag};
 use tempfile::NamedTempFile;
 
 use crate::SimError;
@@ -155,6 +163,85 @@ impl OutputFile {
                 Ok(())
             }
             Target::InPlace(mut file) => file.flush().map_err(io),
+        }
+    }
+}
+
+/// Opens the input `path` for reading without blocking, and refuses it unless it is a regular
+/// file: a FIFO, a device or a directory under an input's name is an error naming `path`, not
+/// a read that waits for a writer.
+pub fn open_regular(path: &Path) -> Result<File, SimError> {
+    let io = |source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file = OpenOptions::new()
+        .read(true)
+        .custom_flags(OFlag::O_NONBLOCK.bits())
+        .open(path)
+        .map_err(io)?;
+    if !file.metadata().map_err(io)?.is_file() {
+        return Err(SimError::InputFile {
+            path: path.to_owned(),
+            location: "file".into(),
+            reason: "not a regular file (a FIFO, a device or a directory), so it is not read"
+                .into(),
+        });
+    }
+    Ok(file)
+}
+
+/// The lock file of a directory locked with [`DirLock`]; it stays in the directory.
+pub const LOCK_FILE: &str = ".sim.lock";
+
+/// An advisory lock on a directory, held while this value lives; see the module doc.
+#[derive(Debug)]
+pub struct DirLock {
+    /// `None` for a shared lock of a directory without a lock file (no writer ever locked it).
+    _lock: Option<Flock<File>>,
+}
+
+/// `Ok(Some(lock))`, `Ok(None)` when another process holds a conflicting lock, or the error.
+fn flock(path: &Path, file: File, arg: FlockArg) -> Result<Option<DirLock>, SimError> {
+    match Flock::lock(file, arg) {
+        Ok(lock) => Ok(Some(DirLock { _lock: Some(lock) })),
+        Err((_, Errno::EWOULDBLOCK)) => Ok(None),
+        Err((_, errno)) => Err(SimError::Io {
+            path: path.to_owned(),
+            source: errno.into(),
+        }),
+    }
+}
+
+impl DirLock {
+    /// Takes the exclusive lock of the directory `dir` (which must exist), for a process that
+    /// writes it: `Ok(None)` when another process holds a lock on it. Creates the lock file.
+    pub fn exclusive(dir: &Path) -> Result<Option<DirLock>, SimError> {
+        let path = dir.join(LOCK_FILE);
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .custom_flags(OFlag::O_NONBLOCK.bits())
+            .open(&path)
+            .map_err(|source| SimError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        flock(&path, file, FlockArg::LockExclusiveNonblock)
+    }
+
+    /// Takes a shared lock of the directory `dir`, for a process that reads it: `Ok(None)`
+    /// when a writer holds it. A directory without a lock file has no writer, and is not
+    /// changed (it may be read-only).
+    pub fn shared(dir: &Path) -> Result<Option<DirLock>, SimError> {
+        let path = dir.join(LOCK_FILE);
+        match open_regular(&path) {
+            Ok(file) => flock(&path, file, FlockArg::LockSharedNonblock),
+            Err(SimError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                Ok(Some(DirLock { _lock: None }))
+            }
+            Err(e) => Err(e),
         }
     }
 }
@@ -415,6 +502,51 @@ mod tests {
         assert!(ensure_writable_dir(Path::new("/proc/no-such-dir")).is_err());
         remove_files(dir.path(), &["file", "never-was"]).unwrap();
         assert_eq!(names(dir.path()), ["made"]);
+    }
+
+    #[test]
+    fn inputs_that_are_not_regular_files_are_refused_without_blocking() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        for path in [fifo.as_path(), dir.path(), Path::new("/dev/null")] {
+            let e = open_regular(path).unwrap_err().to_string();
+            assert!(
+                e.ends_with(
+                    "file: not a regular file (a FIFO, a device or a directory), so it is not read"
+                ),
+                "{e}"
+            );
+        }
+        let file = dir.path().join("file");
+        std::fs::write(&file, "x").unwrap();
+        assert!(open_regular(&file).is_ok());
+        assert!(open_regular(&dir.path().join("none")).is_err());
+    }
+
+    #[test]
+    fn a_directory_lock_excludes_writers_and_admits_readers() {
+        let dir = tempfile::tempdir().unwrap();
+        // No lock file: readers go ahead and create nothing.
+        let reader = DirLock::shared(dir.path()).unwrap().unwrap();
+        assert_eq!(names(dir.path()), Vec::<String>::new());
+        drop(reader);
+        let writer = DirLock::exclusive(dir.path()).unwrap().unwrap();
+        assert_eq!(names(dir.path()), [LOCK_FILE]);
+        // Another open file description conflicts, as another process would.
+        assert!(DirLock::exclusive(dir.path()).unwrap().is_none());
+        assert!(DirLock::shared(dir.path()).unwrap().is_none());
+        drop(writer);
+        let a = DirLock::shared(dir.path()).unwrap().unwrap();
+        let b = DirLock::shared(dir.path()).unwrap().unwrap();
+        assert!(DirLock::exclusive(dir.path()).unwrap().is_none());
+        drop((a, b));
+        assert!(DirLock::exclusive(dir.path()).unwrap().is_some());
+        assert!(DirLock::exclusive(&dir.path().join("none")).is_err());
     }
 
     #[test]

@@ -165,6 +165,10 @@ pub struct MergeArgs {
     /// Merge even when runs of the sweep are missing (the files then say they are partial).
     #[arg(long)]
     pub allow_partial: bool,
+    /// Merge directories written by different builds of sim (`version` in sweep.json); the
+    /// merged sweep.json lists every version.
+    #[arg(long)]
+    pub allow_mixed_versions: bool,
 }
 
 #[derive(Debug, Args)]

@@ -17,13 +17,16 @@
 //! [`crate::study::MAX_JOBS`]). `DIR` receives the files of [`crate::study::store`] and
 //! [`crate::study::table`].
 //!
-//! `--resume` keeps the runs already in `DIR` (which must hold the same sweep) and runs the
-//! others ([`crate::study::session`]). Without `--resume`, the files of an earlier sweep in
-//! `DIR` are removed first.
+//! `--resume` keeps the runs already in `DIR` (which must hold the same sweep, written by the
+//! same build) and runs the others ([`crate::study::session`]). Without `--resume`, the files
+//! of an earlier sweep in `DIR` are removed first. `DIR` is locked while the sweep writes it:
+//! a second sweep (or a merge) into it exits 2.
 //!
 //! Before any run, the flags, the configuration and the model are checked (one walk is
-//! prepared) and `DIR` is checked writable; bad input is exit status 2. A signal (SIGINT,
-//! SIGTERM, SIGHUP) stops starting runs and stops the running ones, which are left out; the
+//! prepared) and `DIR` is checked writable; bad input is exit status 2, and so is a file read
+//! back that is not a regular file or holds values that are not a run's results. Until the
+//! runs start, a signal ends the process at once. Once they run, a signal (SIGINT, SIGTERM,
+//! SIGHUP) stops starting runs and stops the running ones, which are left out; the
 //! files are written with the runs that finished, `runs.csv` and `success.csv` starting with a
 //! `# partial: ...` line, and the exit status is 128 + the signal number. A sweep (or merge) in
 //! which any run errored exits with [`EXIT_ERRORED`] and says how many.
@@ -41,8 +44,8 @@ use crate::cmd::signals;
 use crate::config::{file, Variant};
 use crate::study::table::SUCCESS_PNG;
 use crate::study::{
-    self, exec, model_id, Axis, Progress, Report, RunResult, RunSpec, Session, Study,
-    StudyDefinition, StudyError, MAX_CONFIGS,
+    self, build_version, exec, model_id, Axis, MergeOptions, Progress, Report, RunResult, RunSpec,
+    Session, Study, StudyDefinition, StudyError, MAX_CONFIGS,
 };
 use crate::SimError;
 
@@ -95,8 +98,13 @@ impl From<StudyError> for SimError {
                 reason,
             },
             StudyError::RunsWithoutDefinition { .. }
+            | StudyError::OtherBuild { .. }
             | StudyError::AnotherStudy { .. }
             | StudyError::OtherMujoco { .. } => SimError::flag("--resume", reason),
+            StudyError::MixedBuilds { .. } => SimError::flag(
+                "sweep merge",
+                format!("{reason}. --allow-mixed-versions merges them all the same"),
+            ),
             StudyError::Missing { .. } => SimError::flag(
                 "sweep merge",
                 format!("{reason}. Give every shard, or --allow-partial to merge what is there"),
@@ -105,8 +113,11 @@ impl From<StudyError> for SimError {
             | StudyError::DifferentStudies { .. }
             | StudyError::GivenTwice { .. }
             | StudyError::InTwoDirectories { .. }
-            | StudyError::MixedMujoco { .. } => SimError::flag("sweep merge", reason),
-            StudyError::OutputIsInput { .. } => SimError::flag("--out", reason),
+            | StudyError::MixedMujoco { .. }
+            | StudyError::InputLocked { .. } => SimError::flag("sweep merge", reason),
+            StudyError::OutputIsInput { .. } | StudyError::Locked { .. } => {
+                SimError::flag("--out", reason)
+            }
             StudyError::Threads(t) => SimError::Threads(t),
         }
     }
@@ -289,6 +300,7 @@ fn definition(args: &SweepArgs) -> Result<(Study, crate::world::scene::RobotMode
     let axes = parse_axes(&args.set)?;
     let model = flags.model();
     let study = Study::new(StudyDefinition {
+        version: build_version(),
         amplitudes,
         seeds,
         variants,
@@ -305,7 +317,6 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
     if let Some(SweepCommand::Merge(merge_args)) = &args.command {
         return merge(merge_args);
     }
-    let signals = signals::install();
     let out = args
         .out
         .as_deref()
@@ -313,6 +324,9 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
     let pool = exec::pool(args.jobs)?;
     let (study, model) = definition(args)?;
     let mut session = Session::open(&study, &model, out, args.resume)?;
+    // Until the runs start, a signal ends the process at once (nothing is half-written: every
+    // file is replaced atomically); from here on it stops the runs and the files are written.
+    let signals = signals::install();
     for warning in session.warnings() {
         eprintln!("warning: {warning}");
     }
@@ -373,8 +387,11 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
 /// `sim sweep merge DIR... --out DIR [--allow-partial]` ([`crate::study::merge()`]). Errors
 /// are exit status 2; a merge whose runs include errored ones exits with [`EXIT_ERRORED`].
 fn merge(args: &MergeArgs) -> Result<ExitCode, SimError> {
-    let partial = args.allow_partial.then_some("merged with --allow-partial");
-    let merged = study::merge(&args.dirs, &args.out, partial)?;
+    let options = MergeOptions {
+        partial: args.allow_partial.then_some("merged with --allow-partial"),
+        mixed_builds: args.allow_mixed_versions,
+    };
+    let merged = study::merge(&args.dirs, &args.out, options)?;
     for warning in &merged.warnings {
         eprintln!("warning: {warning}");
     }
@@ -440,6 +457,7 @@ mod tests {
             let axes =
                 parse_axes(&axes.iter().map(|a| (*a).to_owned()).collect::<Vec<_>>()).unwrap();
             Study::new(StudyDefinition {
+                version: build_version(),
                 amplitudes,
                 seeds,
                 variants: vec![Variant::Tau],

@@ -21,7 +21,16 @@ use crate::world::terrain::MAX_AMPLITUDE;
 use crate::SimError;
 
 /// The `format` field of `sweep.json`.
-pub const FORMAT: &str = "sim-sweep 1";
+pub const FORMAT: &str = "sim-sweep 2";
+
+/// The version of this build of `sim`: the crate version, and the git commit it was built from
+/// when the build could read it.
+pub fn build_version() -> String {
+    match option_env!("SIM_BUILD_COMMIT") {
+        Some(commit) => format!("{} (git {commit})", env!("CARGO_PKG_VERSION")),
+        None => env!("CARGO_PKG_VERSION").to_owned(),
+    }
+}
 
 /// A study of closed-loop walks on random plates: every (amplitude, configuration, seed,
 /// variant), the configurations being the base with every combination of the axes' values.
@@ -33,6 +42,9 @@ pub const FORMAT: &str = "sim-sweep 1";
 /// heights.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyDefinition {
+    /// The build of `sim` that computes the runs ([`build_version`]); runs of two builds are
+    /// not mixed unless asked for.
+    pub version: String,
     /// Plate height amplitudes [m]: at least one, ascending, distinct, each in
     /// `[0, MAX_AMPLITUDE]`.
     pub amplitudes: Vec<f64>,
@@ -142,6 +154,8 @@ struct ConfigEntry {
 struct Wire {
     /// [`FORMAT`].
     format: String,
+    /// [`StudyDefinition::version`].
+    version: String,
     amplitudes: Vec<String>,
     /// `A..B`.
     seeds: String,
@@ -168,6 +182,7 @@ struct Wire {
 fn wire_differences(a: &Wire, b: &Wire) -> Vec<&'static str> {
     [
         ("format", a.format == b.format),
+        ("version", a.version == b.version),
         ("amplitudes", a.amplitudes == b.amplitudes),
         ("seeds", a.seeds == b.seeds),
         ("variants", a.variants == b.variants),
@@ -235,10 +250,12 @@ impl Study {
         self.definition.base.plan.steps
     }
 
-    /// The same study, whole (without a shard): the definition a merge writes.
-    pub fn whole(&self) -> Study {
+    /// The same study, whole (without a shard) and computed by `version`: the definition a
+    /// merge writes.
+    pub fn whole(&self, version: String) -> Study {
         let mut whole = self.clone();
         whole.definition.shard = None;
+        whole.definition.version = version;
         whole
     }
 
@@ -291,6 +308,7 @@ impl Study {
         let d = &self.definition;
         Ok(Wire {
             format: FORMAT.into(),
+            version: d.version.clone(),
             amplitudes: d.amplitudes.iter().map(f64::to_string).collect(),
             seeds: format!("{}..{}", d.seeds.start, d.seeds.end),
             variants: d.variants.iter().map(|v| v.name().to_owned()).collect(),
@@ -337,12 +355,24 @@ impl Study {
     /// against what this build derives. Errors: [`StudyError::File`] naming the field.
     pub fn from_json(path: &Path, text: &str) -> Result<Study, StudyError> {
         let bad = |location: &str, reason: String| StudyError::file(path, location, reason);
-        let wire: Wire = serde_json::from_str(text).map_err(|e| bad("file", e.to_string()))?;
-        if wire.format != FORMAT {
+        // The format first, so that the file of another format is named as such.
+        #[derive(Deserialize)]
+        struct Format {
+            format: String,
+        }
+        let format: Format = serde_json::from_str(text).map_err(|e| bad("file", e.to_string()))?;
+        if format.format != FORMAT {
             return Err(bad(
                 "format",
-                format!("{:?} is not {FORMAT:?}", wire.format),
+                format!(
+                    "{:?} is not {FORMAT:?} (written by another version of sim)",
+                    format.format
+                ),
             ));
+        }
+        let wire: Wire = serde_json::from_str(text).map_err(|e| bad("file", e.to_string()))?;
+        if wire.version.is_empty() {
+            return Err(bad("version", "is empty".into()));
         }
         let amplitudes = wire
             .amplitudes
@@ -388,6 +418,7 @@ impl Study {
         }
         let values: Vec<&[String]> = wire.configs.iter().map(|c| c.values.as_slice()).collect();
         let definition = StudyDefinition {
+            version: wire.version.clone(),
             amplitudes,
             seeds,
             variants,
@@ -440,6 +471,7 @@ mod tests {
         let mut base = WalkConfig::default();
         base.plan.steps = 4;
         StudyDefinition {
+            version: build_version(),
             amplitudes: vec![0.0, 0.02],
             seeds: 0..3,
             variants: Variant::ALL.to_vec(),
@@ -466,7 +498,10 @@ mod tests {
         assert_eq!(back.grid().hashes, study.grid().hashes);
         assert_eq!(back.to_json().unwrap(), json);
         assert!(back.differences(&study).unwrap().is_empty());
-        assert_eq!(study.whole().differences(&study).unwrap(), ["shard"]);
+        let whole = study.whole(build_version());
+        assert_eq!(whole.differences(&study).unwrap(), ["shard"]);
+        let other = study.whole("0.0.0".into());
+        assert_eq!(other.differences(&study).unwrap(), ["version", "shard"]);
         assert_eq!(
             study.describe(1),
             "amplitude 0, feedback.x.k3=0 plan.steps=3, seed 0, no-tau"
@@ -502,6 +537,7 @@ mod tests {
     fn an_edited_definition_file_is_refused_naming_the_field() {
         let json = Study::new(definition()).unwrap().to_json().unwrap();
         let path = Path::new("dir/sweep.json");
+        let version = format!("\"{}\"", build_version());
         for (from, to, location) in [
             ("\"0.02\"", "\"x\"", "amplitudes"),
             ("\"0.02\"", "\"0.9\"", "amplitudes"),
@@ -511,7 +547,8 @@ mod tests {
             ("\"steps\": 4", "\"steps\": 5", "steps"),
             ("\"runs\": 72", "\"runs\": 71", "runs"),
             ("\"plan.steps=3,4\"", "\"plan.steps=3\"", "sets"),
-            ("\"sim-sweep 1\"", "\"sim-sweep 0\"", "format"),
+            ("\"sim-sweep 2\"", "\"sim-sweep 1\"", "format"),
+            (version.as_str(), "\"\"", "version"),
         ] {
             assert!(json.contains(from), "{from}");
             let e = Study::from_json(path, &json.replacen(from, to, 1))

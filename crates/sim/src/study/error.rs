@@ -52,6 +52,17 @@ pub enum StudyError {
         dir = dir.display()
     )]
     RunsWithoutDefinition { dir: PathBuf },
+    /// A directory to resume was written by another build of `sim`.
+    #[error(
+        "{dir} was written by sim {theirs}, this is sim {ours}; its runs would mix results of \
+         two builds",
+        dir = dir.display()
+    )]
+    OtherBuild {
+        dir: PathBuf,
+        theirs: String,
+        ours: String,
+    },
     /// A directory to resume holds another study.
     #[error(
         "{dir} holds another sweep (its {d} differ; see sweep.json)",
@@ -109,6 +120,30 @@ pub enum StudyError {
         first: PathBuf,
         second: PathBuf,
     },
+    /// The directories of a merge were written by different builds of `sim` (`versions`:
+    /// each version with the first directory of it).
+    #[error(
+        "the directories were written by different builds of sim ({v}); their results may \
+         differ",
+        v = versions
+            .iter()
+            .map(|(v, d)| format!("{v} in {}", d.display()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )]
+    MixedBuilds { versions: Vec<(String, PathBuf)> },
+    /// A directory is being written by another process (it holds the directory's lock).
+    #[error(
+        "{dir} is being written by another sim process (a sweep, or a merge into it)",
+        dir = dir.display()
+    )]
+    Locked { dir: PathBuf },
+    /// A directory to merge is being written by another process.
+    #[error(
+        "{dir} is being written by another sim process; merge it once that has ended",
+        dir = dir.display()
+    )]
+    InputLocked { dir: PathBuf },
     /// The runs of a merge were computed with different MuJoCo versions.
     #[error(
         "the runs were computed with different MuJoCo versions ({v}); their results are not \

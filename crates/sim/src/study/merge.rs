@@ -2,9 +2,12 @@
 //! single machine writes them (`runs.csv`, `success.csv`, `success.png` and `sweep.json` byte
 //! for byte; `nodes.csv` in the same order, with each run's own node).
 //!
-//! Checks, before anything is written: every directory holds a `sweep.json`, all of them the
-//! same study but for the shard, each read back and checked ([`Study::from_json`]); every line
-//! of the shards' files is a run of the study that agrees with it; no run is in two
+//! Checks, before anything is written: no directory is being written by another process (each
+//! is locked shared while it is read, the output directory exclusively while it is written);
+//! every directory holds a `sweep.json`, all of them the same study but for the shard, each
+//! read back and checked ([`Study::from_json`]); all of them written by one build of `sim`,
+//! unless mixed builds are allowed (the merged `sweep.json` then lists every version); every
+//! line of the shards' files is a run of the study that agrees with it; no run is in two
 //! directories (also when runs may be missing: that is two shards mixed up); all runs used one
 //! MuJoCo version; and no run of the study is missing, unless allowed, in which case
 //! `runs.csv` and `success.csv` start with a `# partial: ...` line.
@@ -15,7 +18,7 @@ use super::definition::Study;
 use super::error::StudyError;
 use super::store::{read_rows, read_study, remove_outputs, write_results, Report};
 use super::table::Row;
-use crate::fsutil;
+use crate::fsutil::{self, DirLock};
 
 /// A merge written.
 #[derive(Debug)]
@@ -35,9 +38,23 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Merges the study directories `dirs` into `out` (not one of them). Runs may be missing only
-/// with `partial`, the reason the files then give.
-pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merged, StudyError> {
+/// What a merge may do.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MergeOptions<'a> {
+    /// Merge when runs are missing, the files giving this reason.
+    pub partial: Option<&'a str>,
+    /// Merge directories written by different builds of `sim`.
+    pub mixed_builds: bool,
+}
+
+/// Merges the study directories `dirs` into `out` (not one of them); see the module doc.
+pub fn merge(dirs: &[PathBuf], out: &Path, options: MergeOptions) -> Result<Merged, StudyError> {
+    let mut locks = Vec::with_capacity(dirs.len());
+    for dir in dirs {
+        let lock =
+            DirLock::shared(dir)?.ok_or_else(|| StudyError::InputLocked { dir: dir.clone() })?;
+        locks.push(lock);
+    }
     let studies = dirs
         .iter()
         .map(|d| read_study(d)?.ok_or_else(|| StudyError::NoDefinition { dir: d.clone() }))
@@ -52,7 +69,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merg
         let differences: Vec<&str> = study
             .differences(first)?
             .into_iter()
-            .filter(|&d| d != "shard")
+            .filter(|&d| d != "shard" && d != "version")
             .collect();
         if !differences.is_empty() {
             return Err(StudyError::DifferentStudies {
@@ -62,7 +79,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merg
             });
         }
     }
-    let whole = first.whole();
+    let mut versions: Vec<(String, PathBuf)> = Vec::new();
+    for (dir, study) in dirs.iter().zip(&studies) {
+        let version = &study.definition().version;
+        if !versions.iter().any(|(v, _)| v == version) {
+            versions.push((version.clone(), dir.clone()));
+        }
+    }
+    if versions.len() > 1 && !options.mixed_builds {
+        return Err(StudyError::MixedBuilds { versions });
+    }
+    let mut names: Vec<String> = versions.into_iter().map(|(v, _)| v).collect();
+    names.sort();
+    let whole = first.whole(names.join(" + "));
     let plan = whole.plan();
     let ids = whole.ids(&whole.indices());
 
@@ -76,7 +105,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merg
                 also: (e != dir).then(|| e.clone()),
             });
         }
-        let back = read_rows(dir, &whole, &ids)?;
+        let back = read_rows(dir, &whole, &ids, plan.count(studies[d].shard()))?;
         warnings.extend(back.warnings);
         for row in back.rows {
             if let Some(other) = source[row.index].replace(d) {
@@ -100,7 +129,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merg
         });
     }
     let missing = plan.len() - rows.len();
-    if missing > 0 && partial.is_none() {
+    if missing > 0 && options.partial.is_none() {
         let first_index = source.iter().position(Option::is_none).unwrap_or(0);
         return Err(StudyError::Missing {
             missing,
@@ -118,10 +147,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: Option<&str>) -> Result<Merg
         return Err(StudyError::OutputIsInput { dir: dir.clone() });
     }
     fsutil::ensure_writable_dir(out)?;
+    let _out_lock = DirLock::exclusive(out)?.ok_or_else(|| StudyError::Locked {
+        dir: out.to_owned(),
+    })?;
     // A merge replaces the files of an earlier merge in its output directory.
     remove_outputs(out)?;
     let expected = plan.len();
-    let report = write_results(out, &whole, rows, expected, partial.unwrap_or_default())?;
+    let why = options.partial.unwrap_or_default();
+    let report = write_results(out, &whole, rows, expected, why)?;
     Ok(Merged {
         study: whole,
         report,

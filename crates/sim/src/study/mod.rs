@@ -37,11 +37,11 @@ pub mod stats;
 pub mod store;
 pub mod table;
 
-pub use definition::{model_id, Study, StudyDefinition};
+pub use definition::{build_version, model_id, Study, StudyDefinition};
 pub use error::StudyError;
 pub use exec::{NoProgress, Progress, MAX_JOBS};
 pub use grid::{Axis, Grid, MAX_CONFIGS};
-pub use merge::{merge, Merged};
+pub use merge::{merge, MergeOptions, Merged};
 pub use plan::{Plan, RunId, RunSpec, Shard, MAX_RUNS, MAX_SHARDS};
 pub use session::Session;
 pub use stats::{wilson_interval, SuccessRate, Z_95};

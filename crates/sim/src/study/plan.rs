@@ -164,6 +164,14 @@ impl Plan {
         self.amplitudes.len() * self.configs * self.variants.len()
     }
 
+    /// The number of runs of `shard` (all runs without one).
+    pub fn count(&self, shard: Option<Shard>) -> usize {
+        match shard {
+            Some(s) => self.len().saturating_sub(s.index).div_ceil(s.count.max(1)),
+            None => self.len(),
+        }
+    }
+
     /// The indices of the runs of `shard` (all runs without one).
     pub fn indices(&self, shard: Option<Shard>) -> Vec<usize> {
         match shard {
@@ -240,6 +248,11 @@ mod tests {
             }
         }
         assert!(seen.iter().all(|&n| n == 1));
+        for index in 0..7 {
+            let shard = Some(Shard { index, count: 7 });
+            assert_eq!(p.count(shard), p.indices(shard).len());
+        }
+        assert_eq!(p.count(None), p.len());
         assert_eq!(p.indices(None), (0..p.len()).collect::<Vec<_>>());
         // More shards than runs: the last ones are empty.
         assert!(p

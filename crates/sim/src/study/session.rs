@@ -3,10 +3,13 @@
 //! there when resuming; [`Session::run`] runs the others, each appended to the journal as it
 //! finishes; [`Session::finish`] writes the ordered files and removes the journal.
 //!
+//! The directory is locked ([`fsutil::DirLock`]) from the start of [`Session::open`] until
+//! the session ends: a second study, or a merge, into it is refused while this one writes it.
+//!
 //! Resuming keeps the runs already in the directory, which must hold the same study (by
-//! `sweep.json`) computed with the same MuJoCo version; errored runs are kept too (a run is
-//! deterministic, so it would fail again). Without resuming, the files of an earlier study in
-//! the directory are removed first.
+//! `sweep.json`) written by the same build of `sim` and computed with the same MuJoCo version;
+//! errored runs are kept too (a run is deterministic, so it would fail again). Without
+//! resuming, the files of an earlier study in the directory are removed first.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -18,7 +21,7 @@ use super::exec::{run_all, Progress};
 use super::journal::Journal;
 use super::store::{read_rows, read_study, remove_outputs, write_results, Report};
 use super::table::{NodeInfo, Row, JOURNAL, RUNS_CSV, SWEEP_JSON};
-use crate::fsutil::{self, OutputFile};
+use crate::fsutil::{self, DirLock, OutputFile};
 use crate::run::walk::{prepare, run as run_walk, NoObserver};
 use crate::world::scene::RobotModel;
 
@@ -36,13 +39,16 @@ pub struct Session<'a> {
     resumed: usize,
     journal: Journal,
     warnings: Vec<String>,
+    /// Held until the session ends.
+    _lock: DirLock,
 }
 
 impl<'a> Session<'a> {
-    /// Opens `dir` for `study` on `model`: creates it if needed and checks that it can be
-    /// written, prepares the first walk (so that bad input fails before any run), reads the runs
-    /// already there when `resume` (else removes the files of an earlier study), writes
-    /// `sweep.json` and starts the journal.
+    /// Opens `dir` for `study` on `model`: creates it if needed, checks that it can be written
+    /// and locks it ([`StudyError::Locked`] if another process holds it), prepares the first
+    /// walk (so that bad input fails before any run), reads the runs already there when
+    /// `resume` (else removes the files of an earlier study), writes `sweep.json` and starts
+    /// the journal.
     pub fn open(
         study: &'a Study,
         model: &RobotModel,
@@ -60,6 +66,9 @@ impl<'a> Session<'a> {
             });
         }
         fsutil::ensure_writable_dir(dir)?;
+        let lock = DirLock::exclusive(dir)?.ok_or_else(|| StudyError::Locked {
+            dir: dir.to_owned(),
+        })?;
         let work = study.indices();
         if let Some(&first) = work.first() {
             prepare(&study.walk_spec(&study.plan().spec(first), model))?;
@@ -84,6 +93,7 @@ impl<'a> Session<'a> {
             rows,
             journal,
             warnings,
+            _lock: lock,
         })
     }
 
@@ -176,7 +186,8 @@ impl<'a> Session<'a> {
 }
 
 /// The runs of `work` already in `dir` (and warnings): none when `dir` holds no study yet; an
-/// error when it holds another study or runs of another MuJoCo version.
+/// error when it holds another study, one written by another build, or runs of another MuJoCo
+/// version.
 fn resume_rows(
     dir: &Path,
     study: &Study,
@@ -191,6 +202,14 @@ fn resume_rows(
         }
         return Ok((Vec::new(), Vec::new()));
     };
+    let (theirs, ours) = (&previous.definition().version, &study.definition().version);
+    if theirs != ours {
+        return Err(StudyError::OtherBuild {
+            dir: dir.to_owned(),
+            theirs: theirs.clone(),
+            ours: ours.clone(),
+        });
+    }
     let differences = previous.differences(study)?;
     if !differences.is_empty() {
         return Err(StudyError::AnotherStudy {
@@ -198,7 +217,7 @@ fn resume_rows(
             differences,
         });
     }
-    let back = read_rows(dir, study, &study.ids(work))?;
+    let back = read_rows(dir, study, &study.ids(work), work.len())?;
     if let Some(r) = back.rows.iter().find(|r| r.node.mujoco != node.mujoco) {
         return Err(StudyError::OtherMujoco {
             id: r.id,

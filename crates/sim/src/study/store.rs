@@ -5,12 +5,12 @@
 //! `DIR` holds:
 //! - `sweep.json`: the definition ([`Study::to_json`]), written before any run;
 //! - `runs.partial.csv` while a study runs ([`super::journal`]);
+//! - `.sim.lock`, the lock file of the directory ([`fsutil::DirLock`]), which stays;
 //! - `runs.csv` and `nodes.csv` ([`super::table`]): one row per finished run, in run-list order;
 //! - for a whole study (not a shard), `success.csv` ([`super::stats`]) and `success.png`
 //!   ([`super::report`]).
 
 use std::collections::{HashMap, HashSet};
-use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -21,7 +21,8 @@ use super::report::success_figure;
 use super::stats::{success_rates, SuccessRate};
 use super::table::{
     self, journal_header, nodes_header, parse_node, parse_run, read_table, run_prefix, runs_header,
-    NodeInfo, Row, JOURNAL, NODES_CSV, RUNS_CSV, SUCCESS_CSV, SUCCESS_PNG, SWEEP_JSON,
+    verify_journal_record, NodeInfo, Row, JOURNAL, NODES_CSV, RUNS_CSV, SUCCESS_CSV, SUCCESS_PNG,
+    SWEEP_JSON,
 };
 use crate::fsutil;
 use crate::plot;
@@ -57,11 +58,10 @@ pub fn read_study(dir: &Path) -> Result<Option<Study>, StudyError> {
         }
         .into()
     };
-    let file = match File::open(&path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(io(e)),
-    };
+    if !present(&path)? {
+        return Ok(None);
+    }
+    let file = fsutil::open_regular(&path)?;
     let mut text = String::new();
     file.take(MAX_JSON_BYTES + 1)
         .read_to_string(&mut text)
@@ -93,91 +93,150 @@ struct Entry {
     node: (NodeInfo, f64),
 }
 
-/// The runs already finished in `dir`, runs of `study`: from the journal if there is one (a
-/// study that was killed, or is still running), else from `runs.csv` and `nodes.csv`; none if
-/// neither exists. Every line must be one of the runs `ids` (mapped to their index), at most
-/// once, and agree with the study (amplitude, swept values, seed, variant).
+/// Whether `path` exists; an error if it exists but is not a regular file (a FIFO, a device or
+/// a directory under the name of a study file is refused, whether or not it would be read).
+fn present(path: &Path) -> Result<bool, StudyError> {
+    match std::fs::metadata(path) {
+        Ok(meta) if meta.is_file() => Ok(true),
+        Ok(_) => Err(StudyError::file(
+            path,
+            "file",
+            "not a regular file (a FIFO, a device or a directory), so it is not read",
+        )),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(source) => Err(SimError::Io {
+            path: path.to_owned(),
+            source,
+        }
+        .into()),
+    }
+}
+
+/// The runs of the journal `path`, each line's check verified, and the warning of a last line
+/// cut short by a kill.
+fn journal_entries(
+    path: &Path,
+    study: &Study,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Entry>, StudyError> {
+    let grid = study.grid();
+    let read = read_table(path, &journal_header(grid), true)?;
+    if let Some(line) = read.cut {
+        warnings.push(format!(
+            "{}: line {line} is incomplete (the sweep was killed while writing it); that run is \
+             done again",
+            path.display()
+        ));
+    }
+    let mut entries = Vec::with_capacity(read.records.len());
+    for (line, record) in read.records {
+        verify_journal_record(path, line, &record)?;
+        let mut run = parse_run(path, line, &record, grid.keys.len(), true)?;
+        let node = run
+            .node
+            .take()
+            .ok_or_else(|| StudyError::file(path, format!("line {line}"), "no node columns"))?;
+        entries.push(Entry {
+            path: path.to_owned(),
+            line,
+            run,
+            node,
+        });
+    }
+    Ok(entries)
+}
+
+/// The runs of `dir/runs.csv` with their nodes from `dir/nodes.csv`.
+fn table_entries(dir: &Path, study: &Study) -> Result<Vec<Entry>, StudyError> {
+    let runs = dir.join(RUNS_CSV);
+    let nodes_path = dir.join(NODES_CSV);
+    let mut nodes: HashMap<RunId, (NodeInfo, f64)> = HashMap::new();
+    for (line, record) in read_table(&nodes_path, &nodes_header(), false)?.records {
+        let (id, node, wall) = parse_node(&nodes_path, line, &record)?;
+        if nodes.insert(id, (node, wall)).is_some() {
+            return Err(StudyError::file(
+                &nodes_path,
+                format!("line {line}"),
+                format!("run {id} is listed twice"),
+            ));
+        }
+    }
+    let mut listed = HashSet::new();
+    let mut entries = Vec::new();
+    for (line, record) in read_table(&runs, &runs_header(study.grid()), false)?.records {
+        let run = parse_run(&runs, line, &record, study.grid().keys.len(), false)?;
+        if !listed.insert(run.id) {
+            return Err(StudyError::file(
+                &runs,
+                format!("line {line}"),
+                format!("run {} is listed twice", run.id),
+            ));
+        }
+        let node = nodes.remove(&run.id).ok_or_else(|| {
+            StudyError::file(
+                &nodes_path,
+                "file",
+                format!(
+                    "no line for run {} of {} line {line}",
+                    run.id,
+                    runs.display()
+                ),
+            )
+        })?;
+        entries.push(Entry {
+            path: runs.clone(),
+            line,
+            run,
+            node,
+        });
+    }
+    if let Some(id) = nodes.keys().next() {
+        return Err(StudyError::file(
+            &nodes_path,
+            "file",
+            format!("run {id} is not in {}", runs.display()),
+        ));
+    }
+    Ok(entries)
+}
+
+/// The runs already finished in `dir`, runs of `study` whose files should hold `expected`
+/// runs: from `runs.csv` and `nodes.csv` when they hold all of them; else from the journal if
+/// there is one (a study that was killed, or is still running; a journal beside a complete
+/// `runs.csv` is left from an earlier run and not read); else from a partial `runs.csv`; none
+/// if there are no such files. Every line must be one of the runs `ids` (mapped to their
+/// index), at most once, and agree with the study (amplitude, swept values, seed, variant, at
+/// most the steps of its walk).
 pub fn read_rows(
     dir: &Path,
     study: &Study,
     ids: &HashMap<RunId, usize>,
+    expected: usize,
 ) -> Result<ReadBack, StudyError> {
     let journal = dir.join(JOURNAL);
     let runs = dir.join(RUNS_CSV);
     let grid = study.grid();
-    let keys = grid.keys.len();
-    let mut entries = Vec::new();
     let mut warnings = Vec::new();
-    if journal.exists() {
-        let read = read_table(&journal, &journal_header(grid), true)?;
-        if let Some(line) = read.cut {
-            warnings.push(format!(
-                "{}: line {line} is incomplete (the sweep was killed while writing it); that \
-                 run is done again",
-                journal.display()
-            ));
-        }
-        for (line, record) in read.records {
-            let mut run = parse_run(&journal, line, &record, keys, true)?;
-            let node = run.node.take().ok_or_else(|| {
-                StudyError::file(&journal, format!("line {line}"), "no node columns")
-            })?;
-            entries.push(Entry {
-                path: journal.clone(),
-                line,
-                run,
-                node,
-            });
-        }
-    } else if runs.exists() {
-        let nodes_path = dir.join(NODES_CSV);
-        let mut nodes: HashMap<RunId, (NodeInfo, f64)> = HashMap::new();
-        for (line, record) in read_table(&nodes_path, &nodes_header(), false)?.records {
-            let (id, node, wall) = parse_node(&nodes_path, line, &record)?;
-            if nodes.insert(id, (node, wall)).is_some() {
-                return Err(StudyError::file(
-                    &nodes_path,
-                    format!("line {line}"),
-                    format!("run {id} is listed twice"),
+    let has_journal = present(&journal)?;
+    let entries = if present(&runs)? {
+        let entries = table_entries(dir, study)?;
+        if entries.len() == expected || !has_journal {
+            if has_journal {
+                warnings.push(format!(
+                    "{} is left from an earlier run and not read: {} holds all {expected} runs",
+                    journal.display(),
+                    runs.display()
                 ));
             }
+            entries
+        } else {
+            journal_entries(&journal, study, &mut warnings)?
         }
-        let mut listed = HashSet::new();
-        for (line, record) in read_table(&runs, &runs_header(grid), false)?.records {
-            let run = parse_run(&runs, line, &record, keys, false)?;
-            if !listed.insert(run.id) {
-                return Err(StudyError::file(
-                    &runs,
-                    format!("line {line}"),
-                    format!("run {} is listed twice", run.id),
-                ));
-            }
-            let node = nodes.remove(&run.id).ok_or_else(|| {
-                StudyError::file(
-                    &nodes_path,
-                    "file",
-                    format!(
-                        "no line for run {} of {} line {line}",
-                        run.id,
-                        runs.display()
-                    ),
-                )
-            })?;
-            entries.push(Entry {
-                path: runs.clone(),
-                line,
-                run,
-                node,
-            });
-        }
-        if let Some(id) = nodes.keys().next() {
-            return Err(StudyError::file(
-                &nodes_path,
-                "file",
-                format!("run {id} is not in {}", runs.display()),
-            ));
-        }
-    }
+    } else if has_journal {
+        journal_entries(&journal, study, &mut warnings)?
+    } else {
+        Vec::new()
+    };
     let plan = study.plan();
     let mut seen = vec![false; plan.len()];
     let mut rows = Vec::with_capacity(entries.len());
@@ -197,6 +256,17 @@ pub fn read_rows(
             return Err(bad(format!("run {id} is listed twice")));
         }
         let spec = plan.spec(index);
+        let steps = grid.config(spec.config).plan.steps;
+        if let Some(m) = run.result.metrics().filter(|m| m.steps_completed > steps) {
+            return Err(StudyError::file(
+                &path,
+                format!("line {line}, column steps_completed"),
+                format!(
+                    "{} exceeds the {steps} steps of the walk",
+                    m.steps_completed
+                ),
+            ));
+        }
         let agrees = run.amplitude == spec.amplitude
             && run.values == grid.values(spec.config)
             && run.seed == spec.seed
@@ -309,6 +379,7 @@ mod tests {
 
     fn study(shard: Option<Shard>) -> Study {
         Study::new(StudyDefinition {
+            version: crate::study::build_version(),
             amplitudes: vec![0.0, 0.01],
             seeds: 0..5,
             variants: vec![Variant::Tau],
@@ -382,7 +453,7 @@ mod tests {
         let mut text = std::fs::read_to_string(&path).unwrap();
         text.push_str("0123456789abcdef,0.01,9,tau,wal");
         std::fs::write(&path, &text).unwrap();
-        let back = read_rows(dir.path(), &study, &ids).unwrap();
+        let back = read_rows(dir.path(), &study, &ids, 10).unwrap();
         assert_eq!(back.rows, rows);
         assert_eq!(back.warnings.len(), 1);
         assert!(
@@ -396,7 +467,7 @@ mod tests {
         let report = write_results(dir.path(), &study, rows.clone(), 11, "test").unwrap();
         assert_eq!(report.errors(), 2);
         assert!(report.png_skipped.is_none());
-        let back = read_rows(dir.path(), &study, &ids).unwrap();
+        let back = read_rows(dir.path(), &study, &ids, 10).unwrap();
         assert_eq!((back.rows, back.warnings.len()), (rows.clone(), 0));
         let runs = std::fs::read_to_string(dir.path().join(RUNS_CSV)).unwrap();
         assert!(
@@ -427,7 +498,9 @@ mod tests {
         // A line of another run, a changed seed or a duplicate are refused, naming the line.
         let refused = |text: String, needle: &str| {
             std::fs::write(dir.path().join(RUNS_CSV), text).unwrap();
-            let e = read_rows(dir.path(), &study, &ids).unwrap_err().to_string();
+            let e = read_rows(dir.path(), &study, &ids, 10)
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(needle), "{needle}: {e}");
         };
         refused(
@@ -444,7 +517,7 @@ mod tests {
         std::fs::write(dir.path().join(RUNS_CSV), &runs).unwrap();
         let shard = Some(Shard { index: 0, count: 2 });
         let mine = study.plan().indices(shard);
-        let e = read_rows(dir.path(), &study, &study.ids(&mine))
+        let e = read_rows(dir.path(), &study, &study.ids(&mine), mine.len())
             .unwrap_err()
             .to_string();
         assert!(e.contains("not a run of this sweep"), "{e}");

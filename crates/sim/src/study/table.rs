@@ -8,8 +8,9 @@
 //!   holds the message.
 //! - `nodes.csv`: `run_id` and [`NODE_COLUMNS`], one line per finished run in the same order:
 //!   where it ran (host, CPU model, MuJoCo version) and its wall time.
-//! - the journal `runs.partial.csv`: the `runs.csv` columns followed by the `nodes.csv` ones,
-//!   one line per run in the order the runs finished.
+//! - the journal `runs.partial.csv`: the `runs.csv` columns followed by the `nodes.csv` ones
+//!   and a check of the line ([`CHECK_COLUMN`]), one line per run in the order the runs
+//!   finished.
 //! - `success.csv`: `amplitude`, the swept keys and [`SUCCESS_COLUMNS`], one line per
 //!   (amplitude, configuration, variant).
 //!
@@ -18,9 +19,11 @@
 //! text become spaces, so that every run is one line. A partial `runs.csv` or `success.csv`
 //! starts with one comment line `# partial: ...` before the header.
 //!
-//! Reading a table back ([`read_table`]) checks its header, every line's width and length
-//! (at most [`MAX_LINE_BYTES`]) and refuses carriage returns; lines starting with `#` are
-//! comments.
+//! Reading a table back ([`read_table`]) refuses anything but a regular file, checks its
+//! header, every line's width and length (at most [`MAX_LINE_BYTES`]) and refuses carriage
+//! returns, empty lines and a byte order mark; lines starting with `#` are comments. Every
+//! value of a run read back is checked like an input ([`parse_run`]): numbers finite and in
+//! range, the columns consistent with the outcome.
 
 use std::fmt;
 use std::fs::File;
@@ -29,12 +32,14 @@ use std::path::Path;
 
 use csv::StringRecord;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use sha2::{Digest, Sha256};
 
 use super::error::StudyError;
 use super::grid::Grid;
 use super::plan::{Plan, RunId, RunSpec};
 use super::stats::SuccessRate;
 use crate::config::Variant;
+use crate::fsutil;
 use crate::run::outcome::Outcome;
 use crate::run::walk::WalkResult;
 use crate::SimError;
@@ -299,36 +304,92 @@ impl RunColumns {
         }
     }
 
-    /// The result these columns record; `Err` with the column and the reason if they do not
-    /// describe one.
+    /// The result these columns record, checked like an input: every number finite and in
+    /// its range, and the columns consistent with the outcome (a run that fell has a fall
+    /// time, one that walked has none, one that errored has its message and no numbers, the
+    /// median tracking error is at most the 95th percentile). `Err` with the column and the
+    /// reason.
     fn result(&self) -> Result<RunResult, (&'static str, String)> {
-        let metrics = || -> Result<Metrics, (&'static str, String)> {
-            let required = |v: Option<usize>, column| v.ok_or((column, "is empty".to_owned()));
-            Ok(Metrics {
-                steps_completed: required(self.steps_completed, "steps_completed")?,
-                time_shift: self
-                    .time_shift
-                    .ok_or(("time_shift", "is empty".to_owned()))?
-                    .0,
-                resets: required(self.resets, "resets")?,
-                ss_zmp_error_median: self.ss_zmp_error_median.map(|n| n.0),
-                ss_zmp_error_p95: self.ss_zmp_error_p95.map(|n| n.0),
-                sole_edge_fraction: self.sole_edge_fraction.map(|n| n.0),
-                com_drift_last: self.com_drift_last.map(|n| n.0),
-                landing_error_max: self.landing_error_max.map(|n| n.0),
-            })
+        let numbers: [(&'static str, Option<f64>); 9] = [
+            ("fall_time", self.fall_time.map(|n| n.0)),
+            ("steps_completed", self.steps_completed.map(|n| n as f64)),
+            ("time_shift", self.time_shift.map(|n| n.0)),
+            ("resets", self.resets.map(|n| n as f64)),
+            ("ss_zmp_error_median", self.ss_zmp_error_median.map(|n| n.0)),
+            ("ss_zmp_error_p95", self.ss_zmp_error_p95.map(|n| n.0)),
+            ("sole_edge_fraction", self.sole_edge_fraction.map(|n| n.0)),
+            ("com_drift_last", self.com_drift_last.map(|n| n.0)),
+            ("landing_error_max", self.landing_error_max.map(|n| n.0)),
+        ];
+        let outcome = self.outcome.as_str();
+        if outcome == "error" {
+            if let Some((column, _)) = numbers.iter().find(|(_, v)| v.is_some()) {
+                return Err((column, "must be empty for a run that errored".into()));
+            }
+            if self.error.is_empty() {
+                return Err(("error", "is empty for a run that errored".into()));
+            }
+            return Ok(RunResult::Error(self.error.clone()));
+        }
+        if !matches!(outcome, "walked" | "fell") {
+            return Err(("outcome", format!("unknown outcome {outcome:?}")));
+        }
+        if !self.error.is_empty() {
+            return Err(("error", format!("must be empty for a run that {outcome}")));
+        }
+        for (column, value) in numbers {
+            match value {
+                Some(v) if !v.is_finite() => {
+                    return Err((column, format!("{v} is not a finite number")));
+                }
+                Some(v) if v < 0.0 && column != "time_shift" => {
+                    return Err((column, format!("{v} is negative")));
+                }
+                _ => {}
+            }
+        }
+        let required = |v: Option<usize>, column| v.ok_or((column, "is empty".to_owned()));
+        let median = self.ss_zmp_error_median.map(|n| n.0);
+        let p95 = self.ss_zmp_error_p95.map(|n| n.0);
+        match (median, p95) {
+            (Some(m), Some(p)) if m > p => {
+                return Err((
+                    "ss_zmp_error_median",
+                    format!("{m} exceeds ss_zmp_error_p95 {p}"),
+                ))
+            }
+            (Some(_), None) | (None, Some(_)) => {
+                return Err((
+                    "ss_zmp_error_p95",
+                    "is given without ss_zmp_error_median, or the reverse".into(),
+                ))
+            }
+            _ => {}
+        }
+        if let Some(f) = self.sole_edge_fraction.map(|n| n.0).filter(|f| *f > 1.0) {
+            return Err((
+                "sole_edge_fraction",
+                format!("{f} is not a share in [0, 1]"),
+            ));
+        }
+        let metrics = Metrics {
+            steps_completed: required(self.steps_completed, "steps_completed")?,
+            time_shift: self
+                .time_shift
+                .ok_or(("time_shift", "is empty".to_owned()))?
+                .0,
+            resets: required(self.resets, "resets")?,
+            ss_zmp_error_median: median,
+            ss_zmp_error_p95: p95,
+            sole_edge_fraction: self.sole_edge_fraction.map(|n| n.0),
+            com_drift_last: self.com_drift_last.map(|n| n.0),
+            landing_error_max: self.landing_error_max.map(|n| n.0),
         };
-        match self.outcome.as_str() {
-            "walked" => Ok(RunResult::Walked(metrics()?)),
-            "fell" => Ok(RunResult::Fell {
-                time: self
-                    .fall_time
-                    .ok_or(("fall_time", "is empty for a run that fell".to_owned()))?
-                    .0,
-                metrics: metrics()?,
-            }),
-            "error" => Ok(RunResult::Error(self.error.clone())),
-            other => Err(("outcome", format!("unknown outcome {other:?}"))),
+        match (outcome, self.fall_time) {
+            ("walked", None) => Ok(RunResult::Walked(metrics)),
+            ("walked", Some(_)) => Err(("fall_time", "must be empty for a run that walked".into())),
+            (_, Some(Num(time))) => Ok(RunResult::Fell { time, metrics }),
+            (_, None) => Err(("fall_time", "is empty for a run that fell".into())),
         }
     }
 }
@@ -383,7 +444,48 @@ pub fn runs_header(grid: &Grid) -> Vec<String> {
 pub fn journal_header(grid: &Grid) -> Vec<String> {
     let mut h = runs_header(grid);
     h.extend(NODE_COLUMNS.iter().map(|c| (*c).to_owned()));
+    h.push(CHECK_COLUMN.to_owned());
     h
+}
+
+/// The last column of the journal: [`line_check`] of the line before it.
+pub const CHECK_COLUMN: &str = "check";
+
+/// The check of a journal line: the first 8 bytes of the SHA-256 of its text before the
+/// check column, as 16 hex digits. A line edited by hand (or damaged) no longer matches it.
+fn line_check(text: &[u8]) -> String {
+    Sha256::digest(text)[..8]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Checks the [`CHECK_COLUMN`] of the journal `record` at `line` of `path`.
+pub fn verify_journal_record(
+    path: &Path,
+    line: u64,
+    record: &StringRecord,
+) -> Result<(), StudyError> {
+    let n = record.len();
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    writer
+        .write_record(record.iter().take(n.saturating_sub(1)))
+        .map_err(|e| encode(JOURNAL, e))?;
+    let mut text = writer
+        .into_inner()
+        .map_err(|e| encode(JOURNAL, e.into_error()))?;
+    text.pop();
+    if record.get(n.wrapping_sub(1)) != Some(line_check(&text).as_str()) {
+        return Err(at(
+            path,
+            line,
+            Some(CHECK_COLUMN),
+            "the line does not match its check (it was edited or damaged)".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Header of `nodes.csv`: `run_id`, [`NODE_COLUMNS`].
@@ -525,12 +627,20 @@ pub fn journal_lines(
     } else {
         Vec::new()
     };
-    let mut table = Table::new(JOURNAL, None, &header)?;
+    let mut bytes = Table::new(JOURNAL, None, &header)?.bytes()?;
     for row in rows {
         let (id, amplitude, values, run) = run_record(grid, &plan.spec(row.index), row);
-        table.row((id, amplitude, values, run, NodeColumns::of(row)))?;
+        let mut line = Table::new(JOURNAL, None, &[])?;
+        line.row((id, amplitude, values, run, NodeColumns::of(row)))?;
+        let mut line = line.bytes()?;
+        line.pop();
+        let check = line_check(&line);
+        bytes.extend_from_slice(&line);
+        bytes.push(b',');
+        bytes.extend_from_slice(check.as_bytes());
+        bytes.push(b'\n');
     }
-    table.bytes()
+    Ok(bytes)
 }
 
 /// `success.csv`: the comment line `note` when given, [`success_header`] and one line per rate.
@@ -677,7 +787,7 @@ pub fn read_table(path: &Path, header: &[String], may_be_cut: bool) -> Result<Re
         }
         .into()
     };
-    let mut file = File::open(path).map_err(io_error)?;
+    let mut file = fsutil::open_regular(path)?;
     let len = file.metadata().map_err(io_error)?.len();
     let complete = complete_length(&mut file, len).map_err(io_error)?;
     // The CSV reader would skip a byte order mark; the tables are written without one.
@@ -827,7 +937,7 @@ pub fn parse_run(
         let n: NodeColumns = node_fields
             .deserialize(None)
             .map_err(|e| column_error(path, line, e, &node_fields, &NODE_COLUMNS))?;
-        Some(node_of(n))
+        Some(node_of(path, line, n)?)
     } else {
         None
     };
@@ -866,15 +976,29 @@ fn column_error(
     }
 }
 
-fn node_of(n: NodeColumns) -> (NodeInfo, f64) {
-    (
+/// The node and wall time these columns record, checked: a MuJoCo version, and a wall time
+/// that is a finite number of seconds, not negative.
+fn node_of(path: &Path, line: u64, n: NodeColumns) -> Result<(NodeInfo, f64), StudyError> {
+    let wall = n.wall_time_s.0;
+    if !(wall.is_finite() && wall >= 0.0) {
+        return Err(at(
+            path,
+            line,
+            Some("wall_time_s"),
+            format!("{wall} is not a number of seconds"),
+        ));
+    }
+    if n.mujoco_version.is_empty() {
+        return Err(at(path, line, Some("mujoco_version"), "is empty".into()));
+    }
+    Ok((
         NodeInfo {
             host: n.host,
             cpu_model: n.cpu_model,
             mujoco: n.mujoco_version,
         },
-        n.wall_time_s.0,
-    )
+        wall,
+    ))
 }
 
 /// Parses the `nodes.csv` record at `line` of `path`: the run id, its node and wall time.
@@ -890,7 +1014,7 @@ pub fn parse_node(
     let n: NodeColumns = rest
         .deserialize(None)
         .map_err(|e| column_error(path, line, e, &rest, &NODE_COLUMNS))?;
-    let (node, wall) = node_of(n);
+    let (node, wall) = node_of(path, line, n)?;
     Ok((id, node, wall))
 }
 
@@ -988,13 +1112,17 @@ mod tests {
         );
         let journal =
             String::from_utf8(journal_lines(&grid, &plan, &rows[2..], false).unwrap()).unwrap();
+        let line = format!(
+            "{},0,\"[0.9, 0.9, 0]\",2,tau,fell,1.5,2,-0.25,4,0.125,0.5,,,0.0000001,,h,\
+             \"cpu, \"\"fast\"\"\",222,0.123",
+            id(2)
+        );
+        let check = line_check(line.as_bytes());
+        assert_eq!(check.len(), 16);
+        assert_eq!(journal, format!("{line},{check}\n"));
         assert_eq!(
-            journal,
-            format!(
-                "{},0,\"[0.9, 0.9, 0]\",2,tau,fell,1.5,2,-0.25,4,0.125,0.5,,,0.0000001,,h,\
-                 \"cpu, \"\"fast\"\"\",222,0.123\n",
-                id(2)
-            )
+            journal_header(&grid).last().map(String::as_str),
+            Some(CHECK_COLUMN)
         );
     }
 
@@ -1012,6 +1140,19 @@ mod tests {
         assert_eq!(read.cut, Some(5));
         assert_eq!(read.records.len(), 3);
         for ((line, record), row) in read.records.iter().zip(&rows) {
+            verify_journal_record(&path, *line, record).unwrap();
+            let mut edited = record.clone();
+            edited.truncate(0);
+            edited.extend(
+                record
+                    .iter()
+                    .enumerate()
+                    .map(|(i, f)| if i == 8 { "-0.5" } else { f }),
+            );
+            let e = verify_journal_record(&path, *line, &edited)
+                .unwrap_err()
+                .to_string();
+            assert!(e.ends_with(&format!("line {line}, column check: the line does not match its check (it was edited or damaged)")), "{e}");
             let run = parse_run(&path, *line, record, 1, true).unwrap();
             assert_eq!(run.id, row.id);
             assert_eq!(run.values, ["[0.9, 0.9, 0]"]);
