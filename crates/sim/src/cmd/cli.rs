@@ -135,7 +135,8 @@ pub struct SweepArgs {
     #[arg(long, value_name = "N", requires = "shard")]
     pub shard_count: Option<usize>,
     /// Skip the runs already in DIR (runs.csv, or runs.partial.csv of an interrupted sweep)
-    /// and add the others; DIR must hold the same sweep (sweep.json).
+    /// and add the others; DIR must hold the same sweep written by the same build of sim
+    /// (sweep.json).
     #[arg(long)]
     pub resume: bool,
     /// Output directory: runs.csv, nodes.csv, sweep.json, and without --shard success.csv
