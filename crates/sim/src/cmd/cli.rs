@@ -140,7 +140,8 @@ pub struct SweepArgs {
     #[arg(long, value_name = "N", requires = "shard")]
     pub shard_count: Option<usize>,
     /// Skip the runs already in DIR (runs.csv, or runs.partial.csv of an interrupted sweep)
-    /// and add the others; DIR must hold the same sweep (sweep.json).
+    /// and add the others; DIR must hold the same sweep written by the same build of sim
+    /// (sweep.json).
     #[arg(long)]
     pub resume: bool,
     /// Output directory: runs.csv, nodes.csv, sweep.json, and without --shard success.csv
@@ -170,6 +171,10 @@ pub struct MergeArgs {
     /// Merge even when runs of the sweep are missing (the files then say they are partial).
     #[arg(long)]
     pub allow_partial: bool,
+    /// Merge directories written by different builds of sim (`version` in sweep.json); the
+    /// merged sweep.json lists every version.
+    #[arg(long)]
+    pub allow_mixed_versions: bool,
 }
 
 #[derive(Debug, Args)]
