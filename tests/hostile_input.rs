@@ -1081,3 +1081,33 @@ fn a_diverging_simulation_ends_the_run_with_a_complete_summary() {
         );
     }
 }
+
+/// A robot that never stands on its feet does not walk: with the model's gravity pointing up
+/// the robot rises off the ground, and the run ends as a fall (exit status 1, `no-support`)
+/// half a second after the controller took over, with no step done; without gravity it drifts
+/// and falls over (the soles carry nothing either).
+#[test]
+fn a_robot_that_never_touches_the_ground_does_not_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    let gravity = r#"gravity="0 0 -9.81""#;
+    model_variant(dir.path(), "none.xml", gravity, r#"gravity="0 0 0""#);
+    let out = sim_in(dir.path(), &["--model", "none.xml", "--steps", "3"]);
+    assert_eq!(out.status.code(), Some(1), "none.xml: {}", stderr(&out));
+    let name = "up.xml";
+    model_variant(dir.path(), name, gravity, r#"gravity="0 0 9.81""#);
+    let out = sim_in(
+        dir.path(),
+        &["--model", name, "--steps", "3", "--summary", "summary.json"],
+    );
+    assert_eq!(out.status.code(), Some(1), "{name}: {}", stderr(&out));
+    let summary: BTreeMap<String, Value> =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["outcome"], "fell");
+    assert_eq!(summary["fall_reason"], "no-support");
+    assert_eq!(summary["steps_completed"], 0);
+    assert_eq!(summary["ss_cycles"], 0);
+    // Settling (0.3 s) and the loss time (0.5 s).
+    let t = summary["fall_time"].as_f64().unwrap();
+    assert!((t - 0.8).abs() < 0.011, "fell at {t}");
+}

@@ -1,7 +1,7 @@
 //! How a run ends (SPEC section 5): walked, fell (and why), interrupted, diverged; and the fall
 //! test.
 
-use mujoco::Data;
+use mujoco::{Data, Model};
 use serde::Serialize;
 
 use crate::config::FallConfig;
@@ -15,6 +15,8 @@ pub enum FallReason {
     WaistDropped,
     BodyTilted,
     BodyOnGround,
+    /// The soles stopped carrying the robot ([`SupportWatch`]): it does not stand on its feet.
+    NoSupport,
 }
 
 impl FallReason {
@@ -24,6 +26,7 @@ impl FallReason {
             FallReason::WaistDropped => "waist dropped",
             FallReason::BodyTilted => "body tilted",
             FallReason::BodyOnGround => "body on the ground",
+            FallReason::NoSupport => "not standing on its feet",
         }
     }
 }
@@ -77,5 +80,120 @@ pub fn fall(
         Some(FallReason::BodyOnGround)
     } else {
         None
+    }
+}
+
+/// Share of the robot's weight that its soles must carry to count as standing on its feet.
+pub const SUPPORT_SHARE: f64 = 0.5;
+/// Longest time [s] the soles may carry less than [`SUPPORT_SHARE`] of the weight. A robot that
+/// stands on its feet is never unsupported this long: in free fall it would drop 1.2 m in that
+/// time (walks on flat ground and on plates up to ±50 mm lose support for at most 80 ms, at
+/// touchdowns).
+pub const SUPPORT_LOSS_TIME: f64 = 0.5;
+
+/// Whether the robot stands on its feet through the walk: a walk only counts as walked if the
+/// vertical ground force on its soles stays at [`SUPPORT_SHARE`] of its weight (its mass times
+/// the magnitude of the model's gravity) or more, but for stretches shorter than
+/// [`SUPPORT_LOSS_TIME`]. A robot in zero or upward gravity, or held off the ground, never
+/// stands. Allocation-free.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupportWatch {
+    /// The least total sole force that counts as support [N] (positive).
+    required: f64,
+    /// Time of the first cycle of the current stretch without support.
+    unsupported_since: Option<f64>,
+}
+
+impl SupportWatch {
+    /// The watch for the robot of `robot` in `model`.
+    pub fn new(model: &Model, robot: &RobotIndex) -> SupportWatch {
+        let mass: f64 = model
+            .body_mass()
+            .iter()
+            .zip(model.body_rootid())
+            .filter(|(_, root)| **root as usize == robot.waist_body)
+            .map(|(m, _)| m)
+            .sum();
+        let g = model.gravity();
+        let weight = mass * g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        SupportWatch {
+            // Strictly positive, so that a robot without weight is never supported.
+            required: (SUPPORT_SHARE * weight).max(f64::MIN_POSITIVE),
+            unsupported_since: None,
+        }
+    }
+
+    /// Takes the measurement `m` of the cycle at simulation time `t`; [`FallReason::NoSupport`]
+    /// once the soles have carried less than the required force for [`SUPPORT_LOSS_TIME`].
+    pub fn update(&mut self, t: f64, m: &Measurement) -> Option<FallReason> {
+        if m.foot_fz.right + m.foot_fz.left >= self.required {
+            self.unsupported_since = None;
+            return None;
+        }
+        let since = *self.unsupported_since.get_or_insert(t);
+        (t - since >= SUPPORT_LOSS_TIME).then_some(FallReason::NoSupport)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::side::Feet;
+
+    fn loaded(fz: f64) -> Measurement {
+        Measurement {
+            foot_fz: Feet {
+                right: fz / 2.0,
+                left: fz / 2.0,
+            },
+            ..Measurement::default()
+        }
+    }
+
+    #[test]
+    fn support_is_lost_after_the_loss_time_without_half_the_weight() {
+        let mut watch = SupportWatch {
+            required: 300.0,
+            unsupported_since: None,
+        };
+        // Short stretches without support (touchdowns) are fine.
+        for k in 0..400 {
+            let fz = if k % 50 < 20 { 0.0 } else { 600.0 };
+            assert_eq!(watch.update(k as f64 * 0.005, &loaded(fz)), None);
+        }
+        // Less than half the weight for the loss time is not standing.
+        let t0 = 2.0;
+        for k in 0..100 {
+            assert_eq!(watch.update(t0 + k as f64 * 0.005, &loaded(299.0)), None);
+        }
+        assert_eq!(
+            watch.update(t0 + SUPPORT_LOSS_TIME, &loaded(0.0)),
+            Some(FallReason::NoSupport)
+        );
+    }
+
+    #[test]
+    fn a_robot_without_weight_never_stands() {
+        let model = crate::world::scene::load_scene(
+            &crate::world::scene::RobotModel::Embedded,
+            &crate::world::terrain::Terrain::flat(),
+        )
+        .unwrap();
+        let robot = RobotIndex::new(&model).unwrap();
+        let watch = SupportWatch::new(&model, &robot);
+        // The robot's own weight, about 58 kg under 9.81 m/s^2.
+        assert!(
+            (watch.required / (SUPPORT_SHARE * 9.81) - 58.0).abs() < 5.0,
+            "{watch:?}"
+        );
+        let mut model = model;
+        model.set_gravity([0.0; 3]).unwrap();
+        let mut weightless = SupportWatch::new(&model, &robot);
+        assert!(weightless.required > 0.0);
+        assert_eq!(weightless.update(0.0, &loaded(0.0)), None);
+        assert_eq!(
+            weightless.update(SUPPORT_LOSS_TIME, &loaded(0.0)),
+            Some(FallReason::NoSupport)
+        );
     }
 }

@@ -6,8 +6,10 @@
 //! The robot starts in the `half_sitting` keyframe and settles under its servos for
 //! `[fall].settle_time` before the controller takes over with virtual time 0 (observers see the
 //! settling too, [`WalkObserver::settle`]). The run ends when the robot falls
-//! ([`crate::run::outcome::fall`]), or when virtual time has passed the end of the plan by
-//! `[fall].stand_after` (then it "walked" if every planned step was completed).
+//! ([`crate::run::outcome::fall`]) or stops standing on its feet
+//! ([`crate::run::outcome::SupportWatch`], a fall too), or when virtual time has passed the end
+//! of the plan by `[fall].stand_after` (then it "walked": every planned step was completed, on
+//! its feet).
 //!
 //! In every phase (settling, the multibody correction before the walk, the walk) the stop flag
 //! is polled at least every control period (every 200 samples of the correction), and every
@@ -23,7 +25,7 @@ use mujoco::{Data, Model};
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::{GaitPlan, Phase};
-use crate::run::outcome::{fall, FallReason, Outcome};
+use crate::run::outcome::{fall, FallReason, Outcome, SupportWatch};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::{load_scene, RobotModel};
@@ -313,6 +315,7 @@ fn run_loop(
         *q = data.ctrl()[*act];
     }
     let mut last_phase: Option<Phase> = None;
+    let mut standing = SupportWatch::new(model, &robot);
     let outcome = loop {
         if stop.load(Ordering::Relaxed) {
             break Outcome::Interrupted;
@@ -353,7 +356,8 @@ fn run_loop(
                 },
             )?;
         }
-        if let Some(reason) = fall(&config.fall, &data, &robot, &m, waist_start) {
+        let unsupported = standing.update(t, &m);
+        if let Some(reason) = fall(&config.fall, &data, &robot, &m, waist_start).or(unsupported) {
             observer.event(t, &WalkEvent::Fall { reason })?;
             break Outcome::Fell { time: t, reason };
         }
