@@ -263,3 +263,33 @@ fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
     }
     assert_eq!(table, defaults);
 }
+
+/// `--set` takes one key and one value: a value with a line break (TOML would read what follows
+/// as more tables and keys) is refused on one line, by every command that takes `--set`.
+#[test]
+fn a_set_with_a_line_break_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = "plan.steps=3\n[fall]\nlean=9";
+    for args in [
+        vec!["config", "--set", set],
+        vec!["--set", set],
+        vec![
+            "sweep",
+            "--amplitudes",
+            "0.03",
+            "--seeds",
+            "0..1",
+            "--out",
+            "out",
+            "--set",
+            set,
+        ],
+    ] {
+        let out = sim(dir.path(), &args);
+        assert_bad_input(
+            &out,
+            r"--set plan.steps=3\n[fall]\nlean=9: contains a line break",
+        );
+    }
+    assert!(!dir.path().join("out").join("runs.csv").exists());
+}

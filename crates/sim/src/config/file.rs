@@ -29,8 +29,18 @@ pub struct ConfigSource {
     overrides: Vec<(String, String)>,
 }
 
-/// A `--set section.key=VALUE` split at the first `=`.
+/// A `--set section.key=VALUE` split at the first `=`. One key and one value per `--set`: a
+/// line break (or any other control character) is refused, as TOML would read what follows it
+/// as more keys or tables.
 pub fn split_override(text: &str) -> Result<(String, String), SimError> {
+    if text.chars().any(char::is_control) {
+        return Err(SimError::Override {
+            key: text.escape_debug().to_string(),
+            reason: "contains a line break or another control character (one section.key=VALUE \
+                     per --set)"
+                .into(),
+        });
+    }
     match text.split_once('=') {
         Some((key, value)) if !key.trim().is_empty() => {
             Ok((key.trim().to_owned(), value.trim().to_owned()))
@@ -90,15 +100,21 @@ pub fn parse(path: &Path, text: &str) -> Result<WalkConfig, SimError> {
     toml::from_str(text).map_err(|e| toml_input::syntax_error(path, text, &e))
 }
 
-/// `config` with the dotted `key` set to the TOML `value`.
+/// `config` with the dotted `key` set to the TOML `value` (one value: TOML text that holds
+/// more, such as `3\n[fall]\nlean = 9`, is refused).
 pub fn apply_override(config: &WalkConfig, key: &str, value: &str) -> Result<WalkConfig, SimError> {
     let err = |reason: String| SimError::Override {
-        key: format!("{key}={value}"),
+        key: format!("{key}={value}").escape_debug().to_string(),
         reason,
     };
     let parsed: toml::Table = toml::from_str(&format!("v = {value}")).map_err(|_| {
         err("the value is not a TOML value (a number, true/false or [a, b])".into())
     })?;
+    if parsed.len() != 1 {
+        return Err(err(
+            "the value is more than one TOML value (one section.key=VALUE per --set)".into(),
+        ));
+    }
     let new = parsed
         .get("v")
         .cloned()
@@ -201,6 +217,35 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// What follows a line break in `--set` would be more TOML (a table, other keys): refused,
+    /// on one line that shows the override with its line breaks escaped.
+    #[test]
+    fn an_override_is_one_key_and_one_value() {
+        let text = "plan.steps=3\n[fall]\nlean=9";
+        let e = split_override(text).unwrap_err().to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(
+            e.starts_with(r"--set plan.steps=3\n[fall]\nlean=9: contains a line break"),
+            "{e}"
+        );
+        for value in ["3\n[fall]\nlean=9", "3\nplan = 4", "3\r\n[fall]"] {
+            let e = apply_override(&WalkConfig::default(), "plan.steps", value)
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e.lines().count(), 1, "{e}");
+            assert!(e.contains("more than one TOML value"), "{e}");
+        }
+        assert!(load(None, &[text.to_owned()]).is_err());
+        assert!(split_override("plan.steps=3\t").is_err());
+        assert_eq!(
+            load(None, &["plan.steps=3 # three".to_owned()])
+                .unwrap()
+                .plan
+                .steps,
+            3
+        );
     }
 
     #[test]
