@@ -1111,3 +1111,60 @@ fn a_robot_that_never_touches_the_ground_does_not_walk() {
     let t = summary["fall_time"].as_f64().unwrap();
     assert!((t - 0.8).abs() < 0.011, "fell at {t}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Errors on one line
+
+/// Malformed TOML whose parser messages have several lines (a duplicate table, a non-ASCII
+/// table name, a table 5000 levels deep, arrays 5000 deep), in a walk configuration and in a
+/// scenario, and a model whose include MuJoCo cannot find: each is one short line that names
+/// the file (and the table or key where there is one).
+#[test]
+fn every_error_is_one_line_naming_its_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let deep_table = format!("[{}]\n", vec!["a"; 5000].join("."));
+    let deep_array = format!("a = {}{}\n", "[".repeat(5000), "]".repeat(5000));
+    for (name, text, needle) in [
+        (
+            "dup.toml",
+            "[plan]\nsteps = 3\n[plan]\nsteps = 4\n".to_owned(),
+            "[plan] (line 3): invalid table header: duplicate key `plan`",
+        ),
+        (
+            "unicode.toml",
+            "[plän]\nsteps = 3\n".to_owned(),
+            "[plän] (line 1): invalid table header",
+        ),
+        (
+            "deep.toml",
+            deep_table,
+            "[a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a.a....] (line 1)",
+        ),
+        ("array.toml", deep_array, "a (line 1): recursion limit"),
+    ] {
+        std::fs::write(dir.path().join(name), text).unwrap();
+        for args in [
+            vec!["--config", name],
+            vec!["pattern", name, "--out", "out"],
+        ] {
+            let out = sim_in(dir.path(), &args);
+            assert_bad_input(&out, &[&format!("{name}: "), needle], name);
+            assert!(stderr(&out).len() < 300, "{name}: {}", stderr(&out));
+        }
+    }
+    model_variant(
+        dir.path(),
+        "include.xml",
+        "<visual>",
+        r#"<include file="missing-part.xml"/><visual>"#,
+    );
+    let out = sim_in(dir.path(), &["--model", "include.xml"]);
+    assert_bad_input(
+        &out,
+        &[
+            "MuJoCo could not load --model include.xml: ",
+            "missing-part.xml",
+        ],
+        "include",
+    );
+}

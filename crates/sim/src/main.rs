@@ -29,7 +29,8 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e}");
+            // Every cause is one line already; should one not be, its lines are joined.
+            eprintln!("error: {}", one_line(&e.to_string()));
             ExitCode::from(e.exit_status())
         }
     }

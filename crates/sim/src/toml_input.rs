@@ -86,7 +86,7 @@ pub fn line_of(text: &str, dotted: &str) -> Option<usize> {
 /// Turns a TOML (syntax or type) error into `path: [section].key: reason`, finding the key from
 /// the error's span in the source text.
 pub fn syntax_error(path: &Path, text: &str, error: &toml::de::Error) -> SimError {
-    let reason = error.message().trim().to_owned();
+    let reason = one_line(error.message());
     let location = match error.span() {
         Some(span) => locate(text, span, &reason),
         None => "file".to_owned(),
@@ -95,6 +95,29 @@ pub fn syntax_error(path: &Path, text: &str, error: &toml::de::Error) -> SimErro
         path: path.to_owned(),
         location,
         reason,
+    }
+}
+
+/// A message of several lines (the TOML parser's `invalid table header` then its cause) as one:
+/// the non-empty lines, trimmed, joined by `: `.
+pub fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(": ")
+}
+
+/// Longest section or key name an error quotes [characters]; a longer one (a 5000-deep table
+/// header) is cut, with `...`.
+const MAX_NAME_CHARS: usize = 60;
+
+/// `name`, cut to [`MAX_NAME_CHARS`].
+fn shown(name: &str) -> String {
+    match name.char_indices().nth(MAX_NAME_CHARS) {
+        Some((cut, _)) => format!("{}...", &name[..cut]),
+        None => name.to_owned(),
     }
 }
 
@@ -126,6 +149,7 @@ fn locate(text: &str, span: Range<usize>, reason: &str) -> String {
             .and_then(|r| r.split('`').next())
             .map(str::to_owned);
     }
+    let (section, key) = (section.as_deref().map(shown), key.as_deref().map(shown));
     let place = match (section, key) {
         (Some(s), Some(k)) => format!("[{s}].{k}"),
         (Some(s), None) => format!("[{s}]"),

@@ -203,7 +203,14 @@ pub const SOLVER_ITERATIONS_RANGE: [i32; 2] = [1, 1000];
 /// ([`check_options`]).
 pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
     let xml = scene_xml(&robot.xml()?, terrain)?;
-    let model = mujoco::Model::from_xml_str(&xml)?;
+    // MuJoCo knows the text only as a string: its errors name the model given.
+    let model = mujoco::Model::from_xml_str(&xml).map_err(|e| match e {
+        mujoco::MjError::Load { message, .. } => mujoco::MjError::Load {
+            path_or_name: robot.to_string(),
+            message,
+        },
+        other => other,
+    })?;
     check_options(&model).map_err(|(option, reason)| SimError::ModelOption {
         model: robot.to_string(),
         option,
