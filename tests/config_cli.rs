@@ -330,6 +330,7 @@ fn the_plain_inverse_configurations_differ_where_they_say() {
         }
     }
     assert_eq!(changed, defaults);
+}
 
 /// `--set` takes one key and one value: a value with a line break (TOML would read what follows
 /// as more tables and keys) is refused on one line, by every command that takes `--set`.
