@@ -7,7 +7,7 @@ use std::path::Path;
 
 use crate::SimError;
 
-/// Largest input file read [bytes]; a longer file is refused (and a device such as `/dev/zero`
+/// Largest input file read \[bytes\]; a longer file is refused (and a device such as `/dev/zero`
 /// or a FIFO before any read, [`open_regular`]).
 pub const MAX_INPUT_BYTES: u64 = 1 << 20;
 

@@ -56,10 +56,10 @@ pub enum ResetTrigger {
     /// 0 right after a reset.
     UauxState(f64),
     /// The divergent component `|xi|` of the inverse system's state
-    /// ([`InverseSystem::divergent_component`], [m]) rises past this threshold (as for
+    /// ([`InverseSystem::divergent_component`], \[m\]) rises past this threshold (as for
     /// `Uaux`): the part of the pattern's deviation that the plain inverse lets grow.
     Divergent(f64),
-    /// An axis is reset once its inverse system has run this long [s] since its last reset
+    /// An axis is reset once its inverse system has run this long \[s\] since its last reset
     /// (or since the start); a skipped reset is tried again every cycle.
     Periodic(f64),
 }
@@ -78,7 +78,7 @@ pub enum NoRoot {
     /// smallest jump of `u` the window allows.
     Nearest,
     /// Tried again every cycle, with that cycle's target, until a root exists or this long
-    /// [s] after the trigger; at the deadline as [`NoRoot::Nearest`].
+    /// \[s\] after the trigger; at the deadline as [`NoRoot::Nearest`].
     Defer(f64),
 }
 
@@ -141,9 +141,9 @@ pub struct AuxConfig {
     /// `Some`: reset and tau adjust by this policy; `None`: never reset (with a plain inverse
     /// the pattern then diverges, Fig. 7).
     pub reset: Option<ResetPolicy>,
-    /// Window searched forward from `tau` for `tau*` [s].
+    /// Window searched forward from `tau` for `tau*` \[s\].
     pub tau_window: f64,
-    /// How far before `tau` the search may go [s]; 0 (virtual time never runs backwards) is
+    /// How far before `tau` the search may go \[s\]; 0 (virtual time never runs backwards) is
     /// the paper's setting.
     pub tau_backward: f64,
 }

@@ -5,11 +5,11 @@ use nalgebra::{Matrix3, RowVector3, Vector3};
 /// State `s = [x, x', p]` of one axis of the cart-table model (eq. 4).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CartState {
-    /// CoM position `x` [m].
+    /// CoM position `x` \[m\].
     pub x: f64,
     /// CoM velocity `x'` [m/s].
     pub xd: f64,
-    /// ZMP (cart position) `p` [m].
+    /// ZMP (cart position) `p` \[m\].
     pub p: f64,
 }
 

@@ -98,7 +98,7 @@ impl InverseSystem {
         self.x = Vector3::zeros();
     }
 
-    /// The divergent component of the state, `xi = v xinv` [m]: `v` is the left eigenvector
+    /// The divergent component of the state, `xi = v xinv` \[m\]: `v` is the left eigenvector
     /// of the plain inverse's `A1` for its unstable eigenvalue `exp(w dt)` (Fig. 7), scaled so
     /// that `xi = dx + dx' / w + e dp` (`e` small). `xinv` is the pattern's deviation
     /// `[dx, dx', dp]` caused by `paux` since the last reset, so `xi` is the deviation of the

@@ -14,7 +14,7 @@ use crate::virtual_time::{preview_input, TauOutcome, TauSearch, MAX_TAU_WINDOW};
 /// it (about 330 bytes and, at the paper's horizon, 4 us per sample).
 pub const MAX_SAMPLES: usize = 1_000_000;
 
-/// Time after the end of the auxiliary ZMP from which the ZMP error is measured [s].
+/// Time after the end of the auxiliary ZMP from which the ZMP error is measured \[s\].
 pub const ERROR_SETTLING: f64 = 0.05;
 
 /// Auxiliary ZMP `paux(t)` applied in an offline run, active on `[start, end)`.
@@ -24,20 +24,20 @@ pub enum AuxSignal {
     None,
     /// A constant `magnitude` (Fig. 7, 9a, 10, 12: -0.05 m on [1.0, 1.3)).
     Step {
-        /// Start of the signal [s].
+        /// Start of the signal \[s\].
         start: f64,
-        /// End of the signal (exclusive) [s].
+        /// End of the signal (exclusive) \[s\].
         end: f64,
-        /// Value [m].
+        /// Value \[m\].
         magnitude: f64,
     },
     /// `amplitude * sin(frequency * t)` (Fig. 9b: 0.05 sin(50 t) on [1.0, 1.3)).
     Sine {
-        /// Start of the signal [s].
+        /// Start of the signal \[s\].
         start: f64,
-        /// End of the signal (exclusive) [s].
+        /// End of the signal (exclusive) \[s\].
         end: f64,
-        /// Amplitude [m].
+        /// Amplitude \[m\].
         amplitude: f64,
         /// Angular frequency [rad/s].
         frequency: f64,
@@ -133,7 +133,7 @@ pub enum InverseMode {
     /// Plain (or stabilised, with `poles`) inverse reset by eq. (24) at the first sample
     /// `t >= reset_at` (Fig. 10).
     Reset {
-        /// Time of the reset [s].
+        /// Time of the reset \[s\].
         reset_at: f64,
         /// Poles of the stabilised inverse before the reset (`None`: plain inverse).
         poles: Option<[f64; 3]>,
@@ -141,11 +141,11 @@ pub enum InverseMode {
     /// As [`InverseMode::Reset`], and the virtual time of the reset sample is chosen by eq. (28)
     /// so that `u` stays continuous, searched over `window` seconds (Fig. 12, 13).
     Tau {
-        /// Time of the reset [s].
+        /// Time of the reset \[s\].
         reset_at: f64,
         /// Poles of the stabilised inverse before the reset (`None`: plain inverse).
         poles: Option<[f64; 3]>,
-        /// Forward search window for `tau*` [s].
+        /// Forward search window for `tau*` \[s\].
         window: f64,
     },
 }
@@ -157,7 +157,7 @@ pub struct OfflineConfig {
     pub params: PreviewParams,
     /// The reference ZMP's step plan.
     pub plan: StepPlan,
-    /// Simulated time [s]; samples at `k dt` for `k dt <= duration`.
+    /// Simulated time \[s\]; samples at `k dt` for `k dt <= duration`.
     pub duration: f64,
     /// The auxiliary ZMP.
     pub aux: AuxSignal,

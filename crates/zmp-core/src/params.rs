@@ -2,7 +2,7 @@
 
 use crate::error::{invalid, positive, ZmpError};
 
-/// Largest preview horizon `N` [samples] (the paper's 320 is 1.6 s at 5 ms; 4000 is 20 s at
+/// Largest preview horizon `N` \[samples\] (the paper's 320 is 1.6 s at 5 ms; 4000 is 20 s at
 /// 5 ms). The gains, and the work of every sample, grow with `N`.
 pub const MAX_HORIZON: usize = 4000;
 
@@ -21,9 +21,9 @@ pub const MAX_HORIZON: usize = 4000;
 pub struct PreviewParams {
     /// Gravity acceleration `g` [m/s^2] (eq. 2).
     pub g: f64,
-    /// CoM height `z_h` [m] (eq. 2).
+    /// CoM height `z_h` \[m\] (eq. 2).
     pub zc: f64,
-    /// Sampling time `dt` [s] (eq. 5).
+    /// Sampling time `dt` \[s\] (eq. 5).
     pub dt: f64,
     /// Weight `Q` of the ZMP tracking error in the cost of eq. (6).
     pub q: f64,

@@ -9,13 +9,13 @@ use crate::error::{finite, invalid, non_negative, positive, ZmpError};
 /// after the last double support `p = steps L`. Fig. 5: two steps of 0.3 m, 0.7 s + 0.1 s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepPlan {
-    /// Time of the first single support [s].
+    /// Time of the first single support \[s\].
     pub start: f64,
-    /// Single-support duration [s].
+    /// Single-support duration \[s\].
     pub single_support: f64,
-    /// Double-support duration [s].
+    /// Double-support duration \[s\].
     pub double_support: f64,
-    /// Step length `L` [m].
+    /// Step length `L` \[m\].
     pub step_length: f64,
     /// Number of steps.
     pub steps: usize,

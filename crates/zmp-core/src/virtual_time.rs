@@ -104,16 +104,16 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Largest search window of eq. (28), forward or backward [s]: the search costs one preview
+/// Largest search window of eq. (28), forward or backward \[s\]: the search costs one preview
 /// sum per sample of the window.
 pub const MAX_TAU_WINDOW: f64 = 5.0;
 
 /// Search for the virtual time of eq. (28) over `[tau - backward, tau + window]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TauSearch {
-    /// Length of the searched interval after `tau` [s].
+    /// Length of the searched interval after `tau` \[s\].
     pub window: f64,
-    /// Length of the searched interval before `tau` [s]; 0 (the paper's setting): virtual time
+    /// Length of the searched interval before `tau` \[s\]; 0 (the paper's setting): virtual time
     /// never runs backwards.
     pub backward: f64,
 }

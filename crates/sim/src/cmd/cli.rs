@@ -52,7 +52,7 @@ pub struct ConfigFlags {
     )]
     pub set: Vec<String>,
     /// Robot model file (MJCF with the terrain marker). Default: the built-in
-    /// models/hrp2c/hrp2c.xml. Its <option> must have a gravity of magnitude at most 100 m/s^2,
+    /// models/hrp2c/hrp2c.xml. Its `<option>` must have a gravity of magnitude at most 100 m/s^2,
     /// a timestep in [1e-5, 0.01] s that divides preview.dt, and solver iterations in [1, 1000].
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,

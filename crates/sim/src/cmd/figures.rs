@@ -66,7 +66,7 @@ use crate::world::scene::RobotModel;
 use crate::world::side::{Feet, Side};
 use crate::SimError;
 
-/// Plate height amplitude of Figs. 15-18 [m] (the paper's ±30 mm).
+/// Plate height amplitude of Figs. 15-18 \[m\] (the paper's ±30 mm).
 pub const AMPLITUDE: f64 = 0.03;
 
 /// Size of the time-series PNGs in pixels.
@@ -145,7 +145,7 @@ pub struct RecordedWalk {
     pub plan: GaitPlan,
     pub record: Recorder,
     pub result: WalkResult,
-    /// Half-size `[x, y]` of each sole [m] ([`sole_half_sizes`] of the walk's model).
+    /// Half-size `[x, y]` of each sole \[m\] ([`sole_half_sizes`] of the walk's model).
     pub soles: Feet<[f64; 2]>,
 }
 

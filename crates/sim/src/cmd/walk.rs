@@ -56,12 +56,12 @@ pub struct Summary {
     pub ik_clamps: usize,
     pub terrain: &'static str,
     pub seed: u64,
-    /// Plate height amplitude of the terrain walked [m] (0 on flat ground, `|plate_height|`
+    /// Plate height amplitude of the terrain walked \[m\] (0 on flat ground, `|plate_height|`
     /// for `--terrain plate`).
     pub amplitude: f64,
     /// The plate that is not level (`--terrain plate`), `None` otherwise.
     pub plate_index: Option<usize>,
-    /// Its height [m].
+    /// Its height \[m\].
     pub plate_height: Option<f64>,
     pub variant: &'static str,
     /// Short hash of the effective configuration ([`file::short_hash`]).
@@ -108,11 +108,11 @@ impl Summary {
 
 /// Default `--seed` of a walk.
 pub const DEFAULT_SEED: u64 = 0;
-/// Default `--amplitude` of a walk [m].
+/// Default `--amplitude` of a walk \[m\].
 pub const DEFAULT_AMPLITUDE: f64 = 0.03;
 /// Default `--plate-index` of `--terrain plate`: the second footstep's plate.
 pub const DEFAULT_PLATE_INDEX: usize = 2;
-/// Default `--plate-height` of `--terrain plate` [m]: 4 cm below the plan, a late touchdown.
+/// Default `--plate-height` of `--terrain plate` \[m\]: 4 cm below the plan, a late touchdown.
 pub const DEFAULT_PLATE_HEIGHT: f64 = -0.04;
 
 /// The walk the flags describe. `--amplitude` is range-checked also on flat ground, where it

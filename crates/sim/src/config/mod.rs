@@ -34,9 +34,9 @@ use zmp_core::{
 
 /// Largest number of steps of a walk.
 pub const MAX_STEPS: usize = 1000;
-/// Largest preview horizon `N` [samples] (zmp-core's limit).
+/// Largest preview horizon `N` \[samples\] (zmp-core's limit).
 pub const MAX_HORIZON: usize = zmp_core::params::MAX_HORIZON;
-/// Largest tau search window, forward or backward [s] (zmp-core's limit).
+/// Largest tau search window, forward or backward \[s\] (zmp-core's limit).
 pub const MAX_TAU_WINDOW: f64 = zmp_core::virtual_time::MAX_TAU_WINDOW;
 
 /// Every parameter of a walk. See the module doc for the sections.
@@ -66,16 +66,16 @@ pub struct WalkConfig {
 pub struct PlanConfig {
     /// Number of swing phases, the closing step included; 1 to [`MAX_STEPS`].
     pub steps: usize,
-    /// Distance between successive footprints along `x` [m], (0, 1]. The random plates have
+    /// Distance between successive footprints along `x` \[m\], (0, 1]. The random plates have
     /// this length, so every footstep lands in the middle of a plate.
     pub step_length: f64,
-    /// Lateral distance between the two footprint centres [m], [0.1, 0.5].
+    /// Lateral distance between the two footprint centres \[m\], [0.1, 0.5].
     pub step_width: f64,
-    /// Duration of each single-support phase [s], [0.1, 10].
+    /// Duration of each single-support phase \[s\], [0.1, 10].
     pub single_support: f64,
-    /// Duration of each double-support phase [s], [0.01, 10].
+    /// Duration of each double-support phase \[s\], [0.01, 10].
     pub double_support: f64,
-    /// Virtual time of the first lift-off [s], [double_support, 10]; the robot stands in
+    /// Virtual time of the first lift-off \[s\], [double_support, 10]; the robot stands in
     /// double support before it.
     pub start: f64,
 }
@@ -201,13 +201,13 @@ pub struct TauAdjustConfig {
     /// `uaux` and `uaux_state`, m for `divergent`.
     pub threshold: f64,
     /// With `trigger = "periodic"`: reset an axis once its inverse system has run this long
-    /// since its last reset [s], [0.005, 10].
+    /// since its last reset \[s\], [0.005, 10].
     pub period: f64,
     /// When eq. (28) has no root in the window: `skip` the reset, reset `in_place` (tau not
     /// shifted), reset at the `nearest` tau (the one of the window with the least
     /// `|gp(tau) - target|`), or `defer` it (retry every cycle, at `deadline` as `nearest`).
     pub no_root: NoRootPolicy,
-    /// With `no_root = "defer"`: how long a reset waits for a root [s], [0, 5].
+    /// With `no_root = "defer"`: how long a reset waits for a root \[s\], [0, 5].
     pub deadline: f64,
     /// Largest `|gp(tau*) - target|` that counts as a root of eq. (28) [m/s], [0, 1000]; a
     /// residual `r` moves the pattern ZMP by `r dt` at once. 0: exact roots only.
@@ -216,13 +216,13 @@ pub struct TauAdjustConfig {
     /// tau*; the other keeps its `u` continuous through its inverse system's output) or
     /// `joint` (both axes reset at one tau*, the least squares of both axes' eq. 28).
     pub other_axis: OtherAxis,
-    /// How far after `tau` the search for `tau*` looks [s], [0, MAX_TAU_WINDOW].
+    /// How far after `tau` the search for `tau*` looks \[s\], [0, MAX_TAU_WINDOW].
     pub window_forward: f64,
-    /// How far before `tau` it may go [s], [0, MAX_TAU_WINDOW]; 0: virtual time never runs
+    /// How far before `tau` it may go \[s\], [0, MAX_TAU_WINDOW]; 0: virtual time never runs
     /// backwards (the paper's setting).
     pub window_backward: f64,
     /// Time constant with which the commanded feet rejoin the plan after a jump of virtual
-    /// time [s], (0, 10].
+    /// time \[s\], (0, 10].
     pub feet_rejoin: f64,
 }
 
@@ -293,11 +293,11 @@ impl Default for TauAdjustConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SupportPolygonConfig {
     pub enabled: bool,
-    /// Distance by which each sole's rectangle is shrunk [m], [0, 0.07].
+    /// Distance by which each sole's rectangle is shrunk \[m\], [0, 0.07].
     pub margin: f64,
-    /// Vertical force above which a foot counts as supporting [N], (0, 2000].
+    /// Vertical force above which a foot counts as supporting \[N\], (0, 2000].
     pub load: f64,
-    /// Time constant of the filter on the correction [s], [0, 1] (0: unfiltered).
+    /// Time constant of the filter on the correction \[s\], [0, 1] (0: unfiltered).
     pub time_constant: f64,
 }
 
@@ -318,7 +318,7 @@ impl Default for SupportPolygonConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ZmpFilterConfig {
     pub enabled: bool,
-    /// Time constant [s], (0, 1].
+    /// Time constant \[s\], (0, 1].
     pub time_constant: f64,
 }
 
@@ -347,11 +347,11 @@ impl Default for ZmpFilterConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct PlacementConfig {
     pub enabled: bool,
-    /// Time constant of the correction [s], (0, 10].
+    /// Time constant of the correction \[s\], (0, 10].
     pub time_constant: f64,
     /// Swing phase (0 lift-off, 1 planned touchdown) from which the error is fed back, [0, 1].
     pub from: f64,
-    /// Time constant with which a standing foot's correction returns to 0 [s], (0, 100].
+    /// Time constant with which a standing foot's correction returns to 0 \[s\], (0, 100].
     pub stance_return: f64,
 }
 
@@ -370,7 +370,7 @@ impl Default for PlacementConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwingConfig {
-    /// Clearance above the higher of lift-off and nominal ground [m], [0, 0.3].
+    /// Clearance above the higher of lift-off and nominal ground \[m\], [0, 0.3].
     pub clearance: f64,
 }
 
@@ -387,11 +387,11 @@ impl Default for SwingConfig {
 pub struct TouchdownConfig {
     /// Off: every foot lands at the nominal height 0.
     pub enabled: bool,
-    /// Vertical force above which a descending foot counts as landed [N], (0, 2000].
+    /// Vertical force above which a descending foot counts as landed \[N\], (0, 2000].
     pub force: f64,
     /// Speed of the search for the ground after the planned touchdown [m/s], (0, 2].
     pub search_speed: f64,
-    /// Lowest sole height the search goes to [m], [0, 0.3].
+    /// Lowest sole height the search goes to \[m\], [0, 0.3].
     pub search_depth: f64,
 }
 
@@ -413,11 +413,11 @@ pub struct ComplianceConfig {
     pub enabled: bool,
     /// Ankle torque damping `D` [N m s/rad], (0, 1e6].
     pub ankle_damping: f64,
-    /// Time constant of the ankle angles' return to zero [s], (0, 100].
+    /// Time constant of the ankle angles' return to zero \[s\], (0, 100].
     pub ankle_return: f64,
-    /// Largest ankle correction [rad], [0, 1].
+    /// Largest ankle correction \[rad\], [0, 1].
     pub ankle_limit: f64,
-    /// Half-extent `[x, y]` of the sole region where the desired pressure is kept [m], each
+    /// Half-extent `[x, y]` of the sole region where the desired pressure is kept \[m\], each
     /// in [0, 0.2] (the sole is 0.24 by 0.14 m).
     #[serde(deserialize_with = "exactly")]
     pub cop_margin: [f64; 2],
@@ -515,14 +515,14 @@ impl Default for WholeBodyConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FallConfig {
-    /// Time the robot stands under its servos before the controller starts [s], [0, 10].
+    /// Time the robot stands under its servos before the controller starts \[s\], [0, 10].
     pub settle_time: f64,
-    /// Standing time after the end of the plan that counts as having walked [s], [0, 60].
+    /// Standing time after the end of the plan that counts as having walked \[s\], [0, 60].
     pub stand_after: f64,
-    /// Waist drop below its starting height above the ground that counts as a fall [m],
+    /// Waist drop below its starting height above the ground that counts as a fall \[m\],
     /// (0, 1].
     pub waist_drop: f64,
-    /// Body lean that counts as a fall [rad], (0, 1.5].
+    /// Body lean that counts as a fall \[rad\], (0, 1.5].
     pub lean: f64,
 }
 

@@ -61,7 +61,7 @@ impl FootCompliance {
         }
     }
 
-    /// `[pitch, roll]` tilt of the sole target of `foot` [rad].
+    /// `[pitch, roll]` tilt of the sole target of `foot` \[rad\].
     pub fn tilt(&self, foot: Side) -> [f64; 2] {
         self.angles[foot]
     }

@@ -58,7 +58,7 @@ impl SupportPolygon {
         })
     }
 
-    /// The current (filtered) correction `[x, y]` [m].
+    /// The current (filtered) correction `[x, y]` \[m\].
     pub fn correction(&self) -> [f64; 2] {
         self.correction
     }

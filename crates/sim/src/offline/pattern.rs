@@ -29,22 +29,22 @@ pub struct Summary {
     pub scenario: String,
     /// Number of samples (rows of `series.csv`).
     pub samples: usize,
-    /// End of the plan's last double support [s] (SPEC section 4).
+    /// End of the plan's last double support \[s\] (SPEC section 4).
     pub planned_finish_time: f64,
-    /// First sample time at which `pref(tau)` reaches its final value [s]; `null` if never.
+    /// First sample time at which `pref(tau)` reaches its final value \[s\]; `null` if never.
     pub finish_time: Option<f64>,
-    /// `planned_finish_time - finish_time` [s]: positive when the pattern finished early.
+    /// `planned_finish_time - finish_time` \[s\]: positive when the pattern finished early.
     pub time_shift: Option<f64>,
-    /// `max |com[k]|` [m].
+    /// `max |com[k]|` \[m\].
     pub max_abs_com: f64,
-    /// `max |p[k] - pref(tau[k]) - paux[k-1]|` [m] over `t >= aux end + 0.05 s`, or over the
+    /// `max |p[k] - pref(tau[k]) - paux[k-1]|` \[m\] over `t >= aux end + 0.05 s`, or over the
     /// whole run without an auxiliary ZMP.
     pub max_zmp_error_after: f64,
     /// Resets of the inverse system (eq. 24).
     pub resets: usize,
     /// Resets at which eq. (28) had no root in the window.
     pub tau_adjust_failures: usize,
-    /// Virtual time of the last sample [s].
+    /// Virtual time of the last sample \[s\].
     pub final_tau: Option<f64>,
 }
 

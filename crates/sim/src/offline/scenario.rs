@@ -70,16 +70,16 @@ pub const DEFAULT_TAU_WINDOW: f64 = 1.0;
 /// exhausting memory (zmp-core's limit).
 pub const MAX_SAMPLES: usize = zmp_core::offline::MAX_SAMPLES;
 
-/// Largest `|[aux].magnitude|` [m].
+/// Largest `|[aux].magnitude|` \[m\].
 pub const MAX_AUX_MAGNITUDE: f64 = 1.0;
 
 /// Largest `|[aux].frequency|` [rad/s].
 pub const MAX_AUX_FREQUENCY: f64 = 1e4;
 
-/// Largest `|[reference].step_length|` [m].
+/// Largest `|[reference].step_length|` \[m\].
 pub const MAX_STEP_LENGTH: f64 = 10.0;
 
-/// Largest `[reference].single_support` and `double_support` [s].
+/// Largest `[reference].single_support` and `double_support` \[s\].
 pub const MAX_PHASE: f64 = 10.0;
 
 /// The paper's scenarios (`scenarios/paper/`), built into the binary: (file name, text).

@@ -85,7 +85,7 @@ pub fn fall(
 
 /// Share of the robot's weight that its soles must carry to count as standing on its feet.
 pub const SUPPORT_SHARE: f64 = 0.5;
-/// Longest time [s] the soles may carry less than [`SUPPORT_SHARE`] of the weight. A robot that
+/// Longest time \[s\] the soles may carry less than [`SUPPORT_SHARE`] of the weight. A robot that
 /// stands on its feet is never unsupported this long: in free fall it would drop 1.2 m in that
 /// time (walks on flat ground and on plates up to ±50 mm lose support for at most 80 ms, at
 /// touchdowns).

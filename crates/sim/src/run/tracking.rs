@@ -59,9 +59,9 @@ use crate::SimError;
 
 /// Share of the vertical force on one foot above which a cycle is single support.
 pub const SINGLE_SUPPORT_SHARE: f64 = 0.9;
-/// Total vertical force [N] above which a cycle can be single support.
+/// Total vertical force \[N\] above which a cycle can be single support.
 pub const SINGLE_SUPPORT_FORCE: f64 = 100.0;
-/// Distance from the sole edge [m] within which the centre of pressure counts as on the edge.
+/// Distance from the sole edge \[m\] within which the centre of pressure counts as on the edge.
 pub const EDGE_MARGIN: f64 = 0.01;
 /// Number of steps at the start and at the end of a walk compared for drift.
 pub const DRIFT_WINDOW: usize = 10;
@@ -71,55 +71,55 @@ pub const DRIFT_WINDOW: usize = 10;
 pub struct TrackingMetrics {
     /// Number of single-support cycles.
     pub ss_cycles: usize,
-    /// Median of the single-support ZMP tracking error [m] (`None` without single support).
+    /// Median of the single-support ZMP tracking error \[m\] (`None` without single support).
     pub ss_zmp_error_median: Option<f64>,
-    /// 95th percentile of the single-support ZMP tracking error [m].
+    /// 95th percentile of the single-support ZMP tracking error \[m\].
     pub ss_zmp_error_p95: Option<f64>,
     /// Share of single-support cycles with the centre of pressure within 1 cm of the sole edge.
     pub sole_edge_fraction: Option<f64>,
-    /// Largest per-step drift |CoM - pattern CoM| over the first [`DRIFT_WINDOW`] steps [m].
+    /// Largest per-step drift |CoM - pattern CoM| over the first [`DRIFT_WINDOW`] steps \[m\].
     pub com_drift_first: Option<f64>,
-    /// Largest per-step drift over the last [`DRIFT_WINDOW`] steps [m].
+    /// Largest per-step drift over the last [`DRIFT_WINDOW`] steps \[m\].
     pub com_drift_last: Option<f64>,
-    /// Per-step maximum of |CoM - pattern CoM| [m], steps 1.. (0 for a step not reached).
+    /// Per-step maximum of |CoM - pattern CoM| \[m\], steps 1.. (0 for a step not reached).
     pub com_drift_per_step: Vec<f64>,
-    /// Median over the swings of |measured sole centre - planned foothold| after landing [m].
+    /// Median over the swings of |measured sole centre - planned foothold| after landing \[m\].
     pub landing_error_median: Option<f64>,
-    /// Largest of the same [m].
+    /// Largest of the same \[m\].
     pub landing_error_max: Option<f64>,
     /// Largest |measured ZMP - (pref + paux)| over every cycle with support, double support
-    /// included (world frame, same sample) [m].
+    /// included (world frame, same sample) \[m\].
     pub max_zmp_error_all_phases: f64,
-    /// Median, single support, |multibody ZMP of the commanded motion - (pref + paux)| [m].
+    /// Median, single support, |multibody ZMP of the commanded motion - (pref + paux)| \[m\].
     pub ss_model_zmp_error_median: Option<f64>,
-    /// 95th percentile of the same [m].
+    /// 95th percentile of the same \[m\].
     pub ss_model_zmp_error_p95: Option<f64>,
-    /// Median, single support, |measured CoP - multibody ZMP of the commanded motion| [m].
+    /// Median, single support, |measured CoP - multibody ZMP of the commanded motion| \[m\].
     pub ss_cop_model_error_median: Option<f64>,
-    /// Largest |commanded kinematic CoM - pattern CoM| [m].
+    /// Largest |commanded kinematic CoM - pattern CoM| \[m\].
     pub com_solve_error_max: f64,
-    /// Median, single support, |measured CoP - multibody ZMP of the measured motion| [m]
+    /// Median, single support, |measured CoP - multibody ZMP of the measured motion| \[m\]
     /// (link poses of the simulated robot, 5 ms finite differences): how far the contact
     /// forces are from the rigid-link dynamics of the motion (a check of the diagnostics).
     pub ss_cop_actual_error_median: Option<f64>,
     /// Median, single support, |multibody ZMP of the measured motion - multibody ZMP of the
-    /// commanded motion| [m]: what the servos' tracking of the commanded motion misses.
+    /// commanded motion| \[m\]: what the servos' tracking of the commanded motion misses.
     pub ss_actual_model_error_median: Option<f64>,
-    /// Median |measured CoM - commanded kinematic CoM| (plan frame) [m].
+    /// Median |measured CoM - commanded kinematic CoM| (plan frame) \[m\].
     pub com_servo_error_median: Option<f64>,
-    /// Largest |measured CoM - commanded kinematic CoM| (plan frame) [m].
+    /// Largest |measured CoM - commanded kinematic CoM| (plan frame) \[m\].
     pub com_servo_error_max: f64,
     /// Single-support samples not stored because the preallocated buffers were full.
     pub samples_dropped: usize,
-    /// Real-time duration of each completed step (single plus double support) [s], step 1 first.
+    /// Real-time duration of each completed step (single plus double support) \[s\], step 1 first.
     pub step_durations: Vec<f64>,
-    /// Shortest of `step_durations` [s] (`None` before a step is complete).
+    /// Shortest of `step_durations` \[s\] (`None` before a step is complete).
     pub step_duration_min: Option<f64>,
-    /// Median (nearest rank) of `step_durations` [s].
+    /// Median (nearest rank) of `step_durations` \[s\].
     pub step_duration_median: Option<f64>,
-    /// Longest of `step_durations` [s].
+    /// Longest of `step_durations` \[s\].
     pub step_duration_max: Option<f64>,
-    /// Standard deviation of `step_durations` (over the steps, not a sample estimate) [s].
+    /// Standard deviation of `step_durations` (over the steps, not a sample estimate) \[s\].
     pub step_duration_std: Option<f64>,
 }
 
@@ -128,7 +128,7 @@ pub struct TrackingMetrics {
 pub struct SupportSample {
     /// The foot that carries more than [`SINGLE_SUPPORT_SHARE`] of the vertical force.
     pub side: Side,
-    /// Its measured centre of pressure in its sole's frame `[x, y]` [m]: origin at the sole
+    /// Its measured centre of pressure in its sole's frame `[x, y]` \[m\]: origin at the sole
     /// centre, axes of the sole site (x forward along the sole, y to the left), from the site's
     /// measured pose (so a yawed or tilted foot is accounted for).
     pub cop: [f64; 2],
@@ -450,7 +450,7 @@ impl Tracking {
     }
 }
 
-/// Half-size `[x, y]` of each sole [m], from the size of its box geom (the outline the
+/// Half-size `[x, y]` of each sole \[m\], from the size of its box geom (the outline the
 /// sole-edge fraction and the `zmp_tracking.png` figure use). Errors if a half-size is not
 /// finite and positive.
 pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2]>, SimError> {

@@ -213,9 +213,9 @@ impl WalkObserver for NoObserver {
 pub struct WalkResult {
     pub outcome: Outcome,
     pub steps_completed: usize,
-    /// Simulation time at the end [s].
+    /// Simulation time at the end \[s\].
     pub sim_time: f64,
-    /// Final virtual time minus controller time [s].
+    /// Final virtual time minus controller time \[s\].
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,

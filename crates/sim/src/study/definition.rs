@@ -45,7 +45,7 @@ pub struct StudyDefinition {
     /// The build of `sim` that computes the runs ([`build_version`]); runs of two builds are
     /// not mixed unless asked for.
     pub version: String,
-    /// Plate height amplitudes [m]: at least one, ascending, distinct, each in
+    /// Plate height amplitudes \[m\]: at least one, ascending, distinct, each in
     /// `[0, MAX_AMPLITUDE]`.
     pub amplitudes: Vec<f64>,
     /// Terrain seeds: a non-empty half-open range.

@@ -51,7 +51,7 @@ pub fn pool(jobs: Option<usize>) -> Result<rayon::ThreadPool, StudyError> {
 }
 
 /// Runs `run` for every spec on `pool`, in parallel, and hands each finished run to `finish`
-/// as it finishes (with its position in `specs`, its result and its wall time [s]); returns
+/// as it finishes (with its position in `specs`, its result and its wall time \[s\]); returns
 /// what `finish` made, in the order of `specs`. Once `stop` is set no further run starts; runs
 /// that end as interrupted are left out. An error or a panic of `run` is the run's
 /// [`RunResult::Error`] with the message. `progress` hears of every run that ends.

@@ -41,7 +41,7 @@ pub struct SuccessRate {
     pub walked: usize,
     /// `walked / runs` and its 95 % Wilson interval; `None` without runs.
     pub rate: Option<(f64, (f64, f64))>,
-    /// Median over the walks that walked of their single-support ZMP error median [m]
+    /// Median over the walks that walked of their single-support ZMP error median \[m\]
     /// ([`crate::run::tracking`]); `None` without such walks.
     pub ss_zmp_error_median: Option<f64>,
 }

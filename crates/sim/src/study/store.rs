@@ -28,7 +28,7 @@ use crate::fsutil;
 use crate::plot;
 use crate::SimError;
 
-/// Largest `sweep.json` read [bytes].
+/// Largest `sweep.json` read \[bytes\].
 pub const MAX_JSON_BYTES: u64 = 64 << 20;
 
 /// The files a study writes into its directory.

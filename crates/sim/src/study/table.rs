@@ -3,7 +3,7 @@
 //! - `runs.csv`: the header ([`runs_header`]: `run_id`, `amplitude`, the swept keys,
 //!   [`RUN_COLUMNS`]), one line per finished run in run-list order. Only what the run computed
 //!   is there, so the file is the same on every machine. `outcome` is `walked`, `fell` or
-//!   `error`; `fall_time` (simulation time [s]) is empty unless the robot fell; the tracking
+//!   `error`; `fall_time` (simulation time \[s\]) is empty unless the robot fell; the tracking
 //!   numbers are empty where the walk has none; for `error` the numbers are empty and `error`
 //!   holds the message.
 //! - `nodes.csv`: `run_id` and [`NODE_COLUMNS`], one line per finished run in the same order:
@@ -88,7 +88,7 @@ pub const SUCCESS_COLUMNS: [&str; 7] = [
     "ss_zmp_error_median",
 ];
 
-/// Largest line read back from a table [bytes].
+/// Largest line read back from a table \[bytes\].
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 
 /// The numbers of a finished walk that the tables keep (see
@@ -96,18 +96,18 @@ pub const MAX_LINE_BYTES: usize = 1 << 20;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Metrics {
     pub steps_completed: usize,
-    /// Final virtual time minus controller time [s].
+    /// Final virtual time minus controller time \[s\].
     pub time_shift: f64,
     pub resets: usize,
-    /// Median of the single-support ZMP tracking error [m].
+    /// Median of the single-support ZMP tracking error \[m\].
     pub ss_zmp_error_median: Option<f64>,
-    /// 95th percentile of the same [m].
+    /// 95th percentile of the same \[m\].
     pub ss_zmp_error_p95: Option<f64>,
     /// Share of single-support cycles with the CoP near the sole edge.
     pub sole_edge_fraction: Option<f64>,
-    /// Largest per-step CoM drift over the last steps [m].
+    /// Largest per-step CoM drift over the last steps \[m\].
     pub com_drift_last: Option<f64>,
-    /// How far a foot stood from its planned foothold at worst [m].
+    /// How far a foot stood from its planned foothold at worst \[m\].
     pub landing_error_max: Option<f64>,
 }
 
@@ -221,7 +221,7 @@ pub struct Row {
     pub id: RunId,
     pub result: RunResult,
     pub node: NodeInfo,
-    /// Wall time of the run [s].
+    /// Wall time of the run \[s\].
     pub wall_time_s: f64,
 }
 
@@ -451,7 +451,7 @@ pub fn journal_header(grid: &Grid) -> Vec<String> {
     h
 }
 
-/// The last column of the journal: [`line_check`] of the line before it.
+/// The last column of the journal: `line_check` of the line before it.
 pub const CHECK_COLUMN: &str = "check";
 
 /// The check of a journal line: the first 8 bytes of the SHA-256 of its text before the

@@ -71,7 +71,7 @@ pub struct RobotIndex {
     pub half_sitting: [f64; 30],
     /// Joint limits `[lo, hi]` in [`JOINT_NAMES`] order.
     pub joint_range: [[f64; 2]; 30],
-    /// `kv / kp` of each joint's position servo [s], in [`JOINT_NAMES`] order: the servo force
+    /// `kv / kp` of each joint's position servo \[s\], in [`JOINT_NAMES`] order: the servo force
     /// `kp (ctrl - q) - kv q'` lags a moving target by this time (0 for another actuator kind).
     pub servo_lag: [f64; 30],
 }

@@ -47,7 +47,7 @@ const GROUND_CONTACT: &str = r#"contype="0" conaffinity="1" condim="3" friction=
 /// source tree.
 pub const ROBOT_XML: &str = include_str!("../../../../models/hrp2c/hrp2c.xml");
 
-/// Largest robot model file read [bytes].
+/// Largest robot model file read \[bytes\].
 pub const MAX_MODEL_BYTES: u64 = 16 << 20;
 
 /// Which robot model a scene is built from.
@@ -191,7 +191,7 @@ pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError>
 /// Largest magnitude of the model's gravity `<option gravity>` [m/s^2] (the bound of
 /// `preview.g`); any direction, zero included.
 pub const MAX_GRAVITY: f64 = 100.0;
-/// Range of the model's physics step `<option timestep>` [s] (it must also divide
+/// Range of the model's physics step `<option timestep>` \[s\] (it must also divide
 /// `preview.dt`).
 pub const TIMESTEP_RANGE: [f64; 2] = [1e-5, 0.01];
 /// Range of the model's constraint solver iterations per step `<option iterations>`.

@@ -18,7 +18,7 @@ pub struct Measurement {
     pub zmp: Option<[f64; 2]>,
     /// Height of the centre of pressure (the ground under the support).
     pub zmp_z: f64,
-    /// Vertical ground force on each foot [N].
+    /// Vertical ground force on each foot \[N\].
     pub foot_fz: Feet<f64>,
     /// Force-weighted height of each foot's contact points (the ground under it), `None`
     /// when the foot carries no load.
@@ -28,9 +28,9 @@ pub struct Measurement {
     pub foot_cop: Feet<Option<[f64; 2]>>,
     /// Horizontal position of each sole centre `[right, left]`.
     pub sole_xy: Feet<[f64; 2]>,
-    /// Yaw of each sole (rotation of its `x` axis about the vertical) [rad].
+    /// Yaw of each sole (rotation of its `x` axis about the vertical) \[rad\].
     pub sole_yaw: Feet<f64>,
-    /// Body lean `[pitch, lean_y]` [rad]: forward lean about `y` (the sagittal `theta` of
+    /// Body lean `[pitch, lean_y]` \[rad\]: forward lean about `y` (the sagittal `theta` of
     /// eq. 29), and sideways lean towards `+y` (minus the roll about `x`, the lateral `theta`).
     pub lean: [f64; 2],
     /// Time derivatives of `lean` [rad/s] from the gyro.

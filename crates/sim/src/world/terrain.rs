@@ -16,10 +16,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Largest plate height amplitude [m].
+/// Largest plate height amplitude \[m\].
 pub const MAX_AMPLITUDE: f64 = 0.2;
 
-/// Largest plate length [m].
+/// Largest plate length \[m\].
 pub const MAX_PLATE_LENGTH: f64 = 1.0;
 
 /// Largest number of plates.
