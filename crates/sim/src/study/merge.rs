@@ -49,6 +49,7 @@ pub struct MergeOptions<'a> {
 
 /// Merges the study directories `dirs` into `out` (not one of them); see the module doc.
 pub fn merge(dirs: &[PathBuf], out: &Path, options: MergeOptions) -> Result<Merged, StudyError> {
+    // Held until the merge is written: no sweep starts writing a directory while it is read.
     let mut locks = Vec::with_capacity(dirs.len());
     for dir in dirs {
         let lock =
