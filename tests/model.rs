@@ -1,5 +1,5 @@
 //! The hrp2c robot model (models/hrp2c/hrp2c.xml) checked against the robot contract (models/hrp2c/ROBOT.md)
-//! and the HRP-2 figures of SPEC section 5: mass, height, joints, actuators, sensors, leg
+//! and the HRP-2 figures of docs/method.md#closed-loop: mass, height, joints, actuators, sensors, leg
 //! geometry, standing on flat ground and on random plates, and clear errors for bad models.
 
 use mujoco::{Data, GeomType, MjError, Model, ObjType};
@@ -99,7 +99,7 @@ fn centre_of_mass_in_half_sitting_is_near_the_walking_height_over_the_ankles() {
     let model = flat_model();
     let data = half_sitting(&model);
     let com = data.subtree_com()[0];
-    // SPEC: walking CoM height about 0.8 m.
+    // HRP-2: walking CoM height about 0.8 m.
     assert!((com[2] - 0.8).abs() <= 0.03, "CoM height {} m", com[2]);
     assert!(com[0].abs() <= 0.02 && com[1].abs() <= 1e-9, "CoM {com:?}");
 }

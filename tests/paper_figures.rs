@@ -88,7 +88,7 @@ fn eq16_transfer_function_at_r_1e_3() {
 
 #[test]
 fn eq16_at_default_r_keeps_zeros_and_double_pole_and_moves_third_pole() {
-    // SPEC section 1: with the table's R = 1e-10 the third pole is about 4e-6, not 0.8539.
+    // docs/method.md#preview-control-on-the-cart-table-model: with the table's R = 1e-10 the third pole is about 4e-6, not 0.8539.
     let params = load("fig5.toml").config.params;
     assert_eq!(params.r, 1e-10);
     let tf = PreviewGains::new(&params).unwrap().transfer_function();

@@ -1,6 +1,6 @@
 //! The MCAP run logger (`sim::log::record`, `sim::log::mcap_writer`, `sim::log::walk_log`):
 //! files written from a stepped MuJoCo model and from real walks read back with the `mcap` crate as the Foxglove data
-//! the logger promises (SPEC section 6): Foxglove's official schemas (as published in
+//! the logger promises (docs/method.md#run-logs): Foxglove's official schemas (as published in
 //! `foxglove/schemas/`), every message valid against its channel's schema, data from t = 0, the
 //! `run` and `outcome` metadata and a final event for every outcome.
 

@@ -1,4 +1,4 @@
-//! The random terrain of SPEC section 5: plates 0.30 m long with heights uniform in [-a, +a]
+//! The random terrain of docs/method.md#closed-loop: plates 0.30 m long with heights uniform in [-a, +a]
 //! from a seeded portable generator, plate 0 at 0, and its MuJoCo ground geoms.
 
 use mujoco::{GeomType, ObjType};

@@ -1,4 +1,4 @@
-//! Reference ZMP: the step plan of the offline runs and its sampled track (SPEC section 4).
+//! Reference ZMP: the step plan of the offline runs and its sampled track (docs/method.md#reference-zmp-of-a-walk).
 
 use crate::error::{finite, invalid, non_negative, positive, ZmpError};
 

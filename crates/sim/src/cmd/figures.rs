@@ -1,5 +1,5 @@
 //! `sim figures --out DIR [--seed N]`: the paper's figures, regenerated from this code as PNGs,
-//! and one figure of the walk quality of SPEC section 7 (`zmp_tracking.png`).
+//! and one figure of the walk quality of docs/method.md#how-a-walk-is-judged (`zmp_tracking.png`).
 //!
 //! Offline (one axis of the pattern generator, no physics; the scenario files of
 //! `scenarios/paper/`, drawn as `sim pattern` draws them):

@@ -1,6 +1,6 @@
 //! `sim sweep`: many closed-loop walks in parallel, one per (amplitude, configuration, seed,
 //! variant), and the success rate of each variant and configuration against the plate height
-//! amplitude (SPEC section 5); `sim sweep merge` joins the shards of a sweep run on a cluster.
+//! amplitude (docs/method.md#closed-loop); `sim sweep merge` joins the shards of a sweep run on a cluster.
 //!
 //! This module turns the flags into a [`StudyDefinition`], shows the progress, handles signals
 //! and exit codes; the study itself (its grid, run list and ids, the executor, the files and

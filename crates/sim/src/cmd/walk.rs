@@ -46,7 +46,7 @@ pub struct Summary {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    /// SPEC section 7: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
+    /// docs/method.md#how-a-walk-is-judged: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
     /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`,
     /// `landing_error_median`, `landing_error_max`, the step durations (`step_durations`,
     /// `step_duration_min`, `_median`, `_max`, `_std`) and the attribution diagnostics (see

@@ -4,7 +4,7 @@
 //!
 //! Sections (the file's tables) and what they configure:
 //! - `[preview]`: the pattern generator (eq. 2-9; the paper's table by default);
-//! - `[plan]`: the footstep plan and its timing (SPEC section 4);
+//! - `[plan]`: the footstep plan and its timing (docs/method.md#reference-zmp-of-a-walk);
 //! - `[feedback]`: eq. (29), `paux = k1 theta + k2 theta' + k3 (pref - p)`, gains per axis;
 //! - `[inverse]`: the inverse system, plain (eq. 22) or stabilised with its poles (eq. 23);
 //! - `[tau_adjust]`: reset (eq. 24) and virtual-time shift (eq. 28): what triggers a reset,
@@ -14,7 +14,7 @@
 //!   the support polygon the feet really make (part of `paux`: off with `[feedback]`);
 //! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
-//!   ramp `interpolation`), applied to every variant alike (SPEC section 5);
+//!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
 //! - `[fall]`: when a run counts as a fall or as walked.
 //!
@@ -511,7 +511,7 @@ impl Default for WholeBodyConfig {
     }
 }
 
-/// `[fall]`: the outcome of a run (SPEC section 5).
+/// `[fall]`: the outcome of a run (docs/method.md#closed-loop).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FallConfig {

@@ -1,5 +1,5 @@
 //! Foot compliance: what HRP-2's rubber ankle bushes do for a stiff position-servoed robot,
-//! as a small correction of the sole targets (SPEC section 5 allows such additions when they
+//! as a small correction of the sole targets (docs/method.md#closed-loop allows such additions when they
 //! are switchable and applied to every variant alike).
 //!
 //! Ankle damping control, per foot in contact: the sole target is tilted about its pitch and

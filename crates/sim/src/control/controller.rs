@@ -1,4 +1,4 @@
-//! The walking controller of SPEC section 5, run every 5 ms.
+//! The walking controller of docs/method.md#closed-loop, run every 5 ms.
 //!
 //! Each cycle:
 //! 1. eq. (29) turns the measured body lean, its rate and the ZMP error into the auxiliary

@@ -2,7 +2,7 @@
 //!
 //! Everything that follows the plan — support phase, footholds, swing-foot phase and the
 //! reference ZMP of both axes — is evaluated on `tau`, never on simulation time, so that a
-//! jump of virtual time at a reset (eq. 28) shifts the whole gait consistently (SPEC section 3).
+//! jump of virtual time at a reset (eq. 28) shifts the whole gait consistently (docs/method.md#virtual-time).
 //!
 //! The walk: both feet start side by side at `x = 0`, `y = ±foot_y`. There are `steps` swing
 //! phases, right foot first. Swings `1..steps-1` put the swing foot `step_length` ahead of the
@@ -11,7 +11,7 @@
 //! support. Timing: an initial double support until `start`, then per step a single support of
 //! `single_support` and a double support of `double_support`.
 //!
-//! The reference ZMP (SPEC section 4, both axes): at the midpoint of the feet before the walk;
+//! The reference ZMP (docs/method.md#reference-zmp-of-a-walk, both axes): at the midpoint of the feet before the walk;
 //! moving to the first stance foot during the last `double_support` before `start`; on the
 //! stance foot in single support; moving linearly to the next stance foot in double support;
 //! after the last step, to the midpoint of the final feet.

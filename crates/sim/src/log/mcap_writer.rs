@@ -1,4 +1,4 @@
-//! Run logs for Foxglove (SPEC section 6): an MCAP file, a live view, or both.
+//! Run logs for Foxglove (docs/method.md#run-logs): an MCAP file, a live view, or both.
 //!
 //! A [`RunLogger`] writes one closed-loop run to its [`LogOutputs`]: an MCAP file
 //! (zstd-compressed chunks, with a summary and index so Foxglove can seek) and/or a

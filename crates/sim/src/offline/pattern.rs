@@ -29,7 +29,7 @@ pub struct Summary {
     pub scenario: String,
     /// Number of samples (rows of `series.csv`).
     pub samples: usize,
-    /// End of the plan's last double support \[s\] (SPEC section 4).
+    /// End of the plan's last double support \[s\] (docs/method.md#reference-zmp-of-a-walk).
     pub planned_finish_time: f64,
     /// First sample time at which `pref(tau)` reaches its final value \[s\]; `null` if never.
     pub finish_time: Option<f64>,

@@ -10,7 +10,7 @@
 //! q = 1.0              # weight Q of eq. (6), (0, 1e12]
 //! r = 1e-10            # weight R of eq. (6), (0, 1e12]
 //! horizon = 320        # preview samples N, [1, 4000]
-//! [reference]          # required, all keys required (SPEC section 4)
+//! [reference]          # required, all keys required (docs/method.md#reference-zmp-of-a-walk)
 //! start = 0.8          # s before the first step, [0, duration)
 //! single_support = 0.7 # s, (0, 10]
 //! double_support = 0.1 # s, [0, 10]

@@ -1,4 +1,4 @@
-//! How a run ends (SPEC section 5): walked, fell (and why), interrupted, diverged; and the fall
+//! How a run ends (docs/method.md#closed-loop): walked, fell (and why), interrupted, diverged; and the fall
 //! test.
 
 use mujoco::{Data, Model};

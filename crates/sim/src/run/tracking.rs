@@ -1,4 +1,4 @@
-//! How well a walk realises its own ZMP plan (SPEC section 7), computed inside the run.
+//! How well a walk realises its own ZMP plan (docs/method.md#how-a-walk-is-judged), computed inside the run.
 //!
 //! Per control cycle (allocation-free: every buffer is preallocated from the plan's length
 //! before the loop; [`Tracking::finish`] sorts once at the end):
@@ -66,7 +66,7 @@ pub const EDGE_MARGIN: f64 = 0.01;
 /// Number of steps at the start and at the end of a walk compared for drift.
 pub const DRIFT_WINDOW: usize = 10;
 
-/// The numbers of SPEC section 7 for one run (and the attribution diagnostics).
+/// The numbers of docs/method.md#how-a-walk-is-judged for one run (and the attribution diagnostics).
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct TrackingMetrics {
     /// Number of single-support cycles.

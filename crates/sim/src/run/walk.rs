@@ -1,6 +1,6 @@
 //! One closed-loop walk: the value that describes it ([`WalkSpec`]), its preparation (checks,
 //! terrain, scene) and the run: the controller every control period, physics in between, fall
-//! detection (SPEC section 5) and the summary numbers. Every command, test and bench runs walks
+//! detection (docs/method.md#closed-loop) and the summary numbers. Every command, test and bench runs walks
 //! through here.
 //!
 //! The robot starts in the `half_sitting` keyframe and settles under its servos for
@@ -219,7 +219,7 @@ pub struct WalkResult {
     pub time_shift: f64,
     pub resets: usize,
     pub tau_adjust_failures: usize,
-    /// How well the walk realised its ZMP plan (SPEC section 7), see [`crate::run::tracking`].
+    /// How well the walk realised its ZMP plan (docs/method.md#how-a-walk-is-judged), see [`crate::run::tracking`].
     pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
     pub physics_steps: u64,

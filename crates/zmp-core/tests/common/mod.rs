@@ -3,7 +3,7 @@
 use zmp_core::StepPlan;
 
 /// The plan of the paper's Fig. 5: two 0.3 m steps from 0.8 s, 0.7 s single and 0.1 s double
-/// support (SPEC section 4).
+/// support (docs/method.md#reference-zmp-of-a-walk).
 pub fn fig5_plan() -> StepPlan {
     StepPlan {
         start: 0.8,
