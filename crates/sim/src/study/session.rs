@@ -65,14 +65,15 @@ impl<'a> Session<'a> {
                 ),
             });
         }
-        fsutil::ensure_writable_dir(dir)?;
-        let lock = DirLock::exclusive(dir)?.ok_or_else(|| StudyError::Locked {
-            dir: dir.to_owned(),
-        })?;
+        // Bad input (the configuration, the model) is refused before anything is written.
         let work = study.indices();
         if let Some(&first) = work.first() {
             prepare(&study.walk_spec(&study.plan().spec(first), model))?;
         }
+        fsutil::ensure_writable_dir(dir)?;
+        let lock = DirLock::exclusive(dir)?.ok_or_else(|| StudyError::Locked {
+            dir: dir.to_owned(),
+        })?;
         let node = NodeInfo::current();
         let (rows, warnings) = if resume {
             resume_rows(dir, study, &work, &node)?
