@@ -8,40 +8,16 @@ use std::path::Path;
 use crate::SimError;
 
 /// Largest input file read \[bytes\]; a longer file is refused (and a device such as `/dev/zero`
-/// or a FIFO before any read, [`open_regular`]).
+/// or a FIFO before any read, [`crate::fsutil::open_regular`]).
 pub const MAX_INPUT_BYTES: u64 = 1 << 20;
 
-/// Opens an input file for reading, refusing anything but a regular file (a FIFO or a device
-/// would be read, or waited on, without end). The path is opened without blocking and the
-/// opened file is checked, so a FIFO never holds the command up.
-pub fn open_regular(path: &Path) -> Result<std::fs::File, SimError> {
-    use std::os::unix::fs::OpenOptionsExt;
-    let io = |source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file = std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NONBLOCK)
-        .open(path)
-        .map_err(io)?;
-    if !file.metadata().map_err(io)?.is_file() {
-        return Err(SimError::InputFile {
-            path: path.to_owned(),
-            location: "file".into(),
-            reason: "not a regular file".into(),
-        });
-    }
-    Ok(file)
-}
-
-/// Reads a UTF-8 text file (a regular file, [`open_regular`]) of at most [`MAX_INPUT_BYTES`].
+/// Reads a UTF-8 text file (a regular file, [`crate::fsutil::open_regular`]) of at most [`MAX_INPUT_BYTES`].
 pub fn read(path: &Path) -> Result<String, SimError> {
     let io = |source| SimError::Io {
         path: path.to_owned(),
         source,
     };
-    let file = open_regular(path)?;
+    let file = crate::fsutil::open_regular(path)?;
     let mut bytes = Vec::new();
     file.take(MAX_INPUT_BYTES + 1)
         .read_to_end(&mut bytes)

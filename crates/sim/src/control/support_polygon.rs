@@ -41,17 +41,7 @@ impl SupportPolygon {
     /// The soles of `robot` in `model`. Errors if a sole geom's half-size is not finite and
     /// positive.
     pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, SimError> {
-        let sizes = model.geom_size();
-        let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
-        if sole_half
-            .iter()
-            .flat_map(|(_, h)| h)
-            .any(|v| !(v.is_finite() && *v > 0.0))
-        {
-            return Err(SimError::RobotModel(format!(
-                "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
-            )));
-        }
+        let sole_half = crate::world::robot::sole_half_sizes(model, robot)?;
         Ok(SupportPolygon {
             sole_half,
             correction: [0.0; 2],

@@ -450,23 +450,7 @@ impl Tracking {
     }
 }
 
-/// Half-size `[x, y]` of each sole \[m\], from the size of its box geom (the outline the
-/// sole-edge fraction and the `zmp_tracking.png` figure use). Errors if a half-size is not
-/// finite and positive.
-pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2]>, SimError> {
-    let sizes = model.geom_size();
-    let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
-    if sole_half
-        .iter()
-        .flat_map(|(_, h)| h)
-        .any(|v| !(v.is_finite() && *v > 0.0))
-    {
-        return Err(SimError::RobotModel(format!(
-            "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
-        )));
-    }
-    Ok(sole_half)
-}
+pub use crate::world::robot::sole_half_sizes;
 
 /// What to add to a measured world position to put it in the frame of the plan: the commanded
 /// footholds minus the measured sole centres, weighted by the vertical force on each foot.

@@ -80,7 +80,7 @@ impl RobotModel {
                     path: path.clone(),
                     source,
                 };
-                let file = crate::toml_input::open_regular(path)?;
+                let file = crate::fsutil::open_regular(path)?;
                 let mut bytes = Vec::new();
                 file.take(MAX_MODEL_BYTES + 1)
                     .read_to_end(&mut bytes)
