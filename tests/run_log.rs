@@ -72,6 +72,7 @@ fn record(k: usize, t: f64, data: &Data) -> StateRecord {
             p
         },
         support_polygon_len: 4,
+        ..StateRecord::default()
     }
 }
 

@@ -57,6 +57,28 @@ pub struct ConfigFlags {
     pub model: Option<PathBuf>,
 }
 
+/// External force on a single walk (see `crate::cmd::disturbance_flags`).
+#[derive(Debug, Args, Clone, Default)]
+pub struct ForceFlags {
+    /// Push the robot once: DIRECTION (forward, backward, left, right, inward, outward), SIZE
+    /// as a change of CoM velocity in m/s (0.3), an impulse (17Ns) or a force (170N), WHEN as
+    /// stepK:F (fraction F of step K's single support), stepK:ds (middle of the double support
+    /// ending step K) or Ts (T s after the controller starts); e.g.
+    /// `--push forward:0.3@step3:0.5`. Sets [push] after --config and --set (duration and point
+    /// from there, default 0.1 s at the waist).
+    #[arg(long, value_name = "DIRECTION:SIZE[@WHEN]")]
+    pub push: Option<String>,
+    /// A constant external force FX,FY in newtons (world axes, x forward) at the waist from the
+    /// controller's start, e.g. `--external-force 50,0`; sets [external_force] (start,
+    /// duration, point and a profile from --config or --set).
+    #[arg(long, value_name = "FX,FY", allow_hyphen_values = true)]
+    pub external_force: Option<String>,
+    /// Section II.A on: the known force (a force sensor at the point of contact) or the force
+    /// estimated from the robot's own sensors enters paux = -f z_h / (M g).
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub compensate: Option<crate::config::CompensationMode>,
+}
+
 /// The variant flags of a single walk.
 #[derive(Debug, Args, Clone, Copy, Default)]
 pub struct VariantFlags {
@@ -191,6 +213,8 @@ pub struct ConfigArgs {
     #[command(flatten)]
     pub config: ConfigFlags,
     #[command(flatten)]
+    pub forces: ForceFlags,
+    #[command(flatten)]
     pub variant: VariantFlags,
 }
 
@@ -218,6 +242,8 @@ pub struct WalkArgs {
     pub variant: VariantFlags,
     #[command(flatten)]
     pub config: ConfigFlags,
+    #[command(flatten)]
+    pub forces: ForceFlags,
     /// Write the run's summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,

@@ -30,7 +30,11 @@ impl ConfigFlags {
         if let Some(steps) = steps {
             config.plan.steps = steps;
             if let Err(e) = config.validate() {
-                return Err(SimError::flag("--steps", e.reason));
+                let reason = match e.key.as_str() {
+                    "plan.steps" => e.reason,
+                    key => format!("{key}: {}", e.reason),
+                };
+                return Err(SimError::flag("--steps", reason));
             }
         }
         self.check_preview(&config)?;
@@ -91,6 +95,9 @@ impl ConfigFlags {
                 "touchdown" => effective.touchdown.enabled,
                 "placement" => effective.placement.enabled,
                 "compliance" => effective.compliance.enabled,
+                "push" => effective.push.enabled,
+                "external_force" => effective.external_force.enabled,
+                "force_compensation" => effective.force_compensation.enabled,
                 _ => true,
             };
             // `inverse` turns the feedback's paux into uaux: off with the feedback.
@@ -139,7 +146,7 @@ impl VariantFlags {
 /// Prints the effective configuration as TOML, with its short hash in a comment.
 pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
     let variant = args.variant.variant();
-    let config = variant.apply(args.config.load(None)?);
+    let config = variant.apply(args.forces.apply(args.config.load(None)?)?);
     if args.config.model.is_some() {
         eprintln!("warning: --model has no effect on `sim config` (the model is not part of the configuration)");
     }

@@ -3,6 +3,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod disturbance_flags;
 pub mod figures;
 pub mod output;
 pub mod pattern;

@@ -26,9 +26,11 @@ use crate::config::{file, WalkConfig};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
+use crate::run::disturbance::DisturbanceReport;
 use crate::run::outcome::{FallReason, Outcome};
+use crate::run::step_times::StepTiming;
 use crate::run::tracking::TrackingMetrics;
-use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
+use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkReport, WalkSpec};
 use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::SimError;
 
@@ -50,6 +52,12 @@ pub struct Summary {
     #[serde(flatten)]
     pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
+    /// Step durations between lift-offs and `tau - t` at them ([`crate::run::step_times`]).
+    #[serde(flatten)]
+    pub step_timing: StepTiming,
+    /// External forces: what acted, when, with which impulse, and the error of the
+    /// controller's force estimate ([`crate::run::disturbance`]).
+    pub disturbance: DisturbanceReport,
     pub terrain: &'static str,
     pub seed: u64,
     /// Plate height amplitude of the terrain walked [m] (0 on flat ground).
@@ -64,8 +72,9 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// The summary of `result`, a run of `spec`.
-    pub fn new(spec: &WalkSpec, result: &WalkResult) -> Result<Summary, SimError> {
+    /// The summary of `report`, a run of `spec`.
+    pub fn new(spec: &WalkSpec, report: &WalkReport) -> Result<Summary, SimError> {
+        let result = &report.result;
         let (fall_time, fall_reason) = match result.outcome {
             Outcome::Fell { time, reason } => (Some(time), Some(reason)),
             _ => (None, None),
@@ -83,6 +92,8 @@ impl Summary {
             tau_adjust_failures: result.tau_adjust_failures,
             tracking: result.tracking.clone(),
             ik_clamps: result.ik_clamps,
+            step_timing: report.step_timing.clone(),
+            disturbance: report.disturbance.clone(),
             terrain: spec.terrain.name(),
             seed: spec.terrain.seed().unwrap_or(0),
             amplitude: spec.terrain.amplitude(),
@@ -108,7 +119,7 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
             return Err(TerrainError::Amplitude(a).into());
         }
     }
-    let config = args.config.load(args.steps)?;
+    let config = args.forces.apply(args.config.load(args.steps)?)?;
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
         TerrainKind::Random => TerrainSpec::Random {
@@ -248,21 +259,21 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Some(log) => log,
         None => &mut NoObserver,
     };
-    let result = walk.run(observer, signals.stop_flag());
+    let report = walk.run_report(observer, signals.stop_flag());
     // The log records how the run ended, an error included, and is kept also when the run
     // failed, so that the failure can be looked at; a log that cannot be finished is removed.
-    let finished = log.map(|log| log.finish(result.as_ref()));
+    let finished = log.map(|log| log.finish(report.as_ref().map(|r| &r.result)));
     if let Some(Ok(())) = &finished {
         if let Some(file) = outputs.mcap.take() {
             let kept = file.commit();
-            if result.is_ok() {
+            if report.is_ok() {
                 kept?;
             }
         }
     }
-    let result = result?;
+    let report = report?;
     finished.transpose()?;
-    let summary = Summary::new(&spec, &result)?;
+    let summary = Summary::new(&spec, &report)?;
     println!(
         "{} ({} variant, {} terrain, seed {}, amplitude {} m, config {}): {} of {} steps, sim \
          time {:.2} s, time shift {:+.3} s, {} resets, single-support ZMP error median {} p95 \
@@ -289,6 +300,9 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );
+    for line in disturbance_lines(&summary.disturbance) {
+        println!("{line}");
+    }
     if let (Some(t), Some(reason)) = (summary.fall_time, summary.fall_reason) {
         println!("fell at t = {t:.3} s ({})", reason.describe());
     }
@@ -299,11 +313,40 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         })?;
         file.write_all_and_commit((json + "\n").as_bytes())?;
     }
-    Ok(match result.outcome {
+    Ok(match report.result.outcome {
         Outcome::Walked => ExitCode::SUCCESS,
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
     })
+}
+
+/// The external forces of a walk in words, one line each.
+fn disturbance_lines(d: &DisturbanceReport) -> Vec<String> {
+    let mut lines = Vec::new();
+    if let Some(p) = &d.push {
+        let when = match (p.start_time, p.start_t_control) {
+            (Some(t), Some(tc)) => format!("at t = {t:.3} s ({tc:.3} s of control)"),
+            _ => "never applied (the walk did not reach it)".to_owned(),
+        };
+        lines.push(format!(
+            "push: {} at the {}, {:.0} N for {:.3} s = {:.1} N s (delta v {:.2} m/s), {}, {when}",
+            p.direction, p.point, p.force, p.duration, p.impulse, p.delta_v, p.trigger
+        ));
+    }
+    if let Some(f) = &d.external_force {
+        lines.push(format!(
+            "external force at the {}: mean ({:.1}, {:.1}) N, impulse ({:.1}, {:.1}) N s",
+            f.point, f.mean_force[0], f.mean_force[1], f.impulse[0], f.impulse[1]
+        ));
+    }
+    if !lines.is_empty() {
+        if let (Some(m), Some(p95)) = (d.estimate_error_median, d.estimate_error_p95) {
+            lines.push(format!(
+                "force estimate error: median {m:.1} N, p95 {p95:.1} N"
+            ));
+        }
+    }
+    lines
 }
 
 /// `0.012 m`, or `n/a`.

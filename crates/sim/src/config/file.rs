@@ -96,9 +96,21 @@ pub fn apply_override(config: &WalkConfig, key: &str, value: &str) -> Result<Wal
         key: format!("{key}={value}"),
         reason,
     };
-    let parsed: toml::Table = toml::from_str(&format!("v = {value}")).map_err(|_| {
-        err("the value is not a TOML value (a number, true/false or [a, b])".into())
-    })?;
+    // A bare word (`forward`, `chest`) is taken as the string it names, so that the keys
+    // whose values are names can be set without shell-quoted TOML quotes.
+    let bare_word = !value.is_empty()
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        && value.starts_with(|c: char| c.is_ascii_alphabetic());
+    let parsed: toml::Table = toml::from_str(&format!("v = {value}"))
+        .or_else(|e| match bare_word {
+            true => toml::from_str(&format!("v = \"{value}\"")),
+            false => Err(e),
+        })
+        .map_err(|_| {
+            err("the value is not a TOML value (a number, true/false, a name or [a, b])".into())
+        })?;
     let new = parsed
         .get("v")
         .cloned()
@@ -147,6 +159,14 @@ impl ConfigSource {
                     reason: e.reason,
                 };
             }
+        }
+        // A key out of range that was not given itself, because of another key that was
+        // (`push.step` beyond a `plan.steps` given): bad input, named by the key.
+        if self.file.is_some() || !self.overrides.is_empty() {
+            return SimError::Flag {
+                flag: e.key,
+                reason: e.reason,
+            };
         }
         SimError::Config {
             key: e.key,
@@ -213,12 +233,20 @@ mod tests {
         assert_eq!(poles.inverse.poles, [0.9, 0.9, 0.0]);
         let off = apply_override(&c, "touchdown.enabled", "false").unwrap();
         assert!(!off.touchdown.enabled);
+        // Names as bare words or as TOML strings.
+        let chest = apply_override(&c, "push.point", "chest").unwrap();
+        assert_eq!(chest.push.point, crate::config::ForcePoint::Chest);
+        let back = apply_override(&c, "push.direction", "\"backward\"").unwrap();
+        assert_eq!(back.push.direction, crate::config::PushDirection::Backward);
+        let e = apply_override(&c, "push.direction", "sideways").unwrap_err();
+        assert!(e.to_string().contains("unknown variant"), "{e}");
         for (key, value, says) in [
             ("feedback.x.k4", "1", "unknown key"),
             ("nosuch.k", "1", "unknown key"),
             ("feedback", "1", "section"),
             ("inverse.poles", "[0.9, 0.9, 0, 7]", ""),
-            ("plan.steps", "ten", "not a TOML value"),
+            ("plan.steps", "ten", "invalid type"),
+            ("plan.steps", "1 2", "not a TOML value"),
             ("plan.steps", "1.5", ""),
         ] {
             let e = apply_override(&c, key, value).unwrap_err().to_string();

@@ -13,7 +13,10 @@
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (SPEC section 5);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
-//! - `[fall]`: when a run counts as a fall or as walked.
+//! - `[fall]`: when a run counts as a fall or as walked;
+//! - `[push]`, `[external_force]`, `[force_compensation]`: a push and a sustained force applied
+//!   by the simulation, and the paper's Section II.A in the controller ([`disturbance`]; all
+//!   off by default).
 //!
 //! The three variants of SPEC section 5 are presets over one configuration ([`Variant::apply`]):
 //! `tau` leaves it as it is, `no-tau` switches `[tau_adjust]` off, `open-loop` switches
@@ -22,7 +25,13 @@
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`]
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
+pub mod disturbance;
 pub mod file;
+
+pub use disturbance::{
+    CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
+    PushDirection, PushSize, PushTrigger,
+};
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{AuxConfig, PreviewParams};
@@ -52,6 +61,9 @@ pub struct WalkConfig {
     pub servo: ServoConfig,
     pub whole_body: WholeBodyConfig,
     pub fall: FallConfig,
+    pub push: PushConfig,
+    pub external_force: ExternalForceConfig,
+    pub force_compensation: ForceCompensationConfig,
 }
 
 /// `[plan]`: a straight walk (see [`crate::control::gait`]).
@@ -587,6 +599,12 @@ impl WalkConfig {
         in_range("fall.stand_after", fall.stand_after, 0.0, 60.0, false)?;
         in_range("fall.waist_drop", fall.waist_drop, 0.0, 1.0, true)?;
         in_range("fall.lean", fall.lean, 0.0, 1.5, true)?;
+        disturbance::validate(
+            &self.push,
+            &self.external_force,
+            &self.force_compensation,
+            &self.plan,
+        )?;
         Ok(())
     }
 

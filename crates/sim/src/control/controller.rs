@@ -19,6 +19,10 @@
 //! planned touchdown keeps descending slowly until it does; the foot then stands at the height
 //! where it landed. The controller knows nothing of the terrain beyond those touchdowns.
 //!
+//! External force (switchable, [`crate::config::ForceCompensationConfig`], Section II.A): a
+//! known or estimated horizontal force `f` adds `-f z_h / (M g)` to the `paux` of eq. (29)
+//! ([`crate::control::force_compensation`]).
+//!
 //! Foot placement feedback (switchable, [`crate::config::PlacementConfig`]): late in the swing
 //! the measured sole position is fed back into the swing foot's horizontal target, so that the
 //! foot lands on its planned foothold in the world although the legs are commanded relative to
@@ -31,6 +35,7 @@ use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 
 use crate::config::{PlacementConfig, WalkConfig};
 use crate::control::compliance::FootCompliance;
+use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::swing::{swing_height, swing_horizontal};
@@ -52,8 +57,13 @@ pub struct CycleReport {
     pub phase: Phase,
     /// Reference ZMP `pref(tau)` `[x, y]`.
     pub pref: [f64; 2],
-    /// Auxiliary ZMP of eq. (29) `[x, y]`.
+    /// Auxiliary ZMP of eq. (29) `[x, y]` (with the Section II.A term).
     pub paux: [f64; 2],
+    /// The external force estimated from the robot's own sensors `[fx, fy]` [N]
+    /// ([`crate::control::force_compensation`]).
+    pub force_estimate: [f64; 2],
+    /// The Section II.A term of `paux`, `-f z_h / (M g)` `[x, y]` [m] (0 when off).
+    pub paux_force: [f64; 2],
     /// Inverse-system output `[x, y]`.
     pub uaux: [f64; 2],
     /// Pattern CoM `[x, y]` commanded for the next cycle.
@@ -117,6 +127,8 @@ pub struct WalkController {
     ik_clamps: usize,
     /// ZMP of the commanded whole-body motion (diagnostic).
     model_zmp: MultibodyZmp,
+    /// Section II.A: the force estimator and the `paux` term.
+    force: ForceCompensation,
 }
 
 impl WalkController {
@@ -149,6 +161,13 @@ impl WalkController {
             }
         }
         let links = LinkComs::new(model, &robot, data.qpos())?;
+        let force = ForceCompensation::new(
+            config.force_compensation,
+            &config.preview,
+            model,
+            &robot,
+            data.qpos(),
+        )?;
         let correction = config.multibody_correction;
         let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
@@ -169,6 +188,7 @@ impl WalkController {
             servo_targets: targets,
             ik_clamps: 0,
             model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
+            force,
             config,
             robot,
             legs: LegGeometry::default(),
@@ -280,14 +300,20 @@ impl WalkController {
             self.zmp_filtered = Some(filtered);
             filtered
         });
+        let force = self.force.update(m);
         let feedback = &self.config.feedback;
         let paux = if feedback.enabled {
             [0, 1].map(|a| {
                 let g = feedback.axis(a);
                 // Without support there is no measured ZMP, and no k3 term.
                 let zmp_error = zmp.map_or(0.0, |p| pref[a] - p[a]);
-                g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * zmp_error
+                g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * zmp_error + force.paux[a]
             })
+        } else {
+            [0.0; 2]
+        };
+        let paux_force = if feedback.enabled {
+            force.paux
         } else {
             [0.0; 2]
         };
@@ -367,6 +393,8 @@ impl WalkController {
             phase,
             pref,
             paux,
+            force_estimate: force.estimate,
+            paux_force,
             uaux: out.uaux,
             com_ref,
             footholds,

@@ -5,6 +5,7 @@
 
 pub mod compliance;
 pub mod controller;
+pub mod force_compensation;
 pub mod gait;
 pub mod multibody;
 pub mod swing;

@@ -144,6 +144,17 @@ impl Cylinder {
     }
 }
 
+/// `foxglove.ArrowPrimitive`: the tail at the pose's position, pointing along its `+x`.
+#[derive(Serialize)]
+pub struct Arrow {
+    pub pose: Pose,
+    pub shaft_length: f64,
+    pub shaft_diameter: f64,
+    pub head_length: f64,
+    pub head_diameter: f64,
+    pub color: Color,
+}
+
 #[derive(Serialize)]
 pub struct Line {
     #[serde(rename = "type")]
@@ -171,7 +182,7 @@ pub struct SceneEntity {
     pub lifetime: Time,
     pub frame_locked: bool,
     pub metadata: Vec<KeyValuePair>,
-    pub arrows: &'static [Unused],
+    pub arrows: Vec<Arrow>,
     pub cubes: Vec<Cube>,
     pub spheres: Vec<Sphere>,
     pub cylinders: Vec<Cylinder>,
@@ -196,7 +207,7 @@ impl SceneEntity {
             lifetime: Time::ZERO,
             frame_locked,
             metadata: Vec::new(),
-            arrows: &[],
+            arrows: Vec::new(),
             cubes: Vec::new(),
             spheres: Vec::new(),
             cylinders: Vec::new(),

@@ -20,11 +20,13 @@
 //! - `/markers` (`foxglove.SceneUpdate`, every cycle): measured CoM and ZMP and the support
 //!   polygon as a closed line; once the controller runs, also the pattern CoM, the expected
 //!   (`pref + paux`, eq. (15) of the paper) and reference ZMP, and the footstep targets as flat
-//!   boxes.
+//!   boxes; in a walk with external forces, an arrow per force acting, ending at its point of
+//!   application ([`StateRecord::forces`]).
 //! - `/state` (`sim.State`, every cycle): one JSON object of named numbers for the Plot panel;
 //!   the pattern's fields only once the controller runs ([`StateRecord::t_control`]).
 //! - `/events` (`foxglove.Log`): the run's settings first, then phase changes, resets
-//!   (Section V), falls, and last how the run ended ([`LogEvent`]).
+//!   (Section V), external forces starting and ending, falls, and last how the run ended
+//!   ([`LogEvent`]).
 //!
 //! The MCAP file also holds metadata records ([`RunLogger::metadata`]; the walk writes `run` and
 //! `outcome`, see [`super::walk_log`]).
@@ -54,6 +56,15 @@ use crate::SimError;
 
 /// Maximum number of support polygon vertices in a [`StateRecord`].
 pub const SUPPORT_POLYGON_MAX: usize = 8;
+
+/// An external force drawn as an arrow: its point of application and the force (world).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ForceArrow {
+    /// Point of application [m].
+    pub point: [f64; 3],
+    /// Force [N].
+    pub force: [f64; 3],
+}
 
 /// One control cycle of a run, in SI units and the world frame.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -101,6 +112,15 @@ pub struct StateRecord {
     pub support_polygon: [[f64; 2]; SUPPORT_POLYGON_MAX],
     /// Number of used vertices of `support_polygon`.
     pub support_polygon_len: usize,
+    /// External force acting on the robot `[fx, fy]` [N] (world; 0 when none acts).
+    pub applied_force: [f64; 2],
+    /// The controller's estimate of the external force `[fx, fy]` [N].
+    pub force_estimate: [f64; 2],
+    /// The Section II.A term of `paux` `[x, y]` [m].
+    pub paux_force: [f64; 2],
+    /// The external forces acting (push, sustained force), for the arrows of `/markers`;
+    /// `None` in a walk without external forces (no arrow entity at all).
+    pub forces: Option<[Option<ForceArrow>; 2]>,
 }
 
 /// Something that happened during a run, for the `/events` channel.
@@ -112,6 +132,14 @@ pub enum LogEvent {
     Phase { from: u8, to: u8 },
     /// A reset of the pattern (Section V); the virtual time jumped by `tau_jump` (s; WARNING).
     Reset { tau_jump: f64 },
+    /// An external force (`what`: `push` or `external force`) starts acting with `force`
+    /// `[fx, fy]` (N; WARNING).
+    ForceStart { what: &'static str, force: [f64; 2] },
+    /// An external force stops acting after applying `impulse` `[x, y]` (N s; INFO).
+    ForceEnd {
+        what: &'static str,
+        impulse: [f64; 2],
+    },
     /// The robot fell; the run stops (ERROR).
     Fall { reason: String },
     /// How the run ended, logged last: `outcome` is `walked` (INFO), `interrupted` (WARNING),
@@ -332,6 +360,24 @@ impl RunLogger {
                     format!("reset: virtual time jumps by {tau_jump:+.4} s"),
                 )
             }
+            LogEvent::ForceStart { what, force }
+            | LogEvent::ForceEnd {
+                what,
+                impulse: force,
+            } if force.iter().any(|v| !v.is_finite()) => {
+                return Err(SimError::LogRecord(format!("non-finite {what} {force:?}")));
+            }
+            LogEvent::ForceStart { what, force } => (
+                LOG_WARNING,
+                format!("{what} starts: force ({:.1}, {:.1}) N", force[0], force[1]),
+            ),
+            LogEvent::ForceEnd { what, impulse } => (
+                LOG_INFO,
+                format!(
+                    "{what} ends: impulse ({:.2}, {:.2}) N s",
+                    impulse[0], impulse[1]
+                ),
+            ),
             LogEvent::Fall { reason } => (LOG_ERROR, format!("fall: {reason}")),
             LogEvent::End { outcome, summary } => {
                 let level = match *outcome {
@@ -558,6 +604,12 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
     }
     let pattern = s.t_control.map(|t| pattern_fields(s, t));
     let footholds = s.t_control.map(|_| s.footholds);
+    let arrows = s
+        .forces
+        .iter()
+        .flatten()
+        .flatten()
+        .flat_map(|a| a.point.into_iter().chain(a.force));
     let mut numbers = state_fields(s)
         .into_iter()
         .chain(pattern.into_iter().flatten())
@@ -568,7 +620,8 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
                 .iter()
                 .flatten()
                 .copied(),
-        );
+        )
+        .chain(arrows);
     match numbers.find(|v| !v.is_finite()) {
         Some(v) => Err(SimError::LogRecord(format!(
             "non-finite value {v} in the state record at t = {}",
@@ -579,7 +632,7 @@ fn check_state(s: &StateRecord) -> Result<(), SimError> {
 }
 
 /// The `/state` values of every cycle, by name, in the order they are written.
-pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
+pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 16] {
     [
         ("t", s.t),
         ("com_x", s.com[0]),
@@ -595,12 +648,14 @@ pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
         ("fz_left", s.foot_fz.left),
         ("phase", f64::from(s.phase)),
         ("resets", f64::from(s.resets)),
+        ("force_x", s.applied_force[0]),
+        ("force_y", s.applied_force[1]),
     ]
 }
 
 /// The `/state` values of the pattern, written once the controller runs (`t_control` is
 /// [`StateRecord::t_control`]), by name, in the order they are written.
-pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str, f64); 15] {
+pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str, f64); 19] {
     [
         ("t_control", t_control),
         ("tau", s.tau),
@@ -617,6 +672,10 @@ pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str,
         ("uaux_y", s.uaux[1]),
         ("foothold_right_x", s.footholds.right[0]),
         ("foothold_left_x", s.footholds.left[0]),
+        ("force_est_x", s.force_estimate[0]),
+        ("force_est_y", s.force_estimate[1]),
+        ("paux_force_x", s.paux_force[0]),
+        ("paux_force_y", s.paux_force[1]),
     ]
 }
 

@@ -5,7 +5,7 @@ use mujoco::GeomType;
 
 use super::foxglove::*;
 use super::frames::rotate;
-use super::mcap_writer::StateRecord;
+use super::mcap_writer::{ForceArrow, StateRecord};
 use super::urdf::decimal_f64;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
 
@@ -17,6 +17,10 @@ const GROUND_MARKER_LIFT: f64 = 0.002;
 
 /// Depth of the terrain boxes below the lowest plate (m).
 const TERRAIN_BASE_DEPTH: f64 = 0.05;
+
+/// Length of a force arrow per newton (m/N), and its bounds (m): 50 N is 0.2 m.
+const ARROW_PER_NEWTON: f64 = 0.004;
+const ARROW_LENGTH: [f64; 2] = [0.1, 1.0];
 
 /// The terrain as boxes: every plate from a common base up to its height, plus the flat
 /// run-outs (or one flat slab for flat ground).
@@ -51,7 +55,9 @@ pub fn terrain_scene(terrain: &Terrain) -> SceneUpdate {
 
 /// The per-cycle markers, all in frame `world`; ground markers at the terrain height. Before
 /// the controller runs (no [`StateRecord::t_control`]) only the measured ones: CoM, ZMP and
-/// support polygon.
+/// support polygon. In a walk with external forces ([`StateRecord::forces`]), the entity
+/// `external_force` holds an arrow per force acting (none when none acts, so the arrow goes
+/// away when the force ends).
 pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpdate {
     let on_ground = |p: [f64; 2]| [p[0], p[1], terrain.height_at(p[0]) + GROUND_MARKER_LIFT];
     let ball = |c: [f64; 3], d: f64, color: Color| Sphere {
@@ -100,6 +106,20 @@ pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpd
         ..entity("support_polygon")
     };
     let mut entities = vec![com, zmp, support];
+    if let Some(forces) = &s.forces {
+        let colors = [
+            Color::new(0.9, 0.1, 0.9, 1.0),
+            Color::new(1.0, 0.45, 0.0, 1.0),
+        ];
+        entities.push(SceneEntity {
+            arrows: forces
+                .iter()
+                .zip(colors)
+                .filter_map(|(f, color)| f.as_ref().and_then(|f| force_arrow(f, color)))
+                .collect(),
+            ..entity("external_force")
+        });
+    }
     if control {
         entities.push(SceneEntity {
             cubes: s
@@ -118,6 +138,39 @@ pub fn marker_scene(terrain: &Terrain, stamp: Time, s: &StateRecord) -> SceneUpd
         deletions: &[],
         entities,
     }
+}
+
+/// An arrow that ends at the point of application of `f` and points along the force, its
+/// length growing with the force ([`ARROW_PER_NEWTON`]); `None` for a zero force.
+fn force_arrow(f: &ForceArrow, color: Color) -> Option<Arrow> {
+    let v = nalgebra::Vector3::from(f.force);
+    let magnitude = v.norm();
+    if magnitude.is_nan() || magnitude <= 0.0 {
+        return None;
+    }
+    let length = (magnitude * ARROW_PER_NEWTON).clamp(ARROW_LENGTH[0], ARROW_LENGTH[1]);
+    let direction = v / magnitude;
+    let rotation = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &direction)
+        .unwrap_or_else(|| {
+            // Opposite to +x: half a turn about z.
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::z_axis(),
+                std::f64::consts::PI,
+            )
+        });
+    let tail = nalgebra::Vector3::from(f.point) - direction * length;
+    let head = 0.25 * length;
+    Some(Arrow {
+        pose: Pose::new(
+            [tail.x, tail.y, tail.z],
+            [rotation.w, rotation.i, rotation.j, rotation.k],
+        ),
+        shaft_length: length - head,
+        shaft_diameter: 0.02,
+        head_length: head,
+        head_diameter: 0.05,
+        color,
+    })
 }
 
 /// The robot's geoms as one scene entity per body, locked to the body frame.

@@ -60,8 +60,10 @@ pub fn state_schema() -> Value {
         "title": STATE_NAME,
         "description": "One control period of a walk, SI units, world frame. The pattern \
             fields (tau, tau_minus_t, t_control, *_ref_*, zmp_exp_*, paux_*, uaux_*, \
-            foothold_*) are absent while the robot settles before the controller starts; \
-            t_control is the time since the controller started and tau_minus_t = tau - t_control.",
+            foothold_*, force_est_*) are absent while the robot settles before the controller \
+            starts; t_control is the time since the controller started and tau_minus_t = tau - \
+            t_control. force_* is the external force applied, force_est_* the controller's \
+            estimate of it, paux_force_* the Section II.A term of paux.",
         "type": "object",
         "properties": properties,
         "required": required

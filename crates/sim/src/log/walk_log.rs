@@ -27,7 +27,9 @@ use std::sync::atomic::AtomicBool;
 use mujoco::Data;
 
 use crate::config::file;
-use crate::log::mcap_writer::{LogEvent, LogOutputs, RunLogger, StateRecord, SUPPORT_POLYGON_MAX};
+use crate::log::mcap_writer::{
+    ForceArrow, LogEvent, LogOutputs, RunLogger, StateRecord, SUPPORT_POLYGON_MAX,
+};
 use crate::run::outcome::{FallReason, Outcome};
 use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
 use crate::world::robot::RobotIndex;
@@ -194,6 +196,7 @@ impl WalkLog {
             foot_fz: m.foot_fz,
             support_polygon,
             support_polygon_len,
+            applied_force: [m.applied_force[0], m.applied_force[1]],
             ..StateRecord::default()
         };
         if let Some(r) = control {
@@ -209,6 +212,16 @@ impl WalkLog {
             s.phase = rep.phase.code();
             s.resets = u32::try_from(r.resets).unwrap_or(u32::MAX);
             s.footholds = rep.footholds;
+            s.force_estimate = rep.force_estimate;
+            s.paux_force = rep.paux_force;
+            s.forces = r.forces.map(|f| {
+                [f.push, f.sustained].map(|a| {
+                    a.map(|a| ForceArrow {
+                        point: a.point,
+                        force: a.force,
+                    })
+                })
+            });
         }
         s
     }
@@ -253,6 +266,14 @@ impl WalkObserver for WalkLog {
             WalkEvent::Reset { tau_jump } => LogEvent::Reset { tau_jump },
             WalkEvent::Fall { reason } => LogEvent::Fall {
                 reason: reason.describe().to_owned(),
+            },
+            WalkEvent::ForceStart { source, force } => LogEvent::ForceStart {
+                what: source.name(),
+                force,
+            },
+            WalkEvent::ForceEnd { source, impulse } => LogEvent::ForceEnd {
+                what: source.name(),
+                impulse,
             },
         };
         self.logger.event(t, &event)

@@ -8,6 +8,10 @@
 //! settling too, [`WalkObserver::settle`]). The run ends when the robot falls
 //! ([`crate::run::outcome::fall`]), or when virtual time has passed the end of the plan by
 //! `[fall].stand_after` (then it "walked" if every planned step was completed).
+//!
+//! External forces (`[push]`, `[external_force]`) act from the physics steps after the
+//! controller starts ([`crate::run::disturbance`]); a walk without them steps the physics as
+//! one `mj_step` per step, a walk with them splits each step to set the force at its point.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -17,7 +21,9 @@ use mujoco::{Data, Model};
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::Phase;
+use crate::run::disturbance::{AppliedForces, Disturbance, DisturbanceReport, ForceSource};
 use crate::run::outcome::{fall, FallReason, Outcome};
+use crate::run::step_times::{StepTimes, StepTiming};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::{load_scene, RobotModel};
@@ -129,6 +135,15 @@ pub fn run(
     prepare(spec)?.run(observer, stop)
 }
 
+/// Prepares and runs `spec` (see [`PreparedWalk::run_report`]).
+pub fn run_report(
+    spec: &WalkSpec,
+    observer: &mut dyn WalkObserver,
+    stop: &AtomicBool,
+) -> Result<WalkReport, SimError> {
+    prepare(spec)?.run_report(observer, stop)
+}
+
 /// One control cycle, as observers see it.
 #[derive(Debug, Clone, Copy)]
 pub struct CycleRecord {
@@ -142,14 +157,34 @@ pub struct CycleRecord {
     /// The cycle seen from its stance sole if it is single support, as the tracking metrics
     /// count it ([`crate::run::tracking`]).
     pub support: Option<SupportSample>,
+    /// The external forces of the last physics step ([`crate::run::disturbance`]); `None`
+    /// for a walk without `[push]` and `[external_force]`.
+    pub forces: Option<AppliedForces>,
 }
 
 /// Something that happened during a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WalkEvent {
-    PhaseChange { from: u8, to: u8 },
-    Reset { tau_jump: f64 },
-    Fall { reason: FallReason },
+    PhaseChange {
+        from: u8,
+        to: u8,
+    },
+    Reset {
+        tau_jump: f64,
+    },
+    Fall {
+        reason: FallReason,
+    },
+    /// An external force starts acting, with its force `[fx, fy]` [N].
+    ForceStart {
+        source: ForceSource,
+        force: [f64; 2],
+    },
+    /// An external force stops acting, with the impulse it applied `[x, y]` [N s].
+    ForceEnd {
+        source: ForceSource,
+        impulse: [f64; 2],
+    },
 }
 
 /// Receives every cycle and event of a run (logs, plots).
@@ -196,6 +231,16 @@ pub struct WalkResult {
     pub wall_time_s: f64,
 }
 
+/// A run's [`WalkResult`] with the details of [`PreparedWalk::run_report`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WalkReport {
+    pub result: WalkResult,
+    /// The external forces applied and the force estimate's error.
+    pub disturbance: DisturbanceReport,
+    /// Step durations and time shifts at the lift-offs.
+    pub step_timing: StepTiming,
+}
+
 impl PreparedWalk {
     /// Runs the walk, reporting every cycle and event to `observer`; stops at the next cycle
     /// once `stop` is set (outcome [`Outcome::Interrupted`]).
@@ -204,6 +249,15 @@ impl PreparedWalk {
         observer: &mut dyn WalkObserver,
         stop: &AtomicBool,
     ) -> Result<WalkResult, SimError> {
+        self.run_report(observer, stop).map(|r| r.result)
+    }
+
+    /// As [`PreparedWalk::run`], with what the external forces did and the step timing.
+    pub fn run_report(
+        &self,
+        observer: &mut dyn WalkObserver,
+        stop: &AtomicBool,
+    ) -> Result<WalkReport, SimError> {
         run_loop(&self.model, &self.config, observer, stop)
     }
 }
@@ -213,7 +267,7 @@ fn run_loop(
     config: &WalkConfig,
     observer: &mut dyn WalkObserver,
     stop: &AtomicBool,
-) -> Result<WalkResult, SimError> {
+) -> Result<WalkReport, SimError> {
     let wall = Instant::now();
     let robot = RobotIndex::new(model)?;
     let dt = config.preview.dt;
@@ -253,6 +307,8 @@ fn run_loop(
     // Room for every cycle of the plan run at half speed (virtual time may run slow).
     let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
     let mut tracking = Tracking::new(model, &robot, controller.plan(), max_cycles, dt)?;
+    let mut disturbance = Disturbance::new(config, model, &robot, controller.plan(), max_cycles);
+    let mut step_times = StepTimes::new(config.plan.steps);
     let mut steps_completed = 0;
     let mut previous_ctrl = robot.half_sitting;
     for (q, act) in previous_ctrl.iter_mut().zip(&robot.actuator) {
@@ -268,6 +324,8 @@ fn run_loop(
         let report = controller.cycle(&m)?;
         let com = data.subtree_com()[robot.waist_body];
         let support = tracking.record(&data, &m, com, &report);
+        disturbance.record_cycle(&m, &report);
+        step_times.record(t - t0 + dt, &report);
         let record = CycleRecord {
             t,
             measurement: m,
@@ -275,6 +333,7 @@ fn run_loop(
             com,
             resets: controller.pattern().resets(),
             support,
+            forces: disturbance.current(),
         };
         observer.cycle(&data, &record)?;
         // Counted from the phase, so a jump of virtual time over a double support still counts.
@@ -321,7 +380,20 @@ fn run_loop(
             for (i, act) in robot.actuator.iter().enumerate() {
                 data.ctrl_mut()[*act] = from[i] + s * (servo[i] - from[i]);
             }
-            data.step();
+            if disturbance.acts() {
+                // External force at its point, from this step's body poses.
+                data.step1();
+                let share = j as f64 / substeps as f64;
+                let tau = report.tau + share * (report.tau_next - report.tau);
+                let t_control = data.time() - t0;
+                disturbance.apply(&mut data, t_control, tau, controller.plan());
+                data.step2();
+            } else {
+                data.step();
+            }
+        }
+        while let Some((time, event)) = disturbance.next_event() {
+            observer.event(time, &event)?;
         }
         previous_ctrl = *servo;
         physics_steps += substeps as u64;
@@ -329,16 +401,24 @@ fn run_loop(
             return Err(SimError::Diverged { time: data.time() });
         }
     };
-    Ok(WalkResult {
-        outcome,
-        steps_completed,
-        sim_time: data.time(),
-        time_shift: controller.pattern().tau() - (data.time() - t0),
-        resets: controller.pattern().resets(),
-        tau_adjust_failures: controller.pattern().tau_adjust_failures(),
-        tracking: tracking.finish(),
-        ik_clamps: controller.ik_clamps(),
-        physics_steps,
-        wall_time_s: wall.elapsed().as_secs_f64(),
+    let fall_time = match outcome {
+        Outcome::Fell { time, .. } => Some(time),
+        _ => None,
+    };
+    Ok(WalkReport {
+        result: WalkResult {
+            outcome,
+            steps_completed,
+            sim_time: data.time(),
+            time_shift: controller.pattern().tau() - (data.time() - t0),
+            resets: controller.pattern().resets(),
+            tau_adjust_failures: controller.pattern().tau_adjust_failures(),
+            tracking: tracking.finish(),
+            ik_clamps: controller.ik_clamps(),
+            physics_steps,
+            wall_time_s: wall.elapsed().as_secs_f64(),
+        },
+        disturbance: disturbance.finish(fall_time),
+        step_timing: step_times.finish(),
     })
 }

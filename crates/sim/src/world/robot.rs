@@ -49,6 +49,10 @@ const LEG_FIRST_JOINT: Feet<usize> = Feet { right: 0, left: 6 };
 pub struct RobotIndex {
     /// The free-floating base body.
     pub waist_body: usize,
+    /// The upper torso (`CHEST_LINK1`), where a force can act at the chest.
+    pub chest_body: usize,
+    /// Total mass of the robot (the waist's subtree) [kg].
+    pub mass: f64,
     /// `qpos` address of the free joint (position then quaternion).
     pub root_qpos: usize,
     /// `qpos` address of each of the 30 joints, in [`JOINT_NAMES`] order.
@@ -105,8 +109,11 @@ impl RobotIndex {
         for (q, adr) in half_sitting.iter_mut().zip(joint_qpos) {
             *q = key_qpos[adr];
         }
+        let waist_body = id(ObjType::Body, "WAIST")?;
         Ok(RobotIndex {
-            waist_body: id(ObjType::Body, "WAIST")?,
+            waist_body,
+            chest_body: id(ObjType::Body, "CHEST_LINK1")?,
+            mass: model.body_subtreemass()[waist_body],
             root_qpos: to_index(model.jnt_qposadr()[root])?,
             joint_qpos,
             actuator,

@@ -1,6 +1,7 @@
 //! What the controller measures each cycle: the ZMP as the centre of pressure of the sole
-//! contacts, the vertical force on each foot, the body lean from the waist IMU, and whether a
-//! body other than a foot touches the ground.
+//! contacts, the ground force on each foot, the body lean and orientation from the waist IMU,
+//! the joint angles (encoders), the force of a force sensor at the point where an external
+//! force acts, and whether a body other than a foot touches the ground.
 
 use mujoco::Data;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -20,6 +21,8 @@ pub struct Measurement {
     pub zmp_z: f64,
     /// Vertical ground force on each foot [N].
     pub foot_fz: Feet<f64>,
+    /// Ground force on each foot `[fx, fy, fz]` [N], world axes (the foot force sensors).
+    pub foot_force: Feet<[f64; 3]>,
     /// Force-weighted height of each foot's contact points (the ground under it), `None`
     /// when the foot carries no load.
     pub foot_ground_z: Feet<Option<f64>>,
@@ -35,6 +38,15 @@ pub struct Measurement {
     pub lean_rate: [f64; 2],
     /// A robot geom other than a sole touches the ground.
     pub body_on_ground: bool,
+    /// Waist orientation from the IMU `(w, x, y, z)`, world from body.
+    pub imu_quat: [f64; 4],
+    /// Joint angles (encoders) [rad], in [`crate::world::robot::JOINT_NAMES`] order.
+    pub joint_q: [f64; 30],
+    /// Force `[fx, fy, fz]` [N] (world axes) measured by a force sensor at the point where an
+    /// external force acts on the waist or the chest (as the robot's hands would measure
+    /// the force of a cart they push): the force the simulation applies there in its last
+    /// physics step ([`crate::run::disturbance`]), zero when none acts.
+    pub applied_force: [f64; 3],
 }
 
 /// Reads the measurement from the current state (positions, contacts and sensors must be
@@ -46,6 +58,7 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
     let mut fz_sum = 0.0;
     let mut moment = [0.0; 3];
     let mut foot_fz = Feet::<f64>::default();
+    let mut foot_force = Feet::<[f64; 3]>::default();
     let mut foot_moment = Feet::<[f64; 3]>::default();
     let mut body_on_ground = false;
     for c in data.contacts() {
@@ -61,7 +74,11 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
             .find_map(|(side, &g)| (g == robot_geom).then_some(side));
         match foot {
             Some(f) => {
-                let fz = sign * c.world_force()[2];
+                let force = c.world_force();
+                for (sum, v) in foot_force[f].iter_mut().zip(force) {
+                    *sum += sign * v;
+                }
+                let fz = sign * force[2];
                 foot_fz[f] += fz;
                 for (m, p) in foot_moment[f].iter_mut().zip(c.pos) {
                     *m += fz * p;
@@ -80,10 +97,25 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
     } else {
         0.0
     };
-    let (lean, lean_rate) = lean_from_imu(
-        data.sensor(robot.imu_quat).unwrap_or(&[1.0, 0.0, 0.0, 0.0]),
-        data.sensor(robot.imu_gyro).unwrap_or(&[0.0; 3]),
-    );
+    let quat = data.sensor(robot.imu_quat).unwrap_or(&[1.0, 0.0, 0.0, 0.0]);
+    let (lean, lean_rate) = lean_from_imu(quat, data.sensor(robot.imu_gyro).unwrap_or(&[0.0; 3]));
+    let imu_quat = match quat.get(..4) {
+        Some(&[w, x, y, z]) => [w, x, y, z],
+        _ => [1.0, 0.0, 0.0, 0.0],
+    };
+    let qpos = data.qpos();
+    let joint_q = robot
+        .joint_qpos
+        .map(|adr| qpos.get(adr).copied().unwrap_or(0.0));
+    let xfrc = data.xfrc_applied();
+    let mut applied_force = [0.0; 3];
+    for body in [robot.waist_body, robot.chest_body] {
+        if let Some(w) = xfrc.get(body) {
+            for (sum, v) in applied_force.iter_mut().zip(w) {
+                *sum += v;
+            }
+        }
+    }
     let loaded = |f: Side| foot_fz[f] > 1.0;
     let foot_ground_z = Feet::from_fn(|f| loaded(f).then(|| foot_moment[f][2] / foot_fz[f]));
     let foot_cop = Feet::from_fn(|f| {
@@ -104,11 +136,15 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
         sole_xy,
         zmp_z,
         foot_fz,
+        foot_force,
         foot_ground_z,
         foot_cop,
         lean,
         lean_rate,
         body_on_ground,
+        imu_quat,
+        joint_q,
+        applied_force,
     }
 }
 

@@ -1,0 +1,218 @@
+//! Section II.A of the paper: an external horizontal force `f` applied on the CoM is
+//! equivalent to the auxiliary ZMP `paux = -f z_h / (M g)`, so the pattern generator can absorb
+//! it. With `[force_compensation]` on, that term is added per axis to the `paux` of eq. (29)
+//! ([`crate::config::ForceCompensationConfig`]); the force is either *known* (a force sensor at
+//! the point of contact, [`Measurement::applied_force`]) or *estimated* from the robot's own
+//! sensors by [`ForceEstimator`], which runs in every walk (its estimate is logged either way).
+//!
+//! # The estimator
+//!
+//! Newton's law for the whole robot, horizontally: `M c'' = F + f`, with `c` the whole-body
+//! CoM, `F` the horizontal ground force on the feet and `f` the external force. So
+//! `f = M c'' - F`, with
+//! - `F` the sum of the foot force sensors' horizontal forces ([`Measurement::foot_force`]);
+//! - `c` from the robot's kinematics: the waist orientation from the IMU quaternion and the 30
+//!   measured joint angles give every link's CoM relative to the waist
+//!   ([`crate::world::link_coms`]) and each sole's position ([`leg_fk`]), hence the CoM relative
+//!   to each sole. A foot that carries the robot (vertical force above [`LOADED_FORCE`]) stands
+//!   still, so the change of the CoM relative to it is the CoM's motion: the CoM velocity of a
+//!   cycle is the force-weighted mean, over the feet loaded at both its ends, of the change of
+//!   the CoM relative to that foot, divided by the control period `dt`; its acceleration is the
+//!   difference of two successive velocities over `dt`.
+//!
+//! No world position enters (no simulator ground truth): only the IMU's orientation, the joint
+//! encoders and the foot force sensors. Unlike the LIPM form `M (c'' - (g / z_h) (c - p))`, the
+//! linear momentum balance holds for the multibody robot (its swing leg and upper body) and
+//! needs neither `z_h` nor the centre of pressure.
+//!
+//! Filter and delay: the second difference of the CoM is centred one control period before
+//! the current cycle, so it is paired with the ground force measured one cycle earlier; the
+//! raw force `M c'' - F` then passes a first-order low-pass filter
+//! `f <- f + a (raw - f)`, `a = dt / (dt + T)`, `T` = `[force_compensation].time_constant`
+//! (50 ms by default): after a step of the external force the estimate reaches 63 % of the
+//! step about `T + dt` later, 95 % about `3 T + dt` later (docs/external-force.md has the
+//! measured numbers). While no foot is loaded (a fall) the estimate is held.
+
+use mujoco::Model;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+use zmp_core::PreviewParams;
+
+use crate::config::{CompensationMode, ForceCompensationConfig};
+use crate::world::kinematics::{leg_fk, LegGeometry};
+use crate::world::link_coms::LinkComs;
+use crate::world::robot::RobotIndex;
+use crate::world::sensing::Measurement;
+use crate::world::side::{Feet, Side};
+use crate::SimError;
+
+/// Vertical force [N] above which a foot counts as standing still under the robot.
+pub const LOADED_FORCE: f64 = 50.0;
+
+/// The external horizontal force on the robot, estimated from its own sensors (see the module
+/// documentation). Allocation-free after construction.
+#[derive(Debug, Clone)]
+pub struct ForceEstimator {
+    links: LinkComs,
+    legs: LegGeometry,
+    /// Mass of each model body of the robot's tree, 0 for the others (rows of `xipos`).
+    body_mass: Vec<f64>,
+    /// The robot's mass `M` [kg].
+    mass: f64,
+    dt: f64,
+    /// Filter coefficient `dt / (dt + T)`.
+    alpha: f64,
+    /// CoM relative to each sole `[x, y]` at the last cycle (world axes), `None` if that foot
+    /// was not loaded.
+    last_relative: Feet<Option<[f64; 2]>>,
+    /// CoM velocity over the last control period, if it was measurable.
+    last_velocity: Option<[f64; 2]>,
+    /// Horizontal ground force of the last cycle [N].
+    last_ground: [f64; 2],
+    estimate: [f64; 2],
+}
+
+impl ForceEstimator {
+    /// An estimator for `robot` of `model`, sampled every `dt` with filter time constant
+    /// `time_constant`; `qpos` holds the joints of the robot's tree that are not measured (see
+    /// [`LinkComs::new`]).
+    pub fn new(
+        model: &Model,
+        robot: &RobotIndex,
+        qpos: &[f64],
+        dt: f64,
+        time_constant: f64,
+    ) -> Result<ForceEstimator, SimError> {
+        let body_mass = model
+            .body_mass()
+            .iter()
+            .zip(model.body_rootid())
+            .map(|(m, r)| {
+                if usize::try_from(*r) == Ok(robot.waist_body) {
+                    *m
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Ok(ForceEstimator {
+            links: LinkComs::new(model, robot, qpos)?,
+            legs: LegGeometry::default(),
+            body_mass,
+            mass: robot.mass,
+            dt,
+            alpha: dt / (dt + time_constant),
+            last_relative: Feet::default(),
+            last_velocity: None,
+            last_ground: [0.0; 2],
+            estimate: [0.0; 2],
+        })
+    }
+
+    /// The current estimate `[fx, fy]` [N].
+    pub fn estimate(&self) -> [f64; 2] {
+        self.estimate
+    }
+
+    /// Takes one cycle's measurement and returns the new estimate `[fx, fy]` [N].
+    pub fn update(&mut self, m: &Measurement) -> [f64; 2] {
+        let [w, x, y, z] = m.imu_quat;
+        let q = Quaternion::new(w, x, y, z);
+        let rotation = if q.norm() > 1e-9 {
+            UnitQuaternion::from_quaternion(q)
+        } else {
+            UnitQuaternion::identity()
+        };
+        // Everything relative to the waist origin, in world axes.
+        let waist = Isometry3::from_parts(Translation3::identity(), rotation);
+        let xipos = self.links.update(&waist, &m.joint_q);
+        let mut com = [0.0; 2];
+        for (mass, p) in self.body_mass.iter().zip(xipos) {
+            com[0] += mass * p[0];
+            com[1] += mass * p[1];
+        }
+        let com = com.map(|c| c / self.mass);
+        let mut relative = Feet::<Option<[f64; 2]>>::default();
+        let mut sum = [0.0; 2];
+        let mut weight = 0.0;
+        for side in Side::BOTH {
+            if m.foot_fz[side] <= LOADED_FORCE {
+                continue;
+            }
+            let mut leg = [0.0; 6];
+            leg.copy_from_slice(&m.joint_q[RobotIndex::leg_joints(side)]);
+            let sole: Vector3<f64> = rotation * leg_fk(&self.legs, side, &leg).translation.vector;
+            let now = [com[0] - sole.x, com[1] - sole.y];
+            relative[side] = Some(now);
+            if let Some(before) = self.last_relative[side] {
+                let w = m.foot_fz[side];
+                for a in 0..2 {
+                    sum[a] += w * (now[a] - before[a]);
+                }
+                weight += w;
+            }
+        }
+        let velocity = (weight > 0.0).then(|| sum.map(|s| s / (weight * self.dt)));
+        if let (Some(v), Some(before)) = (velocity, self.last_velocity) {
+            for a in 0..2 {
+                let raw = self.mass * (v[a] - before[a]) / self.dt - self.last_ground[a];
+                self.estimate[a] += self.alpha * (raw - self.estimate[a]);
+            }
+        }
+        self.last_relative = relative;
+        self.last_velocity = velocity;
+        self.last_ground = [0, 1].map(|a| m.foot_force.right[a] + m.foot_force.left[a]);
+        self.estimate
+    }
+}
+
+/// What Section II.A gave in one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ForceTerm {
+    /// The estimator's force `[fx, fy]` [N] (computed in every walk).
+    pub estimate: [f64; 2],
+    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` [m] (0 when switched off).
+    pub paux: [f64; 2],
+}
+
+/// Section II.A in the controller: the estimator and the switch.
+#[derive(Debug, Clone)]
+pub struct ForceCompensation {
+    config: ForceCompensationConfig,
+    estimator: ForceEstimator,
+    /// `z_h / (M g)` [m/N].
+    scale: f64,
+}
+
+impl ForceCompensation {
+    /// For `robot` of `model` under `config`, with `z_h` and `g` of the pattern generator.
+    pub fn new(
+        config: ForceCompensationConfig,
+        preview: &PreviewParams,
+        model: &Model,
+        robot: &RobotIndex,
+        qpos: &[f64],
+    ) -> Result<ForceCompensation, SimError> {
+        Ok(ForceCompensation {
+            estimator: ForceEstimator::new(model, robot, qpos, preview.dt, config.time_constant)?,
+            scale: preview.zc / (robot.mass * preview.g),
+            config,
+        })
+    }
+
+    /// One cycle: updates the estimate from `m` and returns it with the `paux` term of the
+    /// known (sensed) or estimated force, `-f z_h / (M g)` per axis.
+    pub fn update(&mut self, m: &Measurement) -> ForceTerm {
+        let estimate = self.estimator.update(m);
+        let paux = if self.config.enabled {
+            let f = match self.config.mode {
+                CompensationMode::Known => [m.applied_force[0], m.applied_force[1]],
+                CompensationMode::Estimated => estimate,
+            };
+            f.map(|f| -f * self.scale)
+        } else {
+            [0.0; 2]
+        };
+        ForceTerm { estimate, paux }
+    }
+}
