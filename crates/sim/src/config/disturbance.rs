@@ -157,7 +157,9 @@ pub struct PushConfig {
     pub enabled: bool,
     pub direction: PushDirection,
     pub trigger: PushTrigger,
-    /// The step (1-based swing number) whose phase starts the push, [1, `plan.steps`].
+    /// The step (1-based swing number) whose phase starts the push, [1, `plan.steps`]
+    /// (checked against `plan.steps` when the push is on with `trigger = "phase"`, else against
+    /// the largest plan, 1000).
     pub step: usize,
     /// Fraction of that step's single support at which it starts, [0, 1).
     pub phase: f64,
@@ -309,13 +311,17 @@ pub fn validate(
         key: key.to_owned(),
         reason,
     };
-    if !(1..=plan.steps).contains(&push.step) {
+    // The step must exist in the plan only when it triggers a push (so that `--steps 2` does
+    // not trip over the default step of a push that is off).
+    let last = if push.enabled && push.trigger == PushTrigger::Phase {
+        plan.steps
+    } else {
+        super::MAX_STEPS
+    };
+    if !(1..=last).contains(&push.step) {
         return Err(bad(
             "push.step",
-            format!(
-                "must be in [1, plan.steps = {}], got {}",
-                plan.steps, push.step
-            ),
+            format!("must be in [1, plan.steps = {}], got {}", last, push.step),
         ));
     }
     if !(push.phase.is_finite() && (0.0..1.0).contains(&push.phase)) {
@@ -416,7 +422,13 @@ mod tests {
         };
         let d = PushConfig::default;
         let e = ExternalForceConfig::default;
-        assert_eq!(key(PushConfig { step: 11, ..d() }, e()), "push.step");
+        let on = || PushConfig {
+            enabled: true,
+            ..d()
+        };
+        assert_eq!(key(PushConfig { step: 11, ..on() }, e()), "push.step");
+        // A push that is off may name any step of a plan.
+        check(PushConfig { step: 11, ..d() }, e()).unwrap();
         assert_eq!(key(PushConfig { step: 0, ..d() }, e()), "push.step");
         assert_eq!(key(PushConfig { phase: 1.0, ..d() }, e()), "push.phase");
         assert_eq!(
