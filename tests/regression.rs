@@ -5,7 +5,11 @@
 //! Cases: flat ground with the three variants, and random plates of +-30 mm with seeds 0..20
 //! and the three variants (63 walks of 10 steps); long walks: 50 steps on flat ground with the
 //! three variants, and 30 steps on the plates of seeds 0..3 with and without tau adjust (a slow
-//! divergence of the closed loop shows only in long walks). All run on two threads.
+//! divergence of the closed loop shows only in long walks); external forces on flat ground with
+//! the three variants (docs/external-force.md): one push per direction (0.1 s at the waist at
+//! half of step 3's single support, 0.3 m/s forward and backward, 0.15 m/s inward and outward)
+//! and a sustained 50 N forward through the walk, with Section II.A off, known and estimated
+//! (column `disturbance`: the flags, `none` without). All run on two threads.
 //!
 //! After an intended change of the controller, regenerate the file with
 //! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
@@ -19,7 +23,7 @@ use clap::Parser;
 use sim::cmd::cli::Cli;
 use sim::run::walk::{run, NoObserver};
 
-const HEADER: &str = "terrain,seed,amplitude,variant,steps,outcome,steps_completed";
+const HEADER: &str = "terrain,seed,amplitude,variant,steps,disturbance,outcome,steps_completed";
 const AMPLITUDE: &str = "0.03";
 const SEEDS: std::ops::Range<u64> = 0..20;
 const VARIANTS: [(&str, &[&str]); 3] = [
@@ -34,6 +38,34 @@ const LONG_PLATES: usize = 30;
 const LONG_SEEDS: std::ops::Range<u64> = 0..3;
 /// Worker threads (CI has two cores).
 const THREADS: usize = 2;
+/// The external forces walked on flat ground: (label in the file, flags).
+const DISTURBANCES: [(&str, &[&str]); 7] = [
+    (
+        "push=forward:0.3@step3:0.5",
+        &["--push", "forward:0.3@step3:0.5"],
+    ),
+    (
+        "push=backward:0.3@step3:0.5",
+        &["--push", "backward:0.3@step3:0.5"],
+    ),
+    (
+        "push=inward:0.15@step3:0.5",
+        &["--push", "inward:0.15@step3:0.5"],
+    ),
+    (
+        "push=outward:0.15@step3:0.5",
+        &["--push", "outward:0.15@step3:0.5"],
+    ),
+    ("force=50:0", &["--external-force", "50,0"]),
+    (
+        "force=50:0+known",
+        &["--external-force", "50,0", "--compensate", "known"],
+    ),
+    (
+        "force=50:0+estimated",
+        &["--external-force", "50,0", "--compensate", "estimated"],
+    ),
+];
 
 /// One walk: terrain, seed, amplitude and variant as written in the file.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -43,20 +75,22 @@ struct Case {
     amplitude: &'static str,
     variant: &'static str,
     steps: usize,
+    /// Label of the external force (`none`, or one of [`DISTURBANCES`]).
+    disturbance: &'static str,
 }
 
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{},{},{},{},{}",
-            self.terrain, self.seed, self.amplitude, self.variant, self.steps
+            "{},{},{},{},{},{}",
+            self.terrain, self.seed, self.amplitude, self.variant, self.steps, self.disturbance
         )
     }
 
     fn describe(&self) -> String {
         format!(
-            "terrain {} seed {} amplitude {} variant {} steps {}",
-            self.terrain, self.seed, self.amplitude, self.variant, self.steps
+            "terrain {} seed {} amplitude {} variant {} steps {} disturbance {}",
+            self.terrain, self.seed, self.amplitude, self.variant, self.steps, self.disturbance
         )
     }
 
@@ -77,6 +111,9 @@ impl Case {
         ];
         let flags = VARIANTS.iter().find(|(v, _)| *v == self.variant).unwrap().1;
         args.extend_from_slice(flags);
+        if let Some((_, forces)) = DISTURBANCES.iter().find(|(d, _)| *d == self.disturbance) {
+            args.extend_from_slice(forces);
+        }
         let cli = Cli::try_parse_from(&args).unwrap();
         let spec = sim::cmd::walk::spec(&cli.walk).unwrap();
         assert_eq!(spec.variant.name(), self.variant);
@@ -93,6 +130,7 @@ fn cases() -> Vec<Case> {
         amplitude: "0",
         variant,
         steps,
+        disturbance: "none",
     };
     let plates = |seed, variant, steps| Case {
         terrain: "random",
@@ -100,6 +138,7 @@ fn cases() -> Vec<Case> {
         amplitude: AMPLITUDE,
         variant,
         steps,
+        disturbance: "none",
     };
     let names = VARIANTS.map(|(v, _)| v);
     let mut cases: Vec<Case> = names.iter().map(|&v| flat(v, 10)).collect();
@@ -109,6 +148,12 @@ fn cases() -> Vec<Case> {
     cases.extend(names.iter().map(|&v| flat(v, LONG_FLAT)));
     for seed in LONG_SEEDS {
         cases.extend(names[..2].iter().map(|&v| plates(seed, v, LONG_PLATES)));
+    }
+    for (disturbance, _) in DISTURBANCES {
+        cases.extend(names.iter().map(|&v| Case {
+            disturbance,
+            ..flat(v, 10)
+        }));
     }
     cases
 }
@@ -166,11 +211,11 @@ fn read_expected() -> BTreeMap<String, (String, usize)> {
     lines
         .map(|line| {
             let fields: Vec<&str> = line.split(',').collect();
-            assert_eq!(fields.len(), 7, "bad line in expected.csv: {line}");
-            let steps = fields[6]
+            assert_eq!(fields.len(), 8, "bad line in expected.csv: {line}");
+            let steps = fields[7]
                 .parse()
                 .unwrap_or_else(|e| panic!("bad steps in {line}: {e}"));
-            (fields[..5].join(","), (fields[5].to_owned(), steps))
+            (fields[..6].join(","), (fields[6].to_owned(), steps))
         })
         .collect()
 }

@@ -1,7 +1,9 @@
 //! The closed loop allocates nothing per control cycle: measurement, eq. (29), the two-axis
 //! pattern with resets and tau adjust, foot targets, CoM solve, IK and the physics steps, over a
-//! whole walk on ±30 mm plates (allocations counted by dhat's global allocator; one test in
-//! this binary, as dhat requires).
+//! whole walk on ±30 mm plates; and a walk on flat ground with external forces (a push and a
+//! sustained force profile applied at their points, the force estimated and fed into `paux`,
+//! Section II.A; the forces bring resets and tau adjust there too). Allocations are counted by dhat's global allocator; one test function in this binary,
+//! as dhat requires.
 
 use std::sync::atomic::AtomicBool;
 
@@ -31,22 +33,31 @@ impl WalkObserver for BlockCounter {
 }
 
 fn main() {
-    the_control_loop_allocates_nothing_per_cycle();
+    let _profiler = dhat::Profiler::builder().testing().build();
+    let plates = TerrainSpec::Random {
+        seed: 0,
+        amplitude: 0.03,
+    };
+    the_control_loop_allocates_nothing_per_cycle(plates, WalkConfig::default());
     println!("the_control_loop_allocates_nothing_per_cycle: ok");
+    let mut forces = WalkConfig::default();
+    forces.push.enabled = true;
+    forces.push.step = 4;
+    forces.external_force.enabled = true;
+    forces.external_force.profile = vec![[0.0, 0.0, 0.0], [2.0, 20.0, -10.0], [4.0, 0.0, 10.0]];
+    forces.force_compensation.enabled = true;
+    the_control_loop_allocates_nothing_per_cycle(TerrainSpec::Flat, forces);
+    println!("the_control_loop_allocates_nothing_per_cycle with external forces: ok");
 }
 
-fn the_control_loop_allocates_nothing_per_cycle() {
+fn the_control_loop_allocates_nothing_per_cycle(terrain: TerrainSpec, config: WalkConfig) {
     let walk = prepare(&WalkSpec {
-        terrain: TerrainSpec::Random {
-            seed: 0,
-            amplitude: 0.03,
-        },
-        config: WalkConfig::default(),
+        terrain,
+        config,
         variant: Variant::Tau,
         model: RobotModel::Embedded,
     })
     .unwrap();
-    let _profiler = dhat::Profiler::builder().testing().build();
     let mut counter = BlockCounter(Vec::with_capacity(10_000));
     let stop = AtomicBool::new(false);
     let result = walk.run(&mut counter, &stop).unwrap();
