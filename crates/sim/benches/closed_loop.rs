@@ -6,7 +6,10 @@
 //!   `Data::step` (the same physics as the walk, without controller, IK and sensing);
 //! - `closed_loop`: a whole 2-step walk through `PreparedWalk::run` (controller, IK and physics every
 //!   5 ms, setup and settling included) without an observer;
-//! - `closed_loop_mcap`: the same walk writing its MCAP run log to a temporary file.
+//! - `closed_loop_mcap`: the same walk writing its MCAP run log to a temporary file;
+//! - `closed_loop_force`: the same walk with a sustained external force of 30 N applied at the
+//!   waist every physics step (each step split around the force, docs/external-force.md) and
+//!   the estimated force fed into `paux` (Section II.A).
 //!
 //! Times are the benchmark thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), not wall time, so
 //! that other processes on a shared machine distort the comparison less; the preparation of
@@ -14,7 +17,8 @@
 //! (the MCAP compressor too); the time the log waits for the disk is not counted.
 //!
 //! After the group, a paired run alternates bare and closed-loop walks and prints the median of
-//! the per-pair speed ratios, which drifting machine speed distorts least.
+//! the per-pair speed ratios, which drifting machine speed distorts least; then the same for the
+//! walk with the external force.
 //!
 //! `cargo bench -p sim --bench closed_loop`; the ratio closed_loop / bare is the speed
 //! requirement (at least 85 %), closed_loop / replay the share of the controller alone (bare
@@ -51,9 +55,19 @@ impl WalkObserver for CtrlRecorder {
 }
 
 fn walk_setup() -> PreparedWalk {
-    let cli = Cli::try_parse_from(["sim", "--terrain", "flat", "--steps", "2"]).unwrap();
+    walk_with(&[])
+}
+
+/// The bench's 2-step walk with the extra flags `extra`.
+fn walk_with(extra: &[&str]) -> PreparedWalk {
+    let mut args = vec!["sim", "--terrain", "flat", "--steps", "2"];
+    args.extend_from_slice(extra);
+    let cli = Cli::try_parse_from(args).unwrap();
     prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap()
 }
+
+/// The flags of the walk with an external force applied and estimated.
+const FORCE: [&str; 4] = ["--external-force", "30,0", "--compensate", "estimated"];
 
 /// The robot in the `half_sitting` keyframe with its servo targets.
 fn half_sitting(s: &PreparedWalk, robot: &RobotIndex) -> Data {
@@ -169,15 +183,30 @@ fn closed_loop(c: &mut Criterion) {
             )
         })
     });
+    let forced = walk_with(&FORCE);
+    let forced_steps = forced.run(&mut NoObserver, &stop).unwrap().physics_steps;
+    group.throughput(Throughput::Elements(forced_steps));
+    group.bench_function("closed_loop_force", |b| {
+        b.iter_custom(|iters| {
+            cpu_time(
+                iters,
+                || (),
+                |()| {
+                    let r = forced.run(&mut NoObserver, &stop).unwrap();
+                    assert_eq!(r.physics_steps, forced_steps);
+                    r
+                },
+            )
+        })
+    });
     group.finish();
 }
 
 /// Bare stepping and the closed loop measured in alternation, pair after pair, so that a
 /// machine whose speed drifts (shared cores) affects both alike; prints the medians and the
 /// median of the per-pair ratios closed_loop / bare in physics steps per second.
-fn paired_ratio() {
+fn paired_ratio(label: &str, s: PreparedWalk) {
     const PAIRS: usize = 21;
-    let s = walk_setup();
     let robot = RobotIndex::new(&s.model).unwrap();
     let stop = AtomicBool::new(false);
     let steps = s.run(&mut NoObserver, &stop).unwrap().physics_steps;
@@ -212,8 +241,9 @@ fn paired_ratio() {
     let mut bare_s: Vec<f64> = bare.iter().map(Duration::as_secs_f64).collect();
     let mut closed_s: Vec<f64> = closed.iter().map(Duration::as_secs_f64).collect();
     println!(
-        "paired ({PAIRS} pairs, {steps} physics steps each): bare median {:.1} ms, closed loop \
-         median {:.1} ms, closed-loop speed / bare speed: median of pair ratios {:.3}",
+        "paired, {label} ({PAIRS} pairs, {steps} physics steps each): bare median {:.1} ms, \
+         closed loop median {:.1} ms, closed-loop speed / bare speed: median of pair ratios \
+         {:.3}",
         1e3 * median(&mut bare_s),
         1e3 * median(&mut closed_s),
         median(&mut ratios)
@@ -224,6 +254,10 @@ criterion_group!(benches, closed_loop);
 
 fn main() {
     benches();
-    paired_ratio();
+    paired_ratio("walk", walk_setup());
+    paired_ratio(
+        "walk with a 30 N force applied and estimated",
+        walk_with(&FORCE),
+    );
     Criterion::default().configure_from_args().final_summary();
 }

@@ -452,15 +452,10 @@ impl Disturbance {
             let Some(slot) = self.bodies.iter().position(|b| *b == at.body) else {
                 continue;
             };
-            let com = data
-                .xipos()
-                .get(at.body)
-                .map_or(Vector3::zeros(), |c| Vector3::from(*c));
-            let f = Vector3::from(applied.force);
-            let torque = (Vector3::from(applied.point) - com).cross(&f);
-            for k in 0..3 {
-                wrench[slot][k] += f[k];
-                wrench[slot][3 + k] += torque[k];
+            let com = data.xipos().get(at.body).copied().unwrap_or([0.0; 3]);
+            let w = wrench_at_com(applied.point, com, applied.force);
+            for (sum, v) in wrench[slot].iter_mut().zip(w) {
+                *sum += v;
             }
         }
         let xfrc = data.xfrc_applied_mut();
@@ -514,6 +509,15 @@ impl Disturbance {
     }
 }
 
+/// The `xfrc_applied` row `[f, (p - c) x f]` that acts as the force `force` at the point
+/// `point` of a body whose centre of mass is `com` (MuJoCo applies `xfrc_applied` at the
+/// body's CoM; the torque carries the moment of the force about it).
+pub fn wrench_at_com(point: [f64; 3], com: [f64; 3], force: [f64; 3]) -> [f64; 6] {
+    let f = Vector3::from(force);
+    let torque = (Vector3::from(point) - Vector3::from(com)).cross(&f);
+    [f.x, f.y, f.z, torque.x, torque.y, torque.z]
+}
+
 /// The unit direction `[x, y]` of a push starting in `phase` of `plan`: inward and outward
 /// relative to the foot that carries the robot (see [`PushDirection`]).
 pub fn direction_xy(direction: PushDirection, phase: Phase, plan: &GaitPlan) -> [f64; 2] {
@@ -542,6 +546,23 @@ pub fn direction_xy(direction: PushDirection, phase: Phase, plan: &GaitPlan) -> 
 mod tests {
     use super::*;
     use crate::config::PlanConfig;
+
+    #[test]
+    fn a_force_off_the_com_carries_its_moment() {
+        // 100 N forward, 0.2 m above the CoM: a torque of 20 N m about +y (pitching forward).
+        let w = wrench_at_com([1.0, 0.0, 1.2], [1.0, 0.0, 1.0], [100.0, 0.0, 0.0]);
+        assert_eq!(w[..3], [100.0, 0.0, 0.0]);
+        assert!(
+            (w[4] - 20.0).abs() < 1e-12 && w[3] == 0.0 && w[5] == 0.0,
+            "{w:?}"
+        );
+        // 50 N to the left, 0.1 m in front of the CoM: a torque of 5 N m about +z.
+        let w = wrench_at_com([0.1, 0.0, 0.0], [0.0; 3], [0.0, 50.0, 0.0]);
+        assert!((w[5] - 5.0).abs() < 1e-12, "{w:?}");
+        // At the CoM: no torque.
+        let w = wrench_at_com([0.3, 0.2, 0.9], [0.3, 0.2, 0.9], [10.0, -5.0, 0.0]);
+        assert_eq!(w[3..], [0.0; 3]);
+    }
 
     #[test]
     fn inward_and_outward_follow_the_supporting_foot() {
