@@ -255,6 +255,12 @@ fn bad_values_are_refused_before_any_work_naming_the_key() {
         (vec!["--push", "up:0.3"], "--push: unknown direction"),
         (vec!["--push", "forward:6"], "--push: push.magnitude"),
         (vec!["--external-force", "50"], "--external-force"),
+        (vec!["--external-force", "nan,0"], "--external-force: fx"),
+        (
+            vec!["--external-force", "0,3000"],
+            "--external-force: external_force.force",
+        ),
+        (vec!["--push", "forward:inf"], "--push: size"),
         (vec!["--compensate", "guess"], "--compensate"),
         (
             vec!["--set", "plan.steps=2", "--set", "push.enabled=true"],

@@ -208,6 +208,16 @@ const CONFIG_KEYS: &[(&str, Range)] = &[
     ("fall.stand_after", float(0.0, 60.0, false)),
     ("fall.waist_drop", float(0.0, 1.0, true)),
     ("fall.lean", float(0.0, 1.5, true)),
+    // The plan's steps bound `push.step` only while the push is on.
+    ("push.step", count(1.0, 1000.0)),
+    ("push.phase", float(0.0, 1.0, false)),
+    ("push.time", float(0.0, 1000.0, false)),
+    // With the default `sized_by = "delta_v"`.
+    ("push.magnitude", float(0.0, 5.0, true)),
+    ("push.duration", float(0.001, 1.0, false)),
+    ("external_force.start", float(0.0, 1000.0, false)),
+    ("external_force.duration", float(0.0, 1000.0, false)),
+    ("force_compensation.time_constant", float(0.0, 1.0, true)),
 ];
 
 /// Hostile arrays for the array keys of the walk configuration.
@@ -232,6 +242,30 @@ const CONFIG_ARRAYS: &[(&str, &[&str])] = &[
             "[-0.1, 0.0]",
             "[0.1, 0.1, 5.0]",
             "[0.1]",
+        ],
+    ),
+    (
+        "external_force.force",
+        &[
+            "[2000.5, 0.0]",
+            "[0.0, nan]",
+            "[-inf, 0.0]",
+            "[1.0]",
+            "[1.0, 2.0, 3.0]",
+        ],
+    ),
+    (
+        "external_force.profile",
+        &[
+            "[[0.0, 0.0]]",
+            "[[0.0, 0.0, 0.0, 0.0]]",
+            "[[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]",
+            "[[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]",
+            "[[-0.5, 0.0, 0.0]]",
+            "[[1000.5, 0.0, 0.0]]",
+            "[[0.0, nan, 0.0]]",
+            "[[0.0, 0.0, 2000.5]]",
+            "[0.0, 0.0, 0.0]",
         ],
     ),
 ];

@@ -68,9 +68,9 @@ pub struct ForceFlags {
     /// from there, default 0.1 s at the waist).
     #[arg(long, value_name = "DIRECTION:SIZE[@WHEN]")]
     pub push: Option<String>,
-    /// A constant external force FX,FY in newtons (world axes, x forward) at the waist from the
-    /// controller's start, e.g. `--external-force 50,0`; sets [external_force] (start,
-    /// duration, point and a profile from --config or --set).
+    /// A constant external force FX,FY in newtons (world axes, x forward), e.g.
+    /// `--external-force 50,0`; sets [external_force] (start, default the controller's start;
+    /// duration, default the whole run; point, default the waist: from --config or --set).
     #[arg(long, value_name = "FX,FY", allow_hyphen_values = true)]
     pub external_force: Option<String>,
     /// Section II.A on: the known force (a force sensor at the point of contact) or the force

@@ -11,7 +11,7 @@
 //!
 //! Units: N, N s, m/s, s; forces in world axes (`x` the walking direction, `y` to the left).
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::{in_range, KeyError, PlanConfig};
 
@@ -161,7 +161,7 @@ pub struct PushConfig {
     /// (checked against `plan.steps` when the push is on with `trigger = "phase"`, else against
     /// the largest plan, 1000).
     pub step: usize,
-    /// Fraction of that step's single support at which it starts, [0, 1).
+    /// Fraction of that step's single support at which it starts, [0, 1] (1: its end).
     pub phase: f64,
     /// Start at the middle of the double support that ends the step instead of at `phase`.
     pub double_support: bool,
@@ -213,6 +213,7 @@ pub struct ExternalForceConfig {
     pub force: [f64; 2],
     /// Rows `[t, fx, fy]` ([s] after `start`, strictly increasing, in [0, 1000]; [N], each in
     /// [-2000, 2000]); at most 1000 rows; empty: the constant `force`.
+    #[serde(deserialize_with = "rows_of_three")]
     pub profile: Vec<[f64; 3]>,
 }
 
@@ -249,6 +250,23 @@ impl ExternalForceConfig {
         let w = (s - a[0]) / (b[0] - a[0]);
         [a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
     }
+}
+
+/// Rows of exactly three numbers: a longer or shorter row is an error, not cut or padded.
+fn rows_of_three<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+    let rows = Vec::<Vec<f64>>::deserialize(d)?;
+    rows.into_iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let len = row.len();
+            row.try_into().map_err(|_| {
+                serde::de::Error::invalid_length(
+                    len,
+                    &format!("row {i} of exactly 3 numbers [t, fx, fy]").as_str(),
+                )
+            })
+        })
+        .collect()
 }
 
 /// Where the force of Section II.A comes from.
@@ -319,17 +337,17 @@ pub fn validate(
         super::MAX_STEPS
     };
     if !(1..=last).contains(&push.step) {
+        let limit = if last == plan.steps {
+            format!("plan.steps = {last}")
+        } else {
+            last.to_string()
+        };
         return Err(bad(
             "push.step",
-            format!("must be in [1, plan.steps = {}], got {}", last, push.step),
+            format!("must be in [1, {limit}], got {}", push.step),
         ));
     }
-    if !(push.phase.is_finite() && (0.0..1.0).contains(&push.phase)) {
-        return Err(bad(
-            "push.phase",
-            format!("must be in [0, 1), got {}", super::number(push.phase)),
-        ));
-    }
+    in_range("push.phase", push.phase, 0.0, 1.0, false)?;
     in_range("push.time", push.time, 0.0, MAX_FORCE_TIME, false)?;
     let max = push.sized_by.max();
     in_range("push.magnitude", push.magnitude, 0.0, max, true).map_err(|e| {
@@ -430,7 +448,7 @@ mod tests {
         // A push that is off may name any step of a plan.
         check(PushConfig { step: 11, ..d() }, e()).unwrap();
         assert_eq!(key(PushConfig { step: 0, ..d() }, e()), "push.step");
-        assert_eq!(key(PushConfig { phase: 1.0, ..d() }, e()), "push.phase");
+        assert_eq!(key(PushConfig { phase: 1.01, ..d() }, e()), "push.phase");
         assert_eq!(
             key(
                 PushConfig {
@@ -475,6 +493,23 @@ mod tests {
             ..e()
         };
         assert_eq!(key(d(), force), "external_force.force");
+    }
+
+    #[test]
+    fn profile_rows_have_exactly_three_numbers() {
+        let parse = |rows: &str| {
+            toml::from_str::<crate::config::WalkConfig>(&format!(
+                "[external_force]\nprofile = {rows}\n"
+            ))
+        };
+        let ok = parse("[[0.0, 1.0, 2.0], [1.5, 3.0, 4.0]]").unwrap();
+        assert_eq!(
+            ok.external_force.profile,
+            [[0.0, 1.0, 2.0], [1.5, 3.0, 4.0]]
+        );
+        for bad in ["[[0.0, 0.0, 0.0, 0.0]]", "[[0.0, 0.0]]", "[0.0, 0.0, 0.0]"] {
+            assert!(parse(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
