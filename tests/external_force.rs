@@ -23,6 +23,7 @@ use std::sync::atomic::AtomicBool;
 use mujoco::Data;
 use serde_json::Value;
 use sim::config::file;
+use sim::run::disturbance::ForceEvent;
 use sim::run::walk::{
     prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkReport, WalkSpec,
 };
@@ -192,14 +193,14 @@ fn a_push_gives_its_impulse_in_the_resolved_direction() {
     let starts: Vec<_> = forces
         .events
         .iter()
-        .filter(|(_, e)| matches!(e, WalkEvent::ForceStart { .. }))
+        .filter(|(_, e)| matches!(e, WalkEvent::Force(ForceEvent::Start { .. })))
         .collect();
     assert_eq!(starts.len(), 1);
     assert_eq!(starts[0].0, t0);
     assert!(forces
         .events
         .iter()
-        .any(|(t, e)| *t == t1 && matches!(e, WalkEvent::ForceEnd { .. })));
+        .any(|(t, e)| *t == t1 && matches!(e, WalkEvent::Force(ForceEvent::End { .. }))));
     // The sensed force is the push in the cycles after its physics steps, zero otherwise (a
     // cycle measures the force of the physics step before it).
     let f = 0.15 * mass / 0.1;

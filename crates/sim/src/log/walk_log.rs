@@ -30,6 +30,7 @@ use crate::config::file;
 use crate::log::mcap_writer::{
     ForceArrow, LogEvent, LogOutputs, RunLogger, StateRecord, SUPPORT_POLYGON_MAX,
 };
+use crate::run::disturbance::ForceEvent;
 use crate::run::outcome::{FallReason, Outcome};
 use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
 use crate::world::robot::RobotIndex;
@@ -267,11 +268,11 @@ impl WalkObserver for WalkLog {
             WalkEvent::Fall { reason } => LogEvent::Fall {
                 reason: reason.describe().to_owned(),
             },
-            WalkEvent::ForceStart { source, force } => LogEvent::ForceStart {
+            WalkEvent::Force(ForceEvent::Start { source, force }) => LogEvent::ForceStart {
                 what: source.name(),
                 force,
             },
-            WalkEvent::ForceEnd { source, impulse } => LogEvent::ForceEnd {
+            WalkEvent::Force(ForceEvent::End { source, impulse }) => LogEvent::ForceEnd {
                 what: source.name(),
                 impulse,
             },

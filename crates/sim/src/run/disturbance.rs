@@ -54,6 +54,21 @@ impl ForceSource {
     }
 }
 
+/// An external force starting or ending ([`WalkEvent::Force`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ForceEvent {
+    /// It starts acting with `force` `[fx, fy]` [N].
+    Start {
+        source: ForceSource,
+        force: [f64; 2],
+    },
+    /// It stops acting after applying `impulse` `[x, y]` [N s].
+    End {
+        source: ForceSource,
+        impulse: [f64; 2],
+    },
+}
+
 /// A force acting in the last physics step: where and how strong (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AppliedForce {
@@ -354,10 +369,10 @@ impl Disturbance {
                     r.start_tau = Some(tau);
                     events[0] = Some((
                         time,
-                        WalkEvent::ForceStart {
+                        WalkEvent::Force(ForceEvent::Start {
                             source: ForceSource::Push,
                             force: direction.map(|d| d * push.force),
-                        },
+                        }),
                     ));
                 }
             }
@@ -383,10 +398,10 @@ impl Disturbance {
                     push.record.end_time = Some(time + h);
                     events[1] = Some((
                         time + h,
-                        WalkEvent::ForceEnd {
+                        WalkEvent::Force(ForceEvent::End {
                             source: ForceSource::Push,
                             impulse: push.record.applied_impulse,
-                        },
+                        }),
                     ));
                     PushState::Done
                 };
@@ -403,10 +418,10 @@ impl Disturbance {
                     s.record.start_time = Some(time);
                     events[2] = Some((
                         time,
-                        WalkEvent::ForceStart {
+                        WalkEvent::Force(ForceEvent::Start {
                             source: ForceSource::Sustained,
                             force: f,
-                        },
+                        }),
                     ));
                 }
                 for (total, v) in s.record.impulse.iter_mut().zip(f) {
@@ -424,10 +439,10 @@ impl Disturbance {
                 s.record.end_time = Some(time);
                 events[3] = Some((
                     time,
-                    WalkEvent::ForceEnd {
+                    WalkEvent::Force(ForceEvent::End {
                         source: ForceSource::Sustained,
                         impulse: s.record.impulse,
-                    },
+                    }),
                 ));
             }
         }

@@ -21,7 +21,7 @@ use mujoco::{Data, Model};
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::Phase;
-use crate::run::disturbance::{AppliedForces, Disturbance, DisturbanceReport, ForceSource};
+use crate::run::disturbance::{AppliedForces, Disturbance, DisturbanceReport, ForceEvent};
 use crate::run::outcome::{fall, FallReason, Outcome};
 use crate::run::step_times::{StepTimes, StepTiming};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
@@ -165,26 +165,11 @@ pub struct CycleRecord {
 /// Something that happened during a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WalkEvent {
-    PhaseChange {
-        from: u8,
-        to: u8,
-    },
-    Reset {
-        tau_jump: f64,
-    },
-    Fall {
-        reason: FallReason,
-    },
-    /// An external force starts acting, with its force `[fx, fy]` [N].
-    ForceStart {
-        source: ForceSource,
-        force: [f64; 2],
-    },
-    /// An external force stops acting, with the impulse it applied `[x, y]` [N s].
-    ForceEnd {
-        source: ForceSource,
-        impulse: [f64; 2],
-    },
+    PhaseChange { from: u8, to: u8 },
+    Reset { tau_jump: f64 },
+    Fall { reason: FallReason },
+    // An external force starts or stops acting (see `ForceEvent`).
+    Force(ForceEvent),
 }
 
 /// Receives every cycle and event of a run (logs, plots).
