@@ -28,6 +28,7 @@ use crate::fsutil::{self, OutputFile};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
+use crate::run::disturbance::DisturbanceReport;
 use crate::run::outcome::{FallReason, Outcome};
 use crate::run::tracking::TrackingMetrics;
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
@@ -49,11 +50,14 @@ pub struct Summary {
     /// docs/method.md#how-a-walk-is-judged: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
     /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`,
     /// `landing_error_median`, `landing_error_max`, the step durations (`step_durations`,
-    /// `step_duration_min`, `_median`, `_max`, `_std`) and the attribution diagnostics (see
+    /// `step_duration_min`, `_median`, `_max`, `_std`), `step_time_shifts` and the attribution diagnostics (see
     /// [`crate::run::tracking`]).
     #[serde(flatten)]
     pub tracking: TrackingMetrics,
     pub ik_clamps: usize,
+    /// External forces: what acted, when, with which impulse, and the error of the
+    /// controller's force estimate ([`crate::run::disturbance`]).
+    pub disturbance: DisturbanceReport,
     pub terrain: &'static str,
     pub seed: u64,
     /// Plate height amplitude of the terrain walked \[m\] (0 on flat ground, `|plate_height|`
@@ -92,6 +96,7 @@ impl Summary {
             tau_adjust_failures: result.tau_adjust_failures,
             tracking: result.tracking.clone(),
             ik_clamps: result.ik_clamps,
+            disturbance: result.disturbance.clone(),
             terrain: spec.terrain.name(),
             seed: spec.terrain.seed().unwrap_or(0),
             amplitude: spec.terrain.amplitude(),
@@ -123,7 +128,7 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
             return Err(TerrainError::Amplitude(a).into());
         }
     }
-    let config = args.config.load(args.steps)?;
+    let config = args.forces.apply(args.config.load(args.steps)?)?;
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
         TerrainKind::Random => TerrainSpec::Random {
@@ -339,6 +344,9 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         summary.ik_clamps,
         summary.physics_steps_per_s,
     );
+    for line in disturbance_lines(&summary.disturbance) {
+        println!("{line}");
+    }
     if let (Some(t), Some(reason)) = (summary.fall_time, summary.fall_reason) {
         println!("fell at t = {t:.3} s ({})", reason.describe());
     }
@@ -359,6 +367,35 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
             ExitCode::from(error.exit_status())
         }
     })
+}
+
+/// The external forces of a walk in words, one line each.
+fn disturbance_lines(d: &DisturbanceReport) -> Vec<String> {
+    let mut lines = Vec::new();
+    if let Some(p) = &d.push {
+        let when = match (p.start_time, p.start_t_control) {
+            (Some(t), Some(tc)) => format!("at t = {t:.3} s ({tc:.3} s of control)"),
+            _ => "never applied (the walk did not reach it)".to_owned(),
+        };
+        lines.push(format!(
+            "push: {} at the {}, {:.0} N for {:.3} s = {:.1} N s (delta v {:.2} m/s), {}, {when}",
+            p.direction, p.point, p.force, p.duration, p.impulse, p.delta_v, p.trigger
+        ));
+    }
+    if let Some(f) = &d.external_force {
+        lines.push(format!(
+            "external force at the {}: mean ({:.1}, {:.1}) N, impulse ({:.1}, {:.1}) N s",
+            f.point, f.mean_force[0], f.mean_force[1], f.impulse[0], f.impulse[1]
+        ));
+    }
+    if !lines.is_empty() {
+        if let (Some(m), Some(p95)) = (d.estimate_error_median, d.estimate_error_p95) {
+            lines.push(format!(
+                "force estimate error: median {m:.1} N, p95 {p95:.1} N"
+            ));
+        }
+    }
+    lines
 }
 
 /// `0.012 m`, or `n/a`.

@@ -16,7 +16,10 @@
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
-//! - `[fall]`: when a run counts as a fall or as walked.
+//! - `[fall]`: when a run counts as a fall or as walked;
+//! - `[push]`, `[external_force]`, `[force_compensation]`: a push and a sustained force applied
+//!   by the simulation, and the paper's Section II.A in the controller ([`disturbance`]; all
+//!   off by default).
 //!
 //! The variants are presets over one configuration ([`Variant::apply`]): `tau` leaves it as it
 //! is, `no-time-shift` (the paper's Fig. 18) keeps the resets but not eq. (28), `no-tau`
@@ -25,7 +28,13 @@
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
+pub mod disturbance;
 pub mod file;
+
+pub use disturbance::{
+    CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
+    PushDirection, PushSize, PushTrigger,
+};
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{
@@ -58,6 +67,9 @@ pub struct WalkConfig {
     pub servo: ServoConfig,
     pub whole_body: WholeBodyConfig,
     pub fall: FallConfig,
+    pub push: PushConfig,
+    pub external_force: ExternalForceConfig,
+    pub force_compensation: ForceCompensationConfig,
 }
 
 /// `[plan]`: a straight walk (see [`crate::control::gait`]).
@@ -742,6 +754,12 @@ impl WalkConfig {
         in_range("fall.stand_after", fall.stand_after, 0.0, 60.0, false)?;
         in_range("fall.waist_drop", fall.waist_drop, 0.0, 1.0, true)?;
         in_range("fall.lean", fall.lean, 0.0, 1.5, true)?;
+        disturbance::validate(
+            &self.push,
+            &self.external_force,
+            &self.force_compensation,
+            &self.plan,
+        )?;
         Ok(())
     }
 

@@ -20,11 +20,13 @@
 //! - `/markers` (`foxglove.SceneUpdate`, every cycle): measured CoM and ZMP and the support
 //!   polygon as a closed line; once the controller runs, also the pattern CoM, the expected
 //!   (`pref + paux`, eq. (15) of the paper) and reference ZMP, and the footstep targets as flat
-//!   boxes.
+//!   boxes; in a walk with external forces, an arrow per force acting, ending at its point of
+//!   application ([`StateRecord::forces`]).
 //! - `/state` (`sim.State`, every cycle): one JSON object of named numbers for the Plot panel;
 //!   the pattern's fields only once the controller runs ([`StateRecord::t_control`]).
 //! - `/events` (`foxglove.Log`): the run's settings first, then phase changes, resets
-//!   (Section V), falls, and last how the run ended ([`LogEvent`]).
+//!   (Section V), external forces starting and ending, falls, and last how the run ended
+//!   ([`LogEvent`]).
 //!
 //! The MCAP file also holds metadata records ([`RunLogger::metadata`]; the walk writes `run` and
 //! `outcome`, see [`super::walk_log`]).
@@ -260,6 +262,24 @@ impl RunLogger {
                     format!("reset: virtual time jumps by {tau_jump:+.4} s"),
                 )
             }
+            LogEvent::ForceStart { what, force }
+            | LogEvent::ForceEnd {
+                what,
+                impulse: force,
+            } if force.iter().any(|v| !v.is_finite()) => {
+                return Err(SimError::LogRecord(format!("non-finite {what} {force:?}")));
+            }
+            LogEvent::ForceStart { what, force } => (
+                LOG_WARNING,
+                format!("{what} starts: force ({:.1}, {:.1}) N", force[0], force[1]),
+            ),
+            LogEvent::ForceEnd { what, impulse } => (
+                LOG_INFO,
+                format!(
+                    "{what} ends: impulse ({:.2}, {:.2}) N s",
+                    impulse[0], impulse[1]
+                ),
+            ),
             LogEvent::Fall { reason } => (LOG_ERROR, format!("fall: {reason}")),
             LogEvent::End { outcome, summary } => {
                 let level = match *outcome {

@@ -16,6 +16,10 @@
 //! physics step is checked for divergence (a non-finite state, or MuJoCo's bad-qpos/qvel/qacc
 //! warnings: MuJoCo then resets the state, time included, and would run on for ever): the run
 //! then ends at once, [`Outcome::Interrupted`] or [`Outcome::Diverged`], with its result.
+//!
+//! External forces (`[push]`, `[external_force]`) act from the physics steps after the
+//! controller starts ([`crate::run::disturbance`]); a walk without them steps the physics as
+//! one `mj_step` per step, a walk with them splits each step to set the force at its point.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -25,6 +29,7 @@ use mujoco::{Data, Model};
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::{GaitPlan, Phase};
+use crate::run::disturbance::{AppliedForces, Disturbance, DisturbanceReport, ForceEvent};
 use crate::run::outcome::{fall, FallReason, Outcome, SupportWatch};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
@@ -172,6 +177,9 @@ pub struct CycleRecord {
     /// The cycle seen from its stance sole if it is single support, as the tracking metrics
     /// count it ([`crate::run::tracking`]).
     pub support: Option<SupportSample>,
+    /// The external forces of the last physics step ([`crate::run::disturbance`]); `None`
+    /// for a walk without `[push]` and `[external_force]`.
+    pub forces: Option<AppliedForces>,
 }
 
 /// Something that happened during a run.
@@ -180,6 +188,8 @@ pub enum WalkEvent {
     PhaseChange { from: u8, to: u8 },
     Reset { tau_jump: f64 },
     Fall { reason: FallReason },
+    // An external force starts or stops acting (see `ForceEvent`).
+    Force(ForceEvent),
 }
 
 /// Receives every cycle and event of a run (logs, plots).
@@ -224,6 +234,8 @@ pub struct WalkResult {
     pub ik_clamps: usize,
     pub physics_steps: u64,
     pub wall_time_s: f64,
+    /// The external forces applied and the force estimate's error.
+    pub disturbance: DisturbanceReport,
 }
 
 impl PreparedWalk {
@@ -261,6 +273,16 @@ fn physics_step(data: &mut Data) -> Option<f64> {
     data.diverged().then_some(time)
 }
 
+/// [`physics_step`] split in two (`mj_step1`, `mj_step2`) for `force` to set the external
+/// forces from the step's body poses in between.
+fn physics_step_forced(data: &mut Data, force: impl FnOnce(&mut Data)) -> Option<f64> {
+    let time = data.time() + data.model().timestep();
+    data.step1();
+    force(data);
+    data.step2();
+    data.diverged().then_some(time)
+}
+
 fn run_loop(
     model: &Model,
     config: &WalkConfig,
@@ -288,6 +310,7 @@ fn run_loop(
     // Room for every cycle of the plan run at half speed (virtual time may run slow).
     let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
     let mut tracking = Tracking::new(model, &robot, &plan, max_cycles, dt)?;
+    let mut disturbance = Disturbance::new(config, model, &robot, &plan, max_cycles);
     let mut physics_steps = 0u64;
     // The result of a run that ends before the walk starts.
     let unstarted = |outcome, sim_time, physics_steps, tracking: Tracking| WalkResult {
@@ -301,6 +324,7 @@ fn run_loop(
         ik_clamps: 0,
         physics_steps,
         wall_time_s: wall.elapsed().as_secs_f64(),
+        disturbance: DisturbanceReport::default(),
     };
     // The observer sees the settling too, one control period apart; the initial state's
     // kinematics are computed for it (this changes nothing the physics steps compute).
@@ -347,6 +371,7 @@ fn run_loop(
         let report = controller.cycle(&m)?;
         let com = data.subtree_com()[robot.waist_body];
         let support = tracking.record(&data, &m, com, &report);
+        disturbance.record_cycle(&m, &report);
         let record = CycleRecord {
             t,
             measurement: m,
@@ -354,6 +379,7 @@ fn run_loop(
             com,
             resets: controller.pattern().resets(),
             support,
+            forces: disturbance.current(),
         };
         observer.cycle(&data, &record)?;
         // Counted from the phase, so a jump of virtual time over a double support still counts.
@@ -403,10 +429,23 @@ fn run_loop(
                 data.ctrl_mut()[*act] = from[i] + s * (servo[i] - from[i]);
             }
             physics_steps += 1;
-            diverged = physics_step(&mut data);
+            diverged = if disturbance.acts() {
+                // External force at its point, from this step's body poses.
+                let share = j as f64 / substeps as f64;
+                let tau = report.tau + share * (report.tau_next - report.tau);
+                let t_control = data.time() - t0;
+                physics_step_forced(&mut data, |data| {
+                    disturbance.apply(data, t_control, tau, controller.plan())
+                })
+            } else {
+                physics_step(&mut data)
+            };
             if diverged.is_some() {
                 break;
             }
+        }
+        while let Some((time, event)) = disturbance.next_event() {
+            observer.event(time, &event)?;
         }
         previous_ctrl = *servo;
         if let Some(time) = diverged {
@@ -416,6 +455,10 @@ fn run_loop(
     let sim_time = match outcome {
         Outcome::Diverged { time } => time,
         _ => data.time(),
+    };
+    let fall_time = match outcome {
+        Outcome::Fell { time, .. } => Some(time),
+        _ => None,
     };
     Ok(WalkResult {
         outcome,
@@ -428,5 +471,6 @@ fn run_loop(
         ik_clamps: controller.ik_clamps(),
         physics_steps,
         wall_time_s: wall.elapsed().as_secs_f64(),
+        disturbance: disturbance.finish(fall_time),
     })
 }
