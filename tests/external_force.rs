@@ -328,7 +328,9 @@ fn a_push_is_logged_on_events_state_and_markers() {
         push["start_time"].as_f64().unwrap(),
         push["end_time"].as_f64().unwrap(),
     );
-    assert_eq!(summary["step_durations"].as_array().unwrap().len(), 3);
+    // Four steps: four durations, the last one to the end of the plan.
+    assert_eq!(summary["step_durations"].as_array().unwrap().len(), 4);
+    assert_eq!(summary["step_time_shifts"].as_array().unwrap().len(), 5);
     let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
     let events: Vec<String> = messages(&bytes, "/events")
         .into_iter()
