@@ -65,13 +65,14 @@ pub struct ForceFlags {
     /// as a change of CoM velocity in m/s (0.3), an impulse (17Ns) or a force (170N), WHEN as
     /// stepK:F (fraction F of step K's single support), stepK:ds (middle of the double support
     /// ending step K) or Ts (T s after the controller starts); e.g.
-    /// `--push forward:0.3@step3:0.5`. Sets [push] after --config and --set (duration and point
-    /// from there, default 0.1 s at the waist).
+    /// `--push forward:0.3@step3:0.5`. Sets the `[push]` section after --config and --set
+    /// (duration and point from there, default 0.1 s at the waist).
     #[arg(long, value_name = "DIRECTION:SIZE[@WHEN]")]
     pub push: Option<String>,
     /// A constant external force FX,FY in newtons (world axes, x forward), e.g.
-    /// `--external-force 50,0`; sets [external_force] (start, default the controller's start;
-    /// duration, default the whole run; point, default the waist: from --config or --set).
+    /// `--external-force 50,0`; sets the `[external_force]` section (start, default the
+    /// controller's start; duration, default the whole run; point, default the waist: from
+    /// --config or --set).
     #[arg(long, value_name = "FX,FY", allow_hyphen_values = true)]
     pub external_force: Option<String>,
     /// Section II.A on: the known force (a force sensor at the point of contact) or the force

@@ -15,7 +15,7 @@
 //! Examples: `--push forward:0.3@step3:0.5`, `--push inward:0.15@step4:ds`,
 //! `--push backward:170N@2.5s --set push.duration=0.05 --set push.point=chest`.
 //!
-//! `--external-force FX,FY`: a constant force [N] (world axes) from the controller's start,
+//! `--external-force FX,FY`: a constant force \[N\] (world axes) from the controller's start,
 //! e.g. `--external-force 50,0`. `--compensate known|estimated`: Section II.A on.
 
 use crate::cmd::cli::ForceFlags;
@@ -112,7 +112,7 @@ fn parse_when(text: &str) -> Result<PushWhen, String> {
     ))
 }
 
-/// Parses `FX,FY` [N].
+/// Parses `FX,FY` \[N\].
 pub fn parse_force(text: &str) -> Result<[f64; 2], String> {
     let (x, y) = text
         .split_once(',')

@@ -16,9 +16,9 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::{in_range, KeyError, PlanConfig};
 
 /// Largest time of a push trigger or of a sustained force's start, duration or profile row
-/// [s].
+/// \[s\].
 pub const MAX_FORCE_TIME: f64 = 1000.0;
-/// Largest component of a sustained force [N].
+/// Largest component of a sustained force \[N\].
 pub const MAX_SUSTAINED_FORCE: f64 = 2000.0;
 /// Largest number of rows of a force profile.
 pub const MAX_PROFILE_ROWS: usize = 1000;
@@ -119,7 +119,7 @@ pub enum PushSize {
     DeltaV,
     /// An impulse [N s].
     Impulse,
-    /// A force [N].
+    /// A force \[N\].
     Force,
 }
 
@@ -165,13 +165,13 @@ pub struct PushConfig {
     pub phase: f64,
     /// Start at the middle of the double support that ends the step instead of at `phase`.
     pub double_support: bool,
-    /// Start [s] after the controller starts (`trigger = "time"`), [0, 1000].
+    /// Start \[s\] after the controller starts (`trigger = "time"`), [0, 1000].
     pub time: f64,
-    /// What `magnitude` gives: `delta_v` [m/s], `impulse` [N s] or `force` [N].
+    /// What `magnitude` gives: `delta_v` [m/s], `impulse` [N s] or `force` \[N\].
     pub sized_by: PushSize,
     /// Size of the push in the unit of `sized_by`: (0, 5] m/s, (0, 500] N s, (0, 10000] N.
     pub magnitude: f64,
-    /// How long it acts [s], [0.001, 1].
+    /// How long it acts \[s\], [0.001, 1].
     pub duration: f64,
     pub point: ForcePoint,
 }
@@ -194,7 +194,7 @@ impl Default for PushConfig {
     }
 }
 
-/// `[external_force]`: a sustained horizontal force, off unless `enabled`: from `start` [s]
+/// `[external_force]`: a sustained horizontal force, off unless `enabled`: from `start` \[s\]
 /// after the controller starts, for `duration` (0: until the run ends), either the constant
 /// `force` or, when `profile` has rows, the piecewise-linear profile of its rows `[t, fx, fy]`
 /// (`t` after `start`; before the first row the first row's force, after the last the last
@@ -204,14 +204,14 @@ impl Default for PushConfig {
 pub struct ExternalForceConfig {
     pub enabled: bool,
     pub point: ForcePoint,
-    /// [s] after the controller starts, [0, 1000].
+    /// \[s\] after the controller starts, [0, 1000].
     pub start: f64,
-    /// [s], [0, 1000]; 0: until the end of the run.
+    /// \[s\], [0, 1000]; 0: until the end of the run.
     pub duration: f64,
-    /// The constant force `[fx, fy]` [N], each in [-2000, 2000].
+    /// The constant force `[fx, fy]` \[N\], each in [-2000, 2000].
     #[serde(deserialize_with = "super::exactly")]
     pub force: [f64; 2],
-    /// Rows `[t, fx, fy]` ([s] after `start`, strictly increasing, in [0, 1000]; [N], each in
+    /// Rows `[t, fx, fy]` (\[s\] after `start`, strictly increasing, in [0, 1000]; \[N\], each in
     /// [-2000, 2000]); at most 1000 rows; empty: the constant `force`.
     #[serde(deserialize_with = "rows_of_three")]
     pub profile: Vec<[f64; 3]>,
@@ -303,7 +303,7 @@ pub struct ForceCompensationConfig {
     pub enabled: bool,
     /// `known` (force sensor at the point of contact) or `estimated` (own sensors).
     pub mode: CompensationMode,
-    /// Time constant of the estimator's first-order low-pass filter [s], (0, 1].
+    /// Time constant of the estimator's first-order low-pass filter \[s\], (0, 1].
     pub time_constant: f64,
 }
 

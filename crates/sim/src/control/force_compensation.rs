@@ -46,7 +46,7 @@ use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
 use crate::SimError;
 
-/// Vertical force [N] above which a foot counts as standing still under the robot.
+/// Vertical force \[N\] above which a foot counts as standing still under the robot.
 pub const LOADED_FORCE: f64 = 50.0;
 
 /// The external horizontal force on the robot, estimated from its own sensors (see the module
@@ -109,12 +109,12 @@ impl ForceEstimator {
         })
     }
 
-    /// The current estimate `[fx, fy]` [N].
+    /// The current estimate `[fx, fy]` \[N\].
     pub fn estimate(&self) -> [f64; 2] {
         self.estimate
     }
 
-    /// Takes one cycle's measurement and returns the new estimate `[fx, fy]` [N].
+    /// Takes one cycle's measurement and returns the new estimate `[fx, fy]` \[N\].
     pub fn update(&mut self, m: &Measurement) -> [f64; 2] {
         let [w, x, y, z] = m.imu_quat;
         let q = Quaternion::new(w, x, y, z);
@@ -169,9 +169,9 @@ impl ForceEstimator {
 /// What Section II.A gave in one cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ForceTerm {
-    /// The estimator's force `[fx, fy]` [N] (computed in every walk).
+    /// The estimator's force `[fx, fy]` \[N\] (computed in every walk).
     pub estimate: [f64; 2],
-    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` [m] (0 when switched off).
+    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` \[m\] (0 when switched off).
     pub paux: [f64; 2],
 }
 

@@ -57,7 +57,7 @@ impl ForceSource {
 /// An external force starting or ending ([`WalkEvent::Force`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ForceEvent {
-    /// It starts acting with `force` `[fx, fy]` [N].
+    /// It starts acting with `force` `[fx, fy]` \[N\].
     Start {
         source: ForceSource,
         force: [f64; 2],
@@ -72,9 +72,9 @@ pub enum ForceEvent {
 /// A force acting in the last physics step: where and how strong (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AppliedForce {
-    /// Point of application [m].
+    /// Point of application \[m\].
     pub point: [f64; 3],
-    /// Force [N].
+    /// Force \[N\].
     pub force: [f64; 3],
 }
 
@@ -127,9 +127,9 @@ pub struct PushRecord {
     pub point: &'static str,
     /// When it was to start, in words (`step 3 at 50 % of single support`, ...).
     pub trigger: String,
-    /// The constant force [N].
+    /// The constant force \[N\].
     pub force: f64,
-    /// How long it acts [s] (whole physics steps).
+    /// How long it acts \[s\] (whole physics steps).
     pub duration: f64,
     /// `force * duration` [N s].
     pub impulse: f64,
@@ -137,17 +137,17 @@ pub struct PushRecord {
     pub delta_v: f64,
     /// It acted (the walk reached its trigger).
     pub applied: bool,
-    /// Simulation time of its first physics step [s].
+    /// Simulation time of its first physics step \[s\].
     pub start_time: Option<f64>,
-    /// The same, since the controller started [s].
+    /// The same, since the controller started \[s\].
     pub start_t_control: Option<f64>,
-    /// Virtual time at its start [s].
+    /// Virtual time at its start \[s\].
     pub start_tau: Option<f64>,
-    /// Simulation time after its last physics step [s].
+    /// Simulation time after its last physics step \[s\].
     pub end_time: Option<f64>,
     /// Impulse applied `[x, y]` [N s], summed over its physics steps.
     pub applied_impulse: [f64; 2],
-    /// Time from its start to the robot's fall [s] (`None`: no fall after it).
+    /// Time from its start to the robot's fall \[s\] (`None`: no fall after it).
     pub fall_after: Option<f64>,
 }
 
@@ -155,32 +155,32 @@ pub struct PushRecord {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SustainedRecord {
     pub point: &'static str,
-    /// Simulation time of its first physics step [s].
+    /// Simulation time of its first physics step \[s\].
     pub start_time: Option<f64>,
-    /// Simulation time after its last physics step [s] (`None` if it acted until the end).
+    /// Simulation time after its last physics step \[s\] (`None` if it acted until the end).
     pub end_time: Option<f64>,
     /// Impulse applied `[x, y]` [N s].
     pub impulse: [f64; 2],
-    /// Mean force over the time it acted `[x, y]` [N].
+    /// Mean force over the time it acted `[x, y]` \[N\].
     pub mean_force: [f64; 2],
-    /// Largest horizontal magnitude [N].
+    /// Largest horizontal magnitude \[N\].
     pub peak_force: f64,
 }
 
 /// Everything about external force in one walk, for the summary.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct DisturbanceReport {
-    /// The robot's mass `M` [kg] (the model's), which turns `delta_v` into an impulse.
+    /// The robot's mass `M` \[kg\] (the model's), which turns `delta_v` into an impulse.
     pub robot_mass: f64,
     /// The push, if `[push]` is on.
     pub push: Option<PushRecord>,
     /// The sustained force, if `[external_force]` is on.
     pub external_force: Option<SustainedRecord>,
-    /// Median over the control cycles of `|estimate - applied force|` [N] (the controller's
+    /// Median over the control cycles of `|estimate - applied force|` \[N\] (the controller's
     /// estimate from its own sensors against the force the simulation applied; 0 applied
     /// without a disturbance).
     pub estimate_error_median: Option<f64>,
-    /// 95th percentile of the same [N].
+    /// 95th percentile of the same \[N\].
     pub estimate_error_p95: Option<f64>,
 }
 

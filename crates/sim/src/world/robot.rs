@@ -51,7 +51,7 @@ pub struct RobotIndex {
     pub waist_body: usize,
     /// The upper torso (`CHEST_LINK1`), where a force can act at the chest.
     pub chest_body: usize,
-    /// Total mass of the robot (the waist's subtree) [kg].
+    /// Total mass of the robot (the waist's subtree) \[kg\].
     pub mass: f64,
     /// `qpos` address of the free joint (position then quaternion).
     pub root_qpos: usize,

@@ -21,7 +21,7 @@ pub struct Measurement {
     pub zmp_z: f64,
     /// Vertical ground force on each foot \[N\].
     pub foot_fz: Feet<f64>,
-    /// Ground force on each foot `[fx, fy, fz]` [N], world axes (the foot force sensors).
+    /// Ground force on each foot `[fx, fy, fz]` \[N\], world axes (the foot force sensors).
     pub foot_force: Feet<[f64; 3]>,
     /// Force-weighted height of each foot's contact points (the ground under it), `None`
     /// when the foot carries no load.
@@ -42,9 +42,9 @@ pub struct Measurement {
     pub body_on_ground: bool,
     /// Waist orientation from the IMU `(w, x, y, z)`, world from body.
     pub imu_quat: [f64; 4],
-    /// Joint angles (encoders) [rad], in [`crate::world::robot::JOINT_NAMES`] order.
+    /// Joint angles (encoders) \[rad\], in [`crate::world::robot::JOINT_NAMES`] order.
     pub joint_q: [f64; 30],
-    /// Force `[fx, fy, fz]` [N] (world axes) measured by a force sensor at the point where an
+    /// Force `[fx, fy, fz]` \[N\] (world axes) measured by a force sensor at the point where an
     /// external force acts on the waist or the chest (as the robot's hands would measure
     /// the force of a cart they push): the force the simulation applies there in its last
     /// physics step ([`crate::run::disturbance`]), zero when none acts.
