@@ -2,7 +2,8 @@
 //! protocol (subprotocol `foxglove.websocket.v1`) to a real walk: it gets the server info and the
 //! channels of the MCAP log (same topics, schemas and encodings), subscribes, and receives the
 //! messages, which are those of the MCAP file written by the same run, at a pace set by
-//! `--rate`. Also: the bounds of `--rate` and an address already in use.
+//! `--rate`. Also: the bounds of `--rate` and an address already in use, and a client flooding
+//! the server with requests while a good viewer watches.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader};
@@ -269,4 +270,160 @@ fn bad_rates_and_busy_addresses_are_refused_before_the_walk() {
         .output()
         .unwrap();
     assert_bad_input(&out, &format!("--live {addr}"));
+}
+
+/// Connects a Foxglove WebSocket client to `addr` and reads the channels; returns the socket
+/// and the channel id of each topic.
+fn connect(addr: SocketAddr) -> (tungstenite::WebSocket<TcpStream>, BTreeMap<String, u64>) {
+    let stream = TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(20)))
+        .unwrap();
+    let mut request = format!("ws://{addr}").into_client_request().unwrap();
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.websocket.v1".parse().unwrap(),
+    );
+    let (mut ws, _) = tungstenite::client(request, stream).unwrap();
+    let mut ids = BTreeMap::new();
+    while ids.len() < 7 {
+        let Message::Text(text) = ws.read().unwrap() else {
+            continue;
+        };
+        let msg: Value = serde_json::from_str(&text).unwrap();
+        if msg["op"] == "advertise" {
+            for c in msg["channels"].as_array().unwrap() {
+                ids.insert(
+                    c["topic"].as_str().unwrap().to_owned(),
+                    c["id"].as_u64().unwrap(),
+                );
+            }
+        }
+    }
+    (ws, ids)
+}
+
+/// A `subscribe` request of `entries` subscriptions, all to `channel`.
+fn flood_request(entries: usize, channel: u64) -> Message {
+    let subscriptions: Vec<Value> = (0..entries)
+        .map(|i| json!({ "id": i, "channelId": channel }))
+        .collect();
+    Message::Text(
+        json!({ "op": "subscribe", "subscriptions": subscriptions })
+            .to_string()
+            .into(),
+    )
+}
+
+/// One client flooding the server with requests does not stall the run for the others. While
+/// the walk runs at real time, one client sends `subscribe` requests of 600,000 entries naming
+/// a latched channel (about 14 MB each: past the size limit, so its connection is closed and it
+/// connects again), another sends 2,000-entry ones (under the limit; the first entries are
+/// handled) as fast as it can; the gap between a good viewer's `/state` messages (5 ms apart)
+/// stays under 50 ms, and the walk keeps to real time.
+#[test]
+fn a_flooding_client_does_not_stall_a_good_viewer() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::Arc;
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = sim(
+        dir.path(),
+        &["--live", "127.0.0.1:0", "--rate", "1", "--steps", "6"],
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let addr = live_addr(&mut child);
+    let (mut good, ids) = connect(addr);
+    let state = ids["/state"];
+    let latched = ids["/robot_description"];
+    // The walk starts once the good viewer subscribed; the flood starts 1 s into it (the
+    // controller is built at 0.3 s, after the settling: a pause of the stream that is no
+    // client's doing).
+    // The requests are made before the walk starts (the largest takes a while to build).
+    let (huge_request, large_request) = (
+        flood_request(600_000, latched),
+        flood_request(2_000, latched),
+    );
+    good.send(Message::Text(
+        json!({ "op": "subscribe", "subscriptions": [{ "id": 1, "channelId": state }] })
+            .to_string()
+            .into(),
+    ))
+    .unwrap();
+    loop {
+        if let Message::Binary(data) = good.read().unwrap() {
+            if data[0] == 1 && u64::from_le_bytes(data[5..13].try_into().unwrap()) >= 1_000_000_000
+            {
+                break;
+            }
+        }
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let sent = Arc::new(AtomicUsize::new(0));
+    let huge = std::thread::spawn({
+        let (stop, sent) = (Arc::clone(&stop), Arc::clone(&sent));
+        let request = huge_request;
+        move || {
+            while !stop.load(Ordering::Relaxed) {
+                let (mut ws, _) = connect(addr);
+                if ws.send(request.clone()).is_ok() {
+                    sent.fetch_add(1, Ordering::Relaxed);
+                }
+                // The server closes the connection; read until it has.
+                while ws.read().is_ok() {}
+            }
+        }
+    });
+    let large = std::thread::spawn({
+        let (stop, sent) = (Arc::clone(&stop), Arc::clone(&sent));
+        let request = large_request;
+        move || {
+            let (mut ws, _) = connect(addr);
+            ws.get_ref()
+                .set_read_timeout(Some(Duration::from_millis(1)))
+                .unwrap();
+            while !stop.load(Ordering::Relaxed) {
+                ws.send(request.clone()).unwrap();
+                sent.fetch_add(1, Ordering::Relaxed);
+                // Take what the server sends (the latched message), so that it can go on.
+                while ws.read().is_ok() {}
+            }
+        }
+    });
+    // Two seconds of flooding; the gaps between the good viewer's messages meanwhile.
+    let start = Instant::now();
+    let mut last = Instant::now();
+    let mut worst = Duration::ZERO;
+    let mut count = 0;
+    while start.elapsed() < Duration::from_secs(2) {
+        let Message::Binary(data) = good.read().unwrap() else {
+            continue;
+        };
+        if data[0] == 1 {
+            let now = Instant::now();
+            worst = worst.max(now - last);
+            last = now;
+            count += 1;
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let requests = sent.load(Ordering::Relaxed);
+    println!("{count} /state messages, largest gap {worst:?}, {requests} flood requests");
+    assert!(requests >= 10, "the flood sent only {requests} requests");
+    assert!(count > 300, "{count} /state messages in 2 s at rate 1");
+    assert!(
+        count < 500,
+        "{count} /state messages in 2 s at rate 1: the run fell behind"
+    );
+    assert!(
+        worst < Duration::from_millis(50),
+        "the good viewer waited {worst:?}"
+    );
+    huge.join().unwrap();
+    large.join().unwrap();
+    drop(good);
+    assert_eq!(child.wait().unwrap().code(), Some(0), "the walk walked");
 }

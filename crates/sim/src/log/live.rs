@@ -19,7 +19,12 @@
 //!
 //! Threads: one accepts connections; one per client does its handshake, sends what is queued for
 //! it and reads its requests. The run only queues messages (a bounded queue per client; a slow
-//! client loses messages rather than slowing the run) and never waits on a socket.
+//! client loses messages rather than slowing the run) and never waits on a socket. The work of
+//! a client request is bounded (at most [`MAX_REQUEST_BYTES`] per message, a larger one closes
+//! the connection; at most [`MAX_REQUEST_ENTRIES`] subscriptions per request), and the state
+//! shared with the run is locked only to look up and change entries, never while a message is
+//! copied or framed: latched messages are shared (`Arc`), and frames are built after the lock
+//! is released.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
@@ -58,6 +63,14 @@ const LINGER: Duration = Duration::from_secs(2);
 
 /// How often the waits and the client threads poll.
 const POLL: Duration = Duration::from_millis(2);
+
+/// Largest message a client may send [bytes] (a `subscribe` to every channel is about 1 kB); a
+/// larger one ends its connection.
+pub const MAX_REQUEST_BYTES: usize = 64 << 10;
+
+/// Most entries of one `subscribe` or `unsubscribe` request that are handled; the rest are
+/// ignored (there are a few dozen channels).
+pub const MAX_REQUEST_ENTRIES: usize = 1024;
 
 /// Longest time a client may take for its WebSocket handshake.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
@@ -101,7 +114,7 @@ struct Shared {
 struct State {
     channels: Vec<ChannelInfo>,
     /// Last message (log time, data) of each latched channel, by channel index.
-    latched: HashMap<usize, (u64, Vec<u8>)>,
+    latched: HashMap<usize, (u64, Arc<[u8]>)>,
     clients: Vec<ClientEntry>,
     next_client: u64,
 }
@@ -243,15 +256,21 @@ impl LiveView {
     /// Queues `data` on channel `index` at log time `time` (ns) for the subscribed clients; a
     /// `latched` message is also kept for clients that subscribe later.
     pub(super) fn write(&self, index: usize, time: u64, data: &[u8], latched: bool) {
-        let mut state = self.shared.lock();
-        if latched {
-            state.latched.insert(index, (time, data.to_vec()));
-        }
-        for client in &state.clients {
-            if let Some(&sub) = client.subscriptions.get(&index) {
-                // A full queue drops the message for this client only.
-                let _ = client.queue.try_send(message_data(sub, time, data));
+        let kept = latched.then(|| Arc::<[u8]>::from(data));
+        let targets: Vec<(SyncSender<Message>, u32)> = {
+            let mut state = self.shared.lock();
+            if let Some(kept) = kept {
+                state.latched.insert(index, (time, kept));
             }
+            state
+                .clients
+                .iter()
+                .filter_map(|c| c.subscriptions.get(&index).map(|&s| (c.queue.clone(), s)))
+                .collect()
+        };
+        for (queue, sub) in targets {
+            // A full queue drops the message for this client only.
+            let _ = queue.try_send(message_data(sub, time, data));
         }
     }
 
@@ -353,13 +372,19 @@ fn negotiate(request: &Request, mut response: Response) -> Result<Response, Erro
 /// One client's connection: handshake, `serverInfo` and the channels, then its queue out and
 /// its requests in, until it disconnects or the server stops.
 fn serve_client(stream: TcpStream, shared: &Shared) {
-    // An accepted socket may inherit the listener's non-blocking mode.
+    // An accepted socket may inherit the listener's non-blocking mode. Without Nagle's
+    // algorithm: the frames of a cycle are small, and a small frame held back for the client's
+    // delayed acknowledgement would reach it up to 40 ms late.
     if stream.set_nonblocking(false).is_err()
+        || stream.set_nodelay(true).is_err()
         || stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT)).is_err()
     {
         return;
     }
-    let Ok(mut ws) = tungstenite::accept_hdr(stream, negotiate) else {
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .max_message_size(Some(MAX_REQUEST_BYTES))
+        .max_frame_size(Some(MAX_REQUEST_BYTES));
+    let Ok(mut ws) = tungstenite::accept_hdr_with_config(stream, negotiate, Some(config)) else {
         return;
     };
     if ws.get_ref().set_read_timeout(Some(POLL)).is_err() {
@@ -432,47 +457,66 @@ fn run_client(
     }
 }
 
-/// Handles a client's `subscribe` and `unsubscribe`; other requests are ignored (the server
-/// advertises no capability that takes requests).
+/// Handles a client's `subscribe` and `unsubscribe` (their first [`MAX_REQUEST_ENTRIES`]
+/// entries); other requests are ignored (the server advertises no capability that takes
+/// requests). The latched messages of newly subscribed channels are framed and queued once the
+/// lock is released, one per channel.
 fn handle_request(text: &str, id: u64, shared: &Shared) {
     let Ok(request) = serde_json::from_str::<Value>(text) else {
         return;
     };
-    let mut guard = shared.lock();
-    let state = &mut *guard;
-    let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
-        return;
+    let entries = |key: &str| {
+        request[key]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .take(MAX_REQUEST_ENTRIES)
     };
-    match request["op"].as_str() {
-        Some("subscribe") => {
-            for sub in request["subscriptions"].as_array().into_iter().flatten() {
-                let (Some(sub_id), Some(channel)) = (sub["id"].as_u64(), sub["channelId"].as_u64())
-                else {
-                    continue;
-                };
-                let (Ok(sub_id), Some(index)) = (
-                    u32::try_from(sub_id),
-                    usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
-                ) else {
-                    continue;
-                };
-                if index >= state.channels.len() {
-                    continue;
+    let mut latched: Vec<(usize, u32, u64, Arc<[u8]>)> = Vec::new();
+    let queue = {
+        let mut guard = shared.lock();
+        let state = &mut *guard;
+        let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
+            return;
+        };
+        match request["op"].as_str() {
+            Some("subscribe") => {
+                for sub in entries("subscriptions") {
+                    let (Some(sub_id), Some(channel)) =
+                        (sub["id"].as_u64(), sub["channelId"].as_u64())
+                    else {
+                        continue;
+                    };
+                    let (Ok(sub_id), Some(index)) = (
+                        u32::try_from(sub_id),
+                        usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
+                    ) else {
+                        continue;
+                    };
+                    if index >= state.channels.len() {
+                        continue;
+                    }
+                    client.subscriptions.insert(index, sub_id);
+                    if let Some((time, data)) = state.latched.get(&index) {
+                        // The last subscription of a channel in the request is the one kept.
+                        latched.retain(|(i, ..)| *i != index);
+                        latched.push((index, sub_id, *time, Arc::clone(data)));
+                    }
+                    shared.subscribed.store(true, Ordering::SeqCst);
                 }
-                client.subscriptions.insert(index, sub_id);
-                if let Some((time, data)) = state.latched.get(&index) {
-                    let _ = client.queue.try_send(message_data(sub_id, *time, data));
-                }
-                shared.subscribed.store(true, Ordering::SeqCst);
             }
-        }
-        Some("unsubscribe") => {
-            for sub in request["subscriptionIds"].as_array().into_iter().flatten() {
-                if let Some(sub_id) = sub.as_u64() {
-                    client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
+            Some("unsubscribe") => {
+                for sub in entries("subscriptionIds") {
+                    if let Some(sub_id) = sub.as_u64() {
+                        client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
+                    }
                 }
             }
+            _ => {}
         }
-        _ => {}
+        client.queue.clone()
+    };
+    for (_, sub_id, time, data) in latched {
+        let _ = queue.try_send(message_data(sub_id, time, &data));
     }
 }
