@@ -361,3 +361,48 @@ fn a_set_with_a_line_break_is_refused() {
     }
     assert!(!dir.path().join("out").join("runs.csv").exists());
 }
+
+/// The Fig. 18 variant sets `[tau_adjust].time_shift`; keys that the reset policy or the
+/// inverse system does not use are named in a warning, and the run goes on.
+#[test]
+fn the_fig18_variant_and_unused_policy_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = effective(dir.path(), &["--no-time-shift"]);
+    assert_eq!(key(&table, "tau_adjust.time_shift").as_bool(), Some(false));
+    assert_eq!(key(&table, "tau_adjust.enabled").as_bool(), Some(true));
+    let out = sim(
+        dir.path(),
+        &[
+            "config",
+            "--no-time-shift",
+            "--set",
+            "tau_adjust.time_shift=true",
+            "--set",
+            "inverse.mode=plain",
+            "--set",
+            "inverse.poles=[0.9,0.9,0]",
+            "--set",
+            "tau_adjust.period=0.3",
+            "--set",
+            "tau_adjust.tolerance=1",
+        ],
+    );
+    assert!(out.status.success());
+    let err = text(&out.stderr);
+    for says in [
+        "tau_adjust.time_shift=true has no effect: the variant (--no-time-shift) sets [tau_adjust].time_shift",
+        "inverse.poles=[0.9,0.9,0] has no effect: [inverse].mode is plain",
+        "tau_adjust.period=0.3 has no effect: [tau_adjust].trigger is not periodic",
+        "tau_adjust.tolerance=1 has no effect: virtual time is not shifted",
+    ] {
+        assert!(err.contains(says), "{says}: {err}");
+    }
+    let table: toml::Table = toml::from_str(&text(&out.stdout)).unwrap();
+    assert_eq!(key(&table, "inverse.mode").as_str(), Some("plain"));
+    // Conflicting variant flags are bad input.
+    let out = sim(
+        dir.path(),
+        &["config", "--no-time-shift", "--no-tau-adjust"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+}

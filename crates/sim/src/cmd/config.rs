@@ -4,7 +4,9 @@
 use std::process::ExitCode;
 
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
-use crate::config::{file, InverseMode, Variant, WalkConfig};
+use crate::config::{
+    file, InverseMode, NoRootPolicy, TauAdjustConfig, Trigger, Variant, WalkConfig,
+};
 use crate::world::scene::RobotModel;
 use crate::SimError;
 use zmp_core::PreviewGains;
@@ -68,8 +70,8 @@ impl ConfigFlags {
 
     /// Warnings for the `--set` overrides that have no effect in `effective` (the
     /// configuration with `variant` applied): a key of a section that is switched off, a
-    /// switch that the variant sets, the poles of a plain inverse, or the eq. (28) keys of
-    /// resets without the time shift.
+    /// switch that the variant sets, the poles of a plain inverse, a key of a reset policy
+    /// that does not use it, or the eq. (28) keys of resets without the time shift.
     pub fn ineffective_overrides(&self, effective: &WalkConfig, variant: Variant) -> Vec<String> {
         // The flag of the variant that switched `section` off.
         let by_variant = |section: &str| match (variant, section) {
@@ -129,6 +131,8 @@ impl ConfigFlags {
                 warnings.push(format!(
                     "--set {key}={value} has no effect: [inverse].mode is plain"
                 ));
+            } else if let Some(why) = unused_by_policy(&key, &effective.tau_adjust) {
+                warnings.push(format!("--set {key}={value} has no effect: {why}"));
             } else if !effective.tau_adjust.time_shift
                 && matches!(
                     key.as_str(),
@@ -152,6 +156,19 @@ impl ConfigFlags {
         self.model
             .clone()
             .map_or(RobotModel::Embedded, RobotModel::File)
+    }
+}
+
+/// Why a `[tau_adjust]` key plays no part in the reset policy `t`, if it does not.
+fn unused_by_policy(key: &str, t: &TauAdjustConfig) -> Option<&'static str> {
+    let periodic = t.trigger == Trigger::Periodic;
+    match key {
+        "tau_adjust.threshold" if periodic => Some("[tau_adjust].trigger is periodic"),
+        "tau_adjust.period" if !periodic => Some("[tau_adjust].trigger is not periodic"),
+        "tau_adjust.deadline" if t.no_root != NoRootPolicy::Defer => {
+            Some("[tau_adjust].no_root is not defer")
+        }
+        _ => None,
     }
 }
 
