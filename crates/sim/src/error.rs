@@ -102,6 +102,11 @@ pub enum SimError {
     /// The worker threads could not be started.
     #[error("cannot start the worker threads: {0}")]
     Threads(String),
+    /// A signal stopped a command before its end (`status` is 128 + the signal number, the
+    /// exit status); its outputs were not written, or, when the signal came while they were
+    /// being written, all were (see [`crate::cmd::signals::run_interruptible`]).
+    #[error("interrupted by {}", crate::cmd::signals::signal_name(*status))]
+    Interrupted { status: u8 },
 }
 
 impl SimError {
@@ -140,6 +145,7 @@ impl SimError {
             | SimError::Encode { .. }
             | SimError::Plot { .. }
             | SimError::Threads(_) => 3,
+            SimError::Interrupted { status } => *status,
         }
     }
 }

@@ -25,8 +25,10 @@
 //!
 //! The checks: [`OutputFile::create`] fails at once if the path is a directory or its directory
 //! does not exist or cannot be written; [`check_dir`] does the same for an output directory
-//! without creating it; [`check_distinct`] refuses the same file given for two outputs (or for
-//! an input and an output), comparing canonical paths, also for files that do not exist yet.
+//! without creating it; both, and [`create_dir`], refuse a dangling symbolic link (a link to
+//! nothing) as the path or on the way to it, naming the link and its target, and never write
+//! through one; [`check_distinct`] refuses the same file given for two outputs (or for an input
+//! and an output), comparing canonical paths, also for files that do not exist yet.
 
 use std::fs::{File, OpenOptions, Permissions};
 use std::io::Write;
@@ -91,6 +93,12 @@ impl OutputFile {
                 });
             }
             _ => {}
+        }
+        if let Some((link, target)) = dangling_link(path) {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                dangling_reason(&link, &target),
+            )));
         }
         let name = path.file_name().ok_or_else(|| {
             io(std::io::Error::new(
@@ -254,10 +262,45 @@ fn parent_dir(path: &Path) -> &Path {
     }
 }
 
+/// The first of `path` and its ancestors that is a symbolic link to nothing (a dangling link),
+/// with the link's target, looking no further than the nearest ancestor that exists. A
+/// directory cannot be made there, and nothing is ever written through such a link.
+fn dangling_link(path: &Path) -> Option<(PathBuf, PathBuf)> {
+    let mut at = path;
+    loop {
+        if std::fs::metadata(at).is_ok() {
+            return None;
+        }
+        if let Ok(meta) = std::fs::symlink_metadata(at) {
+            if meta.file_type().is_symlink() {
+                let target = std::fs::read_link(at).unwrap_or_default();
+                return Some((at.to_owned(), target));
+            }
+        }
+        at = match at.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => return None,
+        };
+    }
+}
+
+/// Why a dangling link cannot be an output directory or file, for the error message.
+fn dangling_reason(link: &Path, target: &Path) -> String {
+    format!(
+        "{} is a symbolic link to {}, which does not exist; it is not followed",
+        link.display(),
+        target.display()
+    )
+}
+
 /// Checks, without creating anything, that `dir` can receive the outputs of `flag`: it is a
 /// writable directory, or it does not exist and its nearest existing ancestor is a writable
-/// directory (it is then created with [`create_dir`] once the outputs are ready).
+/// directory (it is then created with [`create_dir`] once the outputs are ready). A dangling
+/// symbolic link on the way is refused.
 pub fn check_dir(flag: &str, dir: &Path) -> Result<(), SimError> {
+    if let Some((link, target)) = dangling_link(dir) {
+        return Err(SimError::flag(flag, dangling_reason(&link, &target)));
+    }
     let mut existing = dir;
     loop {
         match std::fs::metadata(existing) {
@@ -293,8 +336,18 @@ pub fn check_dir(flag: &str, dir: &Path) -> Result<(), SimError> {
         })
 }
 
-/// Creates the output directory `dir` (and its parents) if needed.
+/// Creates the output directory `dir` (and its parents) if needed; a dangling symbolic link on
+/// the way is an error naming it (not "File exists").
 pub fn create_dir(dir: &Path) -> Result<(), SimError> {
+    if let Some((link, target)) = dangling_link(dir) {
+        return Err(SimError::Io {
+            path: dir.to_owned(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                dangling_reason(&link, &target),
+            ),
+        });
+    }
     std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
         path: dir.to_owned(),
         source,
@@ -502,6 +555,34 @@ mod tests {
         assert!(ensure_writable_dir(Path::new("/proc/no-such-dir")).is_err());
         remove_files(dir.path(), &["file", "never-was"]).unwrap();
         assert_eq!(names(dir.path()), ["made"]);
+    }
+
+    #[test]
+    fn dangling_links_are_refused_and_never_written_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("gone/deeper");
+        let link = dir.path().join("link");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let reason = format!(
+            "{} is a symbolic link to {}, which does not exist; it is not followed",
+            link.display(),
+            target.display()
+        );
+        for path in [link.clone(), link.join("sub")] {
+            let e = check_dir("--out", &path).unwrap_err().to_string();
+            assert_eq!(e, format!("--out: {reason}"));
+            let e = ensure_writable_dir(&path).unwrap_err().to_string();
+            assert_eq!(e, format!("{}: {reason}", path.display()));
+        }
+        let e = OutputFile::create(&link).unwrap_err().to_string();
+        assert_eq!(e, format!("{}: {reason}", link.display()));
+        assert!(!dir.path().join("gone").exists());
+        assert_eq!(names(dir.path()), ["link"]);
+        // A link to a directory that exists is followed as before.
+        std::fs::create_dir_all(&target).unwrap();
+        check_dir("--out", &link).unwrap();
+        ensure_writable_dir(&link.join("sub")).unwrap();
+        assert!(target.join("sub").is_dir());
     }
 
     #[test]

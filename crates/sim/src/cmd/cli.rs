@@ -73,7 +73,7 @@ pub struct VariantFlags {
     pub no_feedback: bool,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Clone)]
 pub struct PatternArgs {
     /// Scenario TOML file (see scenarios/paper/).
     pub scenario: PathBuf,
@@ -177,7 +177,7 @@ pub struct MergeArgs {
     pub allow_mixed_versions: bool,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Clone)]
 pub struct FiguresArgs {
     /// Output directory for the PNGs (fig05.png ... fig18.png, zmp_tracking.png and
     /// step_durations.png).
@@ -197,7 +197,7 @@ pub struct FiguresArgs {
     pub config: ConfigFlags,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Clone)]
 pub struct ConfigArgs {
     #[command(flatten)]
     pub config: ConfigFlags,

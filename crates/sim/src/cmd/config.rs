@@ -1,9 +1,11 @@
 //! `sim config`: the effective walk configuration, and the loading of `--config`/`--set`
 //! that every walking command shares.
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
+use crate::cmd::signals;
 use crate::config::{
     file, InverseMode, NoRootPolicy, TauAdjustConfig, Trigger, Variant, WalkConfig,
 };
@@ -187,8 +189,16 @@ impl VariantFlags {
     }
 }
 
-/// Prints the effective configuration as TOML, with its short hash in a comment.
+/// Prints the effective configuration as TOML, with its short hash in a comment. SIGINT,
+/// SIGTERM and SIGHUP end the command within [`signals::POLL`] with exit status 128 + N, also
+/// while the output waits for a reader ([`signals::run_interruptible`]).
 pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
+    let args = args.clone();
+    signals::run_interruptible(move |_| print_config(&args))
+}
+
+/// The work of [`run`].
+fn print_config(args: &ConfigArgs) -> Result<ExitCode, SimError> {
     let variant = args.variant.variant();
     let config = variant.apply(args.config.load(None)?);
     if args.config.model.is_some() {
@@ -197,10 +207,18 @@ pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
     for warning in args.config.ineffective_overrides(&config, variant) {
         eprintln!("warning: {warning}");
     }
-    println!(
-        "# effective walk configuration, hash {}\n{}",
+    let text = format!(
+        "# effective walk configuration, hash {}\n{}\n",
         file::short_hash(&config)?,
         file::to_toml(&config)?
     );
+    let mut stdout = std::io::stdout().lock();
+    stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        .map_err(|source| SimError::Io {
+            path: "stdout".into(),
+            source,
+        })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -42,6 +42,11 @@
 //! fails before any walk. Every figure is computed and rendered in memory before `DIR` is
 //! written; the PNGs are then written to temporary files and renamed once all are written
 //! ([`fsutil::write_files`]).
+//!
+//! SIGINT, SIGTERM and SIGHUP end the command within [`signals::POLL`], in any phase (the
+//! offline runs, the walks, the drawing), with exit status 128 + N; `DIR` is then not written,
+//! or, when the signal came while the PNGs were being renamed into place, holds all of them
+//! ([`signals::run_interruptible`]).
 
 use std::sync::atomic::AtomicBool;
 
@@ -50,6 +55,7 @@ use plotters::style::RGBColor;
 use zmp_core::offline::OfflineRun;
 
 use crate::cmd::cli::FiguresArgs;
+use crate::cmd::signals::{self, Work};
 use crate::config::{Variant, WalkConfig};
 use crate::control::gait::GaitPlan;
 use crate::fsutil;
@@ -570,8 +576,14 @@ fn render(name: &str, figure: &Figure) -> Result<(String, Vec<u8>), SimError> {
     Ok((name.to_owned(), png))
 }
 
-/// Runs the command.
+/// Runs the command; a signal stops it (see the module doc).
 pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
+    let args = args.clone();
+    signals::run_interruptible(move |work| draw_to_files(&args, work))
+}
+
+/// The work of [`run`], its files written through `work`.
+fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
     let config = args.config.load(args.steps)?;
     let model = args.config.model();
     fsutil::check_dir("--out", &args.out)?;
@@ -663,7 +675,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         .iter()
         .map(|(name, png)| (name.as_str(), png.as_slice()))
         .collect();
-    fsutil::write_files(&args.out, &files)?;
+    work.commit(|| fsutil::write_files(&args.out, &files))?;
     println!(
         "wrote {} figures to {}; seed {}: with tau adjust {}, without {}",
         pngs.len(),

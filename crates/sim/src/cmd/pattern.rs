@@ -7,8 +7,14 @@
 //! Then `DIR` is created if needed and receives `series.csv`, `summary.json` and `plot.png`,
 //! each written to a temporary file and renamed once all three are written
 //! ([`fsutil::write_files`]), so no half-written file is ever left under these names.
+//!
+//! SIGINT, SIGTERM and SIGHUP end the command within [`signals::POLL`], in any phase (a long
+//! offline run included), with exit status 128 + N; `DIR` is then not written, or, when the
+//! signal came while the three files were being renamed into place, holds all three
+//! ([`signals::run_interruptible`]).
 
 use crate::cmd::cli::PatternArgs;
+use crate::cmd::signals::{self, Work};
 use crate::fsutil;
 use crate::offline::pattern::{figure, run_scenario, series_csv, Summary};
 use crate::offline::scenario;
@@ -18,8 +24,15 @@ use crate::SimError;
 /// The files written into `--out`.
 const FILES: [&str; 3] = ["series.csv", "summary.json", "plot.png"];
 
-/// Runs the command: validate and run everything, then write the three files.
+/// Runs the command: validate and run everything, then write the three files; a signal stops
+/// it (see the module doc).
 pub fn run(args: &PatternArgs) -> Result<(), SimError> {
+    let args = args.clone();
+    signals::run_interruptible(move |work| run_to_files(&args, work))
+}
+
+/// The work of [`run`], its files written through `work`.
+fn run_to_files(args: &PatternArgs, work: &Work) -> Result<(), SimError> {
     let scenario = scenario::load(&args.scenario)?;
     fsutil::check_dir("--out", &args.out)?;
     let outputs = FILES.map(|name| args.out.join(name));
@@ -41,14 +54,16 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
     let out = &args.out;
     let json = format!("{json}\n");
     let [csv_name, json_name, png_name] = FILES;
-    fsutil::write_files(
-        out,
-        &[
-            (csv_name, csv.as_bytes()),
-            (json_name, json.as_bytes()),
-            (png_name, &png),
-        ],
-    )?;
+    work.commit(|| {
+        fsutil::write_files(
+            out,
+            &[
+                (csv_name, csv.as_bytes()),
+                (json_name, json.as_bytes()),
+                (png_name, &png),
+            ],
+        )
+    })?;
     println!(
         "{}: {} samples, finish {} (planned {:.3} s), max ZMP error after aux {:.3e} m; wrote {}",
         scenario.path.display(),

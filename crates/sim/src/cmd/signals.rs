@@ -1,11 +1,24 @@
 //! Stopping cleanly on a signal: SIGINT, SIGTERM and SIGHUP set one stop flag that run loops
 //! poll, so that a walk or a sweep finishes its files; the command then exits with 128 + the
 //! signal number (130, 143, 129), as shells report it.
+//!
+//! Commands whose work is computed in memory and written at the end (`sim figures`, `sim
+//! pattern`, `sim config`) run it through [`run_interruptible`]: a signal ends the command
+//! within [`POLL`] whatever the work is doing (a long offline run, a walk, a write to a stdout
+//! nobody reads), with [`SimError::Interrupted`], and nothing is written unless the writing had
+//! already begun, in which case it is finished first.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex, OnceLock, PoisonError};
+use std::time::Duration;
 
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+
+use crate::SimError;
+
+/// How often [`run_interruptible`] looks for a signal.
+pub const POLL: Duration = Duration::from_millis(10);
 
 /// The stop flag and the signal that set it.
 #[derive(Debug)]
@@ -48,4 +61,80 @@ pub fn install() -> &'static Signals {
         }
         Signals { stop, which }
     })
+}
+
+/// The name of the signal of an exit status 128 + N: `SIGINT`, `SIGTERM`, `SIGHUP`, or
+/// `signal N`.
+pub fn signal_name(status: u8) -> String {
+    match status.saturating_sub(128) {
+        1 => "SIGHUP".into(),
+        2 => "SIGINT".into(),
+        15 => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// What the work of [`run_interruptible`] is given: the stop flag for loops that poll it, and
+/// the gate its outputs go through.
+#[derive(Debug)]
+pub struct Work {
+    signals: &'static Signals,
+    /// Held while the outputs are written: a signal then waits for the writing to end.
+    gate: Mutex<()>,
+}
+
+impl Work {
+    /// Set once a signal arrived.
+    pub fn stop_flag(&self) -> &AtomicBool {
+        self.signals.stop_flag()
+    }
+
+    /// Runs `write` (the writing of the outputs, all of it) unless a signal arrived, which is
+    /// [`SimError::Interrupted`]; a signal that arrives while `write` runs lets it finish.
+    pub fn commit<T>(&self, write: impl FnOnce() -> Result<T, SimError>) -> Result<T, SimError> {
+        let _gate = self.gate.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(status) = self.signals.exit_status() {
+            return Err(SimError::Interrupted { status });
+        }
+        write()
+    }
+}
+
+/// Runs `work` on a thread of its own and returns its result, or [`SimError::Interrupted`]
+/// within [`POLL`] of a signal (once an ongoing [`Work::commit`] has finished); the thread is
+/// then left to end with the process. `work` must write its outputs through
+/// [`Work::commit`] only. A panic of `work` is resumed here.
+pub fn run_interruptible<T: Send + 'static>(
+    work: impl FnOnce(&Work) -> Result<T, SimError> + Send + 'static,
+) -> Result<T, SimError> {
+    let shared = Arc::new(Work {
+        signals: install(),
+        gate: Mutex::new(()),
+    });
+    let (done, result) = mpsc::channel();
+    let worker = {
+        let shared = Arc::clone(&shared);
+        std::thread::Builder::new()
+            .name("work".into())
+            .spawn(move || {
+                let _ = done.send(work(&shared));
+            })
+            .map_err(|e| SimError::Threads(e.to_string()))?
+    };
+    loop {
+        if let Some(status) = shared.signals.exit_status() {
+            let _gate = shared.gate.lock().unwrap_or_else(PoisonError::into_inner);
+            return Err(SimError::Interrupted { status });
+        }
+        match result.recv_timeout(POLL) {
+            Ok(result) => return result,
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => {
+                return match worker.join() {
+                    Err(panic) => std::panic::resume_unwind(panic),
+                    Ok(()) => Err(SimError::Threads("the work ended without a result".into())),
+                };
+            }
+        }
+    }
 }

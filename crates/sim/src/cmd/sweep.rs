@@ -40,7 +40,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cmd::cli::{ConfigFlags, MergeArgs, SweepArgs, SweepCommand};
-use crate::cmd::signals;
+use crate::cmd::signals::{self, signal_name};
 use crate::config::{file, Variant};
 use crate::study::table::SUCCESS_PNG;
 use crate::study::{
@@ -234,16 +234,6 @@ impl Progress for Bar {
                 )
             });
         }
-    }
-}
-
-/// The name of signal `status - 128`, for the partial note.
-fn signal_name(status: u8) -> String {
-    match status.saturating_sub(128) {
-        1 => "SIGHUP".into(),
-        2 => "SIGINT".into(),
-        15 => "SIGTERM".into(),
-        n => format!("signal {n}"),
     }
 }
 

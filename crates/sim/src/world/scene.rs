@@ -15,7 +15,7 @@
 use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::io::Read;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::world::side::Feet;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
@@ -70,35 +70,149 @@ impl std::fmt::Display for RobotModel {
     }
 }
 
+/// Deepest nesting of `<include file=...>` in a `--model` file (an include of an include of
+/// the model file is at depth 2).
+pub const MAX_INCLUDE_DEPTH: usize = 8;
+
+/// Most files a `--model` file may include, at every depth together.
+pub const MAX_INCLUDES: usize = 64;
+
+/// The files a model includes, as MuJoCo's virtual file system takes them: (file name, bytes).
+pub type IncludedFiles = Vec<(String, Vec<u8>)>;
+
 impl RobotModel {
     /// The MJCF text of the model.
     pub fn xml(&self) -> Result<Cow<'static, str>, SimError> {
         match self {
             RobotModel::Embedded => Ok(Cow::Borrowed(ROBOT_XML)),
-            RobotModel::File(path) => {
-                let io = |source| SimError::Io {
-                    path: path.clone(),
-                    source,
-                };
-                let file = crate::fsutil::open_regular(path)?;
-                let mut bytes = Vec::new();
-                file.take(MAX_MODEL_BYTES + 1)
-                    .read_to_end(&mut bytes)
-                    .map_err(io)?;
-                let refuse = |reason: String| SimError::InputFile {
-                    path: path.clone(),
-                    location: "file".into(),
-                    reason,
-                };
-                if bytes.len() as u64 > MAX_MODEL_BYTES {
-                    return Err(refuse(format!(
-                        "longer than the limit of {MAX_MODEL_BYTES} bytes"
-                    )));
-                }
-                let text = String::from_utf8(bytes).map_err(|_| refuse("not UTF-8 text".into()))?;
-                Ok(Cow::Owned(text))
-            }
+            RobotModel::File(path) => read_model_file(path).map(Cow::Owned),
         }
+    }
+
+    /// The MJCF text of the model and the files its `<include file=...>` elements name, at
+    /// every depth, read here so that MuJoCo reads nothing from the disk itself: a name is
+    /// taken relative to the directory of the `--model` file (as MuJoCo does for a model file),
+    /// each file must be a regular file of at most [`MAX_MODEL_BYTES`] (a FIFO or a device is
+    /// refused without blocking), at most [`MAX_INCLUDE_DEPTH`] deep and [`MAX_INCLUDES`] in
+    /// all. MuJoCo finds an included file by its name without the directory, so two different
+    /// files of the same name are refused. Errors name the file and the include.
+    pub fn source(&self) -> Result<(Cow<'static, str>, IncludedFiles), SimError> {
+        let xml = self.xml()?;
+        let mut files = Vec::new();
+        if let RobotModel::File(path) = self {
+            let dir = path.parent().unwrap_or(Path::new(""));
+            let mut seen = Vec::new();
+            collect_includes(path, &xml, dir, 1, &mut seen, &mut files)?;
+        }
+        Ok((xml, files))
+    }
+}
+
+/// Reads a model file (the `--model` file or one it includes): a regular file of at most
+/// [`MAX_MODEL_BYTES`], UTF-8 text.
+fn read_model_file(path: &Path) -> Result<String, SimError> {
+    let io = |source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file = crate::fsutil::open_regular(path)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_MODEL_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    let refuse = |reason: String| SimError::InputFile {
+        path: path.to_owned(),
+        location: "file".into(),
+        reason,
+    };
+    if bytes.len() as u64 > MAX_MODEL_BYTES {
+        return Err(refuse(format!(
+            "longer than the limit of {MAX_MODEL_BYTES} bytes"
+        )));
+    }
+    String::from_utf8(bytes).map_err(|_| refuse("not UTF-8 text".into()))
+}
+
+/// Reads the files that the `<include file=...>` elements of `xml` (the text of the model
+/// file `path`) name, at `depth` and below, into `files`; `seen` holds the path of each file
+/// added (same order). See [`RobotModel::source`].
+fn collect_includes(
+    path: &Path,
+    xml: &str,
+    dir: &Path,
+    depth: usize,
+    seen: &mut Vec<PathBuf>,
+    files: &mut IncludedFiles,
+) -> Result<(), SimError> {
+    use quick_xml::events::Event;
+    let refuse = |location: String, reason: String| SimError::InputFile {
+        path: path.to_owned(),
+        location,
+        reason,
+    };
+    let mut reader = quick_xml::Reader::from_str(xml);
+    loop {
+        let element = match reader.read_event() {
+            Ok(Event::Start(e) | Event::Empty(e)) => e,
+            Ok(Event::Eof) => return Ok(()),
+            Ok(_) => continue,
+            Err(e) => {
+                return Err(refuse(
+                    format!("byte {}", reader.error_position()),
+                    format!("not well-formed XML: {e}"),
+                ))
+            }
+        };
+        if element.name().as_ref() != b"include" {
+            continue;
+        }
+        let name = match element.try_get_attribute("file") {
+            Ok(Some(attr)) => attr
+                .unescape_value()
+                .map_err(|e| refuse("<include>".into(), format!("bad file attribute: {e}")))?,
+            // MuJoCo names what is missing.
+            Ok(None) => continue,
+            Err(e) => return Err(refuse("<include>".into(), format!("bad attributes: {e}"))),
+        };
+        let location = format!("<include file=\"{name}\">");
+        if depth > MAX_INCLUDE_DEPTH {
+            return Err(refuse(
+                location,
+                format!("includes nested deeper than {MAX_INCLUDE_DEPTH} levels"),
+            ));
+        }
+        let included = dir.join(name.as_ref());
+        let Some(file_name) = included
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+        else {
+            return Err(refuse(location, "names no file".into()));
+        };
+        let canonical = crate::fsutil::canonical(&included);
+        if let Some(i) = files.iter().position(|(n, _)| *n == file_name) {
+            if seen[i] == canonical {
+                // The same file again: MuJoCo decides whether it may be.
+                continue;
+            }
+            return Err(refuse(
+                location,
+                format!(
+                    "{} and {} have the same file name (MuJoCo finds included files by name)",
+                    seen[i].display(),
+                    canonical.display()
+                ),
+            ));
+        }
+        if files.len() == MAX_INCLUDES {
+            return Err(refuse(
+                location,
+                format!("more than {MAX_INCLUDES} included files"),
+            ));
+        }
+        let text = read_model_file(&included).map_err(|e| refuse(location, e.to_string()))?;
+        seen.push(canonical);
+        files.push((file_name, text.clone().into_bytes()));
+        collect_includes(&included, &text, dir, depth + 1, seen, files)?;
     }
 }
 
@@ -197,14 +311,20 @@ pub const TIMESTEP_RANGE: [f64; 2] = [1e-5, 0.01];
 /// Range of the model's constraint solver iterations per step `<option iterations>`.
 pub const SOLVER_ITERATIONS_RANGE: [i32; 2] = [1, 1000];
 
-/// The scene of `robot` on `terrain`, compiled by MuJoCo. Errors: the model file cannot be
-/// read ([`SimError::Io`]), has no terrain marker ([`SimError::TerrainMarker`]), MuJoCo
+/// The scene of `robot` on `terrain`, compiled by MuJoCo with the files the model includes
+/// ([`RobotModel::source`]). Errors: the model file or a file it includes cannot be read
+/// ([`SimError::Io`], [`SimError::InputFile`]), has no terrain marker ([`SimError::TerrainMarker`]), MuJoCo
 /// rejects it ([`SimError::Model`]), or one of its options is out of its bound
 /// ([`check_options`]).
 pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
-    let xml = scene_xml(&robot.xml()?, terrain)?;
+    let (robot_xml, included) = robot.source()?;
+    let xml = scene_xml(&robot_xml, terrain)?;
+    let files: Vec<(&str, &[u8])> = included
+        .iter()
+        .map(|(name, bytes)| (name.as_str(), bytes.as_slice()))
+        .collect();
     // MuJoCo knows the text only as a string: its errors name the model given.
-    let model = mujoco::Model::from_xml_str(&xml).map_err(|e| match e {
+    let model = mujoco::Model::from_xml_str_with_files(&xml, &files).map_err(|e| match e {
         mujoco::MjError::Load { message, .. } => mujoco::MjError::Load {
             path_or_name: robot.to_string(),
             message,
