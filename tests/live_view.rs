@@ -113,7 +113,11 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
     }
     let server_info = server_info.expect("serverInfo comes first");
     assert!(server_info["name"].as_str().unwrap().starts_with("sim "));
-    assert_eq!(server_info["capabilities"], json!(["time"]));
+    assert_eq!(
+        server_info["capabilities"],
+        json!(["clientPublish", "time"])
+    );
+    assert_eq!(server_info["supportedEncodings"], json!(["json"]));
     let topic_of: BTreeMap<u64, String> = channels
         .iter()
         .map(|(id, c)| (*id, c["topic"].as_str().unwrap().to_owned()))

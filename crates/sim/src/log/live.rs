@@ -25,11 +25,21 @@
 //! shared with the run is locked only to look up and change entries, never while a message is
 //! copied or framed: latched messages are shared (`Arc`), and frames are built after the lock
 //! is released.
+//!
+//! Teleoperation: the server advertises the `clientPublish` capability with the `json`
+//! encoding. A client may advertise channels (`advertise`, at most [`MAX_CLIENT_CHANNELS`] at a
+//! time) and publish on them (binary client message data: opcode 1, channel id as u32 LE, the
+//! message); only `geometry_msgs/Twist` in JSON on `/cmd_vel` is taken, as the velocity
+//! command of [`super::teleop`], which the walk polls through [`LiveView::teleop`]. Other
+//! channels, unknown channel ids and opcodes, and malformed requests are ignored with a
+//! warning; every warning (rate limited) goes to the client as a protocol `status` message and
+//! to the run's `/events` ([`LiveView::take_warnings`]). A client's channels are its own
+//! thread's, never locked.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
@@ -40,6 +50,7 @@ use tungstenite::handshake::server::{ErrorResponse, Request, Response};
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
 
+use super::teleop::{Teleop, TeleopHandle, WarningKind, TELEOP_TOPIC, TWIST_SCHEMAS};
 use crate::SimError;
 
 /// The default address of `sim --live`.
@@ -71,6 +82,9 @@ pub const MAX_REQUEST_BYTES: usize = 64 << 10;
 /// Most entries of one `subscribe` or `unsubscribe` request that are handled; the rest are
 /// ignored (there are a few dozen channels).
 pub const MAX_REQUEST_ENTRIES: usize = 1024;
+
+/// Most channels a client may have advertised at a time; more are ignored.
+pub const MAX_CLIENT_CHANNELS: usize = 64;
 
 /// Longest time a client may take for its WebSocket handshake.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
@@ -108,6 +122,10 @@ struct Shared {
     active: AtomicUsize,
     /// `serverInfo`'s session id: the server's start time.
     session: String,
+    /// The velocity commands clients publish.
+    teleop: Arc<Teleop>,
+    /// The simulation time of the last paced cycle (`f64` bits), the time a command arrived.
+    sim_time: AtomicU64,
 }
 
 #[derive(Default)]
@@ -198,6 +216,8 @@ impl LiveView {
             stopping: AtomicBool::new(false),
             active: AtomicUsize::new(0),
             session: started.as_nanos().to_string(),
+            teleop: Arc::new(Teleop::default()),
+            sim_time: AtomicU64::new(0.0_f64.to_bits()),
         });
         let accept = {
             let shared = Arc::clone(&shared);
@@ -218,6 +238,18 @@ impl LiveView {
     /// The address the server listens on (the port chosen when 0 was asked for).
     pub fn addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// The velocity commands that clients publish on `/cmd_vel`, for the walk to poll once per
+    /// control cycle ([`TeleopHandle::latest_command`] never blocks or allocates).
+    pub fn teleop(&self) -> TeleopHandle {
+        self.shared.teleop.handle()
+    }
+
+    /// Moves the teleoperation warnings waiting to be logged into `out` (the run logs them on
+    /// `/events`).
+    pub(super) fn take_warnings(&self, out: &mut Vec<String>) {
+        self.shared.teleop.take_warnings(out);
     }
 
     /// Waits until a client has subscribed to a channel (then a short grace for its other
@@ -283,6 +315,7 @@ impl LiveView {
         if let Some(wait) = due.checked_sub(start.elapsed()) {
             std::thread::sleep(wait);
         }
+        self.shared.sim_time.store(t.to_bits(), Ordering::Relaxed);
         let mut frame = Vec::with_capacity(9);
         frame.push(2);
         frame.extend_from_slice(&time.to_le_bytes());
@@ -399,8 +432,8 @@ fn serve_client(stream: TcpStream, shared: &Shared) {
         let info = json!({
             "op": "serverInfo",
             "name": concat!("sim ", env!("CARGO_PKG_VERSION")),
-            "capabilities": ["time"],
-            "supportedEncodings": [],
+            "capabilities": ["clientPublish", "time"],
+            "supportedEncodings": ["json"],
             "metadata": {},
             "sessionId": shared.session,
         });
@@ -430,6 +463,8 @@ fn run_client(
     id: u64,
     shared: &Shared,
 ) {
+    // The client's advertised channels: channel id -> whether it is a Twist on /cmd_vel.
+    let mut channels: HashMap<u32, bool> = HashMap::new();
     loop {
         loop {
             match outgoing.try_recv() {
@@ -447,7 +482,8 @@ fn run_client(
             return;
         }
         match ws.read() {
-            Ok(Message::Text(text)) => handle_request(&text, id, shared),
+            Ok(Message::Text(text)) => handle_text(&text, id, shared, &mut channels),
+            Ok(Message::Binary(data)) => handle_binary(&data, id, shared, &channels),
             Ok(Message::Close(_)) => return,
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
@@ -457,21 +493,163 @@ fn run_client(
     }
 }
 
-/// Handles a client's `subscribe` and `unsubscribe` (their first [`MAX_REQUEST_ENTRIES`]
-/// entries); other requests are ignored (the server advertises no capability that takes
-/// requests). The latched messages of newly subscribed channels are framed and queued once the
-/// lock is released, one per channel.
-fn handle_request(text: &str, id: u64, shared: &Shared) {
-    let Ok(request) = serde_json::from_str::<Value>(text) else {
+/// Gives the warning of `kind` (rate limited, see [`super::teleop`]) to client `id` as a
+/// `status` message (level 1, warning) and keeps it for the run's log.
+fn warn_client(shared: &Shared, id: u64, kind: WarningKind, message: String) {
+    let Some(text) = shared.teleop.warn(kind, message, Instant::now()) else {
         return;
     };
-    let entries = |key: &str| {
-        request[key]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .take(MAX_REQUEST_ENTRIES)
+    send_status(shared, id, text);
+}
+
+/// Queues a `status` warning for client `id`.
+fn send_status(shared: &Shared, id: u64, text: String) {
+    let status = json!({ "op": "status", "level": 1, "message": text });
+    let queue = shared
+        .lock()
+        .clients
+        .iter()
+        .find(|c| c.id == id)
+        .map(|c| c.queue.clone());
+    if let Some(queue) = queue {
+        let _ = queue.try_send(Message::Text(status.to_string().into()));
+    }
+}
+
+/// A client's JSON request: `subscribe` and `unsubscribe`, its channels' `advertise` and
+/// `unadvertise`; anything else is ignored with a warning.
+fn handle_text(text: &str, id: u64, shared: &Shared, channels: &mut HashMap<u32, bool>) {
+    let Ok(request) = serde_json::from_str::<Value>(text) else {
+        warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            "a request that is not JSON was ignored".into(),
+        );
+        return;
     };
+    match request["op"].as_str() {
+        Some("subscribe" | "unsubscribe") => handle_request(&request, id, shared),
+        Some("advertise") => advertise_client_channels(&request, id, shared, channels),
+        Some("unadvertise") => {
+            for channel in entries(&request, "channelIds") {
+                if let Some(channel) = channel.as_u64().and_then(|c| u32::try_from(c).ok()) {
+                    channels.remove(&channel);
+                }
+            }
+        }
+        op => {
+            let op: String = op.unwrap_or("(none)").chars().take(40).collect();
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!("a request with op {op:?} was ignored (the server takes subscribe, unsubscribe, advertise, unadvertise)"),
+            );
+        }
+    }
+}
+
+/// The first [`MAX_REQUEST_ENTRIES`] entries of the array `key` of `request`.
+fn entries<'a>(request: &'a Value, key: &str) -> impl Iterator<Item = &'a Value> {
+    request[key]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .take(MAX_REQUEST_ENTRIES)
+}
+
+/// A client's `advertise`: its channels are recorded (at most [`MAX_CLIENT_CHANNELS`]); those
+/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored, with a
+/// warning, so that their messages are dropped without another.
+fn advertise_client_channels(
+    request: &Value,
+    id: u64,
+    shared: &Shared,
+    channels: &mut HashMap<u32, bool>,
+) {
+    for channel in entries(request, "channels") {
+        let Some(channel_id) = channel["id"].as_u64().and_then(|c| u32::try_from(c).ok()) else {
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                "a client channel without a valid id was ignored".into(),
+            );
+            continue;
+        };
+        if channels.len() >= MAX_CLIENT_CHANNELS && !channels.contains_key(&channel_id) {
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!("client channel {channel_id} ignored: at most {MAX_CLIENT_CHANNELS} channels per client"),
+            );
+            continue;
+        }
+        let field = |key: &str| channel[key].as_str().unwrap_or("");
+        let twist = field("topic") == TELEOP_TOPIC
+            && field("encoding") == "json"
+            && TWIST_SCHEMAS.contains(&field("schemaName"));
+        if !twist {
+            let short = |key: &str| field(key).chars().take(60).collect::<String>();
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!(
+                    "client channel {channel_id} (topic {:?}, schema {:?}, encoding {:?}) ignored: the server takes only {} in json on {TELEOP_TOPIC}",
+                    short("topic"),
+                    short("schemaName"),
+                    short("encoding"),
+                    TWIST_SCHEMAS[0]
+                ),
+            );
+        }
+        channels.insert(channel_id, twist);
+    }
+}
+
+/// A client's binary frame: client message data (opcode 1, channel id as u32 LE, the
+/// message) on one of its Twist channels is a velocity command; anything else is dropped with
+/// a warning.
+fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &HashMap<u32, bool>) {
+    let (Some(&1), Some(channel)) = (
+        data.first(),
+        data.get(1..5)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+    ) else {
+        let opcode = data.first().map_or("none".into(), |o| format!("{o:#04x}"));
+        warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!("a binary frame of {} bytes with opcode {opcode} was ignored (the server takes client message data, opcode 0x01)", data.len()),
+        );
+        return;
+    };
+    match channels.get(&channel) {
+        Some(true) => {
+            let sim_time = f64::from_bits(shared.sim_time.load(Ordering::Relaxed));
+            if let Some(text) = shared.teleop.receive(&data[5..], Instant::now(), sim_time) {
+                send_status(shared, id, text);
+            }
+        }
+        // Advertised but not taken: warned about when advertised.
+        Some(false) => {}
+        None => warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!("a message on client channel {channel}, which was not advertised, was ignored"),
+        ),
+    }
+}
+
+/// Handles a client's `subscribe` and `unsubscribe` (their first [`MAX_REQUEST_ENTRIES`]
+/// entries). The latched messages of newly subscribed channels are framed and queued once the
+/// lock is released, one per channel.
+fn handle_request(request: &Value, id: u64, shared: &Shared) {
     let mut latched: Vec<(usize, u32, u64, Arc<[u8]>)> = Vec::new();
     let queue = {
         let mut guard = shared.lock();
@@ -481,7 +659,7 @@ fn handle_request(text: &str, id: u64, shared: &Shared) {
         };
         match request["op"].as_str() {
             Some("subscribe") => {
-                for sub in entries("subscriptions") {
+                for sub in entries(request, "subscriptions") {
                     let (Some(sub_id), Some(channel)) =
                         (sub["id"].as_u64(), sub["channelId"].as_u64())
                     else {
@@ -506,7 +684,7 @@ fn handle_request(text: &str, id: u64, shared: &Shared) {
                 }
             }
             Some("unsubscribe") => {
-                for sub in entries("subscriptionIds") {
+                for sub in entries(request, "subscriptionIds") {
                     if let Some(sub_id) = sub.as_u64() {
                         client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
                     }

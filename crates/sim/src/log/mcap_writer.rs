@@ -83,6 +83,8 @@ pub struct RunLogger {
     /// Parent body of each body.
     parents: Vec<usize>,
     terrain: Terrain,
+    /// The live view's teleoperation warnings, logged on `/events` with the next cycle.
+    warnings: Vec<String>,
 }
 
 /// The outputs of a [`RunLogger`] and the buffer each message is serialised into once.
@@ -161,6 +163,7 @@ impl RunLogger {
             body_names,
             parents,
             terrain: terrain.clone(),
+            warnings: Vec::new(),
         })
     }
 
@@ -184,7 +187,8 @@ impl RunLogger {
 
     /// Logs one control cycle at log time `state.t`: `/tf` from the body poses in `data`,
     /// `/markers` and `/state` from `state`. With a live view, first waits until `state.t` is
-    /// due ([`LiveView`]'s pacing).
+    /// due ([`LiveView`]'s pacing), and then logs the live view's teleoperation warnings on
+    /// `/events` ([`LogEvent::Warning`]).
     ///
     /// `data` must belong to the model given to [`RunLogger::create`] and have up-to-date
     /// kinematics (`xpos`/`xquat`). Errors: [`SimError::LogRecord`] for a negative or non-finite
@@ -213,6 +217,7 @@ impl RunLogger {
         }
         if let Some(live) = &mut self.out.live {
             live.pace(state.t, time);
+            live.take_warnings(&mut self.warnings);
         }
         let stamp = Time::from_ns(time);
         let transforms: Vec<FrameTransform> = (1..self.body_names.len())
@@ -232,7 +237,11 @@ impl RunLogger {
             .write(&mut self.tf, time, &FrameTransforms { transforms })?;
         let markers = marker_scene(&self.terrain, stamp, state);
         self.out.write(&mut self.markers, time, &markers)?;
-        self.out.write(&mut self.state, time, &StateFields(state))
+        self.out.write(&mut self.state, time, &StateFields(state))?;
+        for message in std::mem::take(&mut self.warnings) {
+            self.event(state.t, &LogEvent::Warning { message })?;
+        }
+        Ok(())
     }
 
     /// Logs `event` at simulation time `t` on `/events` as a `foxglove.Log` message (levels as
@@ -261,6 +270,7 @@ impl RunLogger {
                 )
             }
             LogEvent::Fall { reason } => (LOG_ERROR, format!("fall: {reason}")),
+            LogEvent::Warning { message } => (LOG_WARNING, message.clone()),
             LogEvent::End { outcome, summary } => {
                 let level = match *outcome {
                     "walked" => LOG_INFO,

@@ -71,6 +71,9 @@ pub enum LogEvent {
     Reset { tau_jump: f64 },
     /// The robot fell; the run stops (ERROR).
     Fall { reason: String },
+    /// A warning of the live view (a velocity command clamped or refused, a client request
+    /// ignored; [`crate::log::teleop`]), logged as it is (WARNING).
+    Warning { message: String },
     /// How the run ended, logged last: `outcome` is `walked` (INFO), `interrupted` (WARNING),
     /// `fell` or `error` (ERROR); `summary` says more.
     End {

@@ -90,6 +90,12 @@ impl WalkLog {
         self.logger.live().map(|live| live.addr())
     }
 
+    /// With a live view, the velocity commands its clients publish on `/cmd_vel`
+    /// ([`crate::log::live::LiveView::teleop`]), for the walk to poll once per control cycle.
+    pub fn teleop(&self) -> Option<crate::log::teleop::TeleopHandle> {
+        self.logger.live().map(|live| live.teleop())
+    }
+
     /// With a live view, waits until a viewer subscribes (or `stop` is set); see
     /// [`crate::log::live::LiveView::wait_for_viewer`]. Without one, returns at once.
     pub fn wait_for_viewer(&self, stop: &AtomicBool) {
