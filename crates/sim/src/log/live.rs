@@ -33,8 +33,8 @@
 //! command of [`super::teleop`], which the walk polls through [`LiveView::teleop`]. Other
 //! channels, unknown channel ids and opcodes, and malformed requests are ignored with a
 //! warning; every warning (rate limited) goes to the client as a protocol `status` message and
-//! to the run's `/events` ([`LiveView::take_warnings`]). A client's channels are its own
-//! thread's, never locked.
+//! to the run's `/events` (the run logger takes them with each cycle). A client's channels are
+//! its own thread's, never locked.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
