@@ -1184,12 +1184,13 @@ fn every_error_is_one_line_naming_its_file() {
         "<visual>",
         r#"<include file="missing-part.xml"/><visual>"#,
     );
+    // Included files are read before MuJoCo sees the model (world::scene::RobotModel::source).
     let out = sim_in(dir.path(), &["--model", "include.xml"]);
     assert_bad_input(
         &out,
         &[
-            "MuJoCo could not load --model include.xml: ",
-            "missing-part.xml",
+            "include.xml: <include file=\"missing-part.xml\">: ",
+            "No such file",
         ],
         "include",
     );
