@@ -1,10 +1,14 @@
 //! `sim config`: the effective walk configuration, and the loading of `--config`/`--set`
 //! that every walking command shares.
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
-use crate::config::{file, InverseMode, Variant, WalkConfig};
+use crate::cmd::signals;
+use crate::config::{
+    file, InverseMode, NoRootPolicy, TauAdjustConfig, Trigger, Variant, WalkConfig,
+};
 use crate::world::scene::RobotModel;
 use crate::SimError;
 use zmp_core::PreviewGains;
@@ -72,8 +76,8 @@ impl ConfigFlags {
 
     /// Warnings for the `--set` overrides that have no effect in `effective` (the
     /// configuration with `variant` applied): a key of a section that is switched off, a
-    /// switch that the variant sets, the poles of a plain inverse, or the eq. (28) keys of
-    /// resets without the time shift.
+    /// switch that the variant sets, the poles of a plain inverse, a key of a reset policy
+    /// that does not use it, or the eq. (28) keys of resets without the time shift.
     pub fn ineffective_overrides(&self, effective: &WalkConfig, variant: Variant) -> Vec<String> {
         // The flag of the variant that switched `section` off.
         let by_variant = |section: &str| match (variant, section) {
@@ -136,6 +140,8 @@ impl ConfigFlags {
                 warnings.push(format!(
                     "--set {key}={value} has no effect: [inverse].mode is plain"
                 ));
+            } else if let Some(why) = unused_by_policy(&key, &effective.tau_adjust) {
+                warnings.push(format!("--set {key}={value} has no effect: {why}"));
             } else if !effective.tau_adjust.time_shift
                 && matches!(
                     key.as_str(),
@@ -162,6 +168,19 @@ impl ConfigFlags {
     }
 }
 
+/// Why a `[tau_adjust]` key plays no part in the reset policy `t`, if it does not.
+fn unused_by_policy(key: &str, t: &TauAdjustConfig) -> Option<&'static str> {
+    let periodic = t.trigger == Trigger::Periodic;
+    match key {
+        "tau_adjust.threshold" if periodic => Some("[tau_adjust].trigger is periodic"),
+        "tau_adjust.period" if !periodic => Some("[tau_adjust].trigger is not periodic"),
+        "tau_adjust.deadline" if t.no_root != NoRootPolicy::Defer => {
+            Some("[tau_adjust].no_root is not defer")
+        }
+        _ => None,
+    }
+}
+
 impl VariantFlags {
     /// The variant the flags select (clap rejects two flags together).
     pub fn variant(&self) -> Variant {
@@ -177,8 +196,16 @@ impl VariantFlags {
     }
 }
 
-/// Prints the effective configuration as TOML, with its short hash in a comment.
+/// Prints the effective configuration as TOML, with its short hash in a comment. SIGINT,
+/// SIGTERM and SIGHUP end the command within [`signals::POLL`] with exit status 128 + N, also
+/// while the output waits for a reader ([`signals::run_interruptible`]).
 pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
+    let args = args.clone();
+    signals::run_interruptible(move |_| print_config(&args))
+}
+
+/// The work of [`run`].
+fn print_config(args: &ConfigArgs) -> Result<ExitCode, SimError> {
     let variant = args.variant.variant();
     let config = variant.apply(args.forces.apply(args.config.load(None)?)?);
     if args.config.model.is_some() {
@@ -187,10 +214,18 @@ pub fn run(args: &ConfigArgs) -> Result<ExitCode, SimError> {
     for warning in args.config.ineffective_overrides(&config, variant) {
         eprintln!("warning: {warning}");
     }
-    println!(
-        "# effective walk configuration, hash {}\n{}",
+    let text = format!(
+        "# effective walk configuration, hash {}\n{}\n",
         file::short_hash(&config)?,
         file::to_toml(&config)?
     );
+    let mut stdout = std::io::stdout().lock();
+    stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        .map_err(|source| SimError::Io {
+            path: "stdout".into(),
+            source,
+        })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -19,12 +19,27 @@
 //!
 //! Threads: one accepts connections; one per client does its handshake, sends what is queued for
 //! it and reads its requests. The run only queues messages (a bounded queue per client; a slow
-//! client loses messages rather than slowing the run) and never waits on a socket.
+//! client loses messages rather than slowing the run) and never waits on a socket. The work of
+//! a client request is bounded (at most [`MAX_REQUEST_BYTES`] per message, a larger one closes
+//! the connection; at most [`MAX_REQUEST_ENTRIES`] subscriptions per request), and the state
+//! shared with the run is locked only to look up and change entries, never while a message is
+//! copied or framed: latched messages are shared (`Arc`), and frames are built after the lock
+//! is released.
+//!
+//! Teleoperation: the server advertises the `clientPublish` capability with the `json`
+//! encoding. A client may advertise channels (`advertise`, at most [`MAX_CLIENT_CHANNELS`] at a
+//! time) and publish on them (binary client message data: opcode 1, channel id as u32 LE, the
+//! message); only `geometry_msgs/Twist` in JSON on `/cmd_vel` is taken, as the velocity
+//! command of [`super::teleop`], which the walk polls through [`LiveView::teleop`]. Other
+//! channels, unknown channel ids and opcodes, and malformed requests are ignored with a
+//! warning; every warning (rate limited) goes to the client as a protocol `status` message and
+//! to the run's `/events` (the run logger takes them with each cycle). A client's channels are
+//! its own thread's, never locked.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
@@ -35,6 +50,7 @@ use tungstenite::handshake::server::{ErrorResponse, Request, Response};
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
 
+use super::teleop::{Teleop, TeleopHandle, WarningKind, TELEOP_TOPIC, TWIST_SCHEMAS};
 use crate::SimError;
 
 /// The default address of `sim --live`.
@@ -58,6 +74,17 @@ const LINGER: Duration = Duration::from_secs(2);
 
 /// How often the waits and the client threads poll.
 const POLL: Duration = Duration::from_millis(2);
+
+/// Largest message a client may send [bytes] (a `subscribe` to every channel is about 1 kB); a
+/// larger one ends its connection.
+pub const MAX_REQUEST_BYTES: usize = 64 << 10;
+
+/// Most entries of one `subscribe` or `unsubscribe` request that are handled; the rest are
+/// ignored (there are a few dozen channels).
+pub const MAX_REQUEST_ENTRIES: usize = 1024;
+
+/// Most channels a client may have advertised at a time; more are ignored.
+pub const MAX_CLIENT_CHANNELS: usize = 64;
 
 /// Longest time a client may take for its WebSocket handshake.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
@@ -95,13 +122,17 @@ struct Shared {
     active: AtomicUsize,
     /// `serverInfo`'s session id: the server's start time.
     session: String,
+    /// The velocity commands clients publish.
+    teleop: Arc<Teleop>,
+    /// The simulation time of the last paced cycle (`f64` bits), the time a command arrived.
+    sim_time: AtomicU64,
 }
 
 #[derive(Default)]
 struct State {
     channels: Vec<ChannelInfo>,
     /// Last message (log time, data) of each latched channel, by channel index.
-    latched: HashMap<usize, (u64, Vec<u8>)>,
+    latched: HashMap<usize, (u64, Arc<[u8]>)>,
     clients: Vec<ClientEntry>,
     next_client: u64,
 }
@@ -185,6 +216,8 @@ impl LiveView {
             stopping: AtomicBool::new(false),
             active: AtomicUsize::new(0),
             session: started.as_nanos().to_string(),
+            teleop: Arc::new(Teleop::default()),
+            sim_time: AtomicU64::new(0.0_f64.to_bits()),
         });
         let accept = {
             let shared = Arc::clone(&shared);
@@ -205,6 +238,18 @@ impl LiveView {
     /// The address the server listens on (the port chosen when 0 was asked for).
     pub fn addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// The velocity commands that clients publish on `/cmd_vel`, for the walk to poll once per
+    /// control cycle ([`TeleopHandle::latest_command`] never blocks or allocates).
+    pub fn teleop(&self) -> TeleopHandle {
+        self.shared.teleop.handle()
+    }
+
+    /// Moves the teleoperation warnings waiting to be logged into `out` (the run logs them on
+    /// `/events`).
+    pub(super) fn take_warnings(&self, out: &mut Vec<String>) {
+        self.shared.teleop.take_warnings(out);
     }
 
     /// Waits until a client has subscribed to a channel (then a short grace for its other
@@ -243,15 +288,21 @@ impl LiveView {
     /// Queues `data` on channel `index` at log time `time` (ns) for the subscribed clients; a
     /// `latched` message is also kept for clients that subscribe later.
     pub(super) fn write(&self, index: usize, time: u64, data: &[u8], latched: bool) {
-        let mut state = self.shared.lock();
-        if latched {
-            state.latched.insert(index, (time, data.to_vec()));
-        }
-        for client in &state.clients {
-            if let Some(&sub) = client.subscriptions.get(&index) {
-                // A full queue drops the message for this client only.
-                let _ = client.queue.try_send(message_data(sub, time, data));
+        let kept = latched.then(|| Arc::<[u8]>::from(data));
+        let targets: Vec<(SyncSender<Message>, u32)> = {
+            let mut state = self.shared.lock();
+            if let Some(kept) = kept {
+                state.latched.insert(index, (time, kept));
             }
+            state
+                .clients
+                .iter()
+                .filter_map(|c| c.subscriptions.get(&index).map(|&s| (c.queue.clone(), s)))
+                .collect()
+        };
+        for (queue, sub) in targets {
+            // A full queue drops the message for this client only.
+            let _ = queue.try_send(message_data(sub, time, data));
         }
     }
 
@@ -264,6 +315,7 @@ impl LiveView {
         if let Some(wait) = due.checked_sub(start.elapsed()) {
             std::thread::sleep(wait);
         }
+        self.shared.sim_time.store(t.to_bits(), Ordering::Relaxed);
         let mut frame = Vec::with_capacity(9);
         frame.push(2);
         frame.extend_from_slice(&time.to_le_bytes());
@@ -353,13 +405,19 @@ fn negotiate(request: &Request, mut response: Response) -> Result<Response, Erro
 /// One client's connection: handshake, `serverInfo` and the channels, then its queue out and
 /// its requests in, until it disconnects or the server stops.
 fn serve_client(stream: TcpStream, shared: &Shared) {
-    // An accepted socket may inherit the listener's non-blocking mode.
+    // An accepted socket may inherit the listener's non-blocking mode. Without Nagle's
+    // algorithm: the frames of a cycle are small, and a small frame held back for the client's
+    // delayed acknowledgement would reach it up to 40 ms late.
     if stream.set_nonblocking(false).is_err()
+        || stream.set_nodelay(true).is_err()
         || stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT)).is_err()
     {
         return;
     }
-    let Ok(mut ws) = tungstenite::accept_hdr(stream, negotiate) else {
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .max_message_size(Some(MAX_REQUEST_BYTES))
+        .max_frame_size(Some(MAX_REQUEST_BYTES));
+    let Ok(mut ws) = tungstenite::accept_hdr_with_config(stream, negotiate, Some(config)) else {
         return;
     };
     if ws.get_ref().set_read_timeout(Some(POLL)).is_err() {
@@ -374,8 +432,8 @@ fn serve_client(stream: TcpStream, shared: &Shared) {
         let info = json!({
             "op": "serverInfo",
             "name": concat!("sim ", env!("CARGO_PKG_VERSION")),
-            "capabilities": ["time"],
-            "supportedEncodings": [],
+            "capabilities": ["clientPublish", "time"],
+            "supportedEncodings": ["json"],
             "metadata": {},
             "sessionId": shared.session,
         });
@@ -405,6 +463,8 @@ fn run_client(
     id: u64,
     shared: &Shared,
 ) {
+    // The client's advertised channels: channel id -> whether it is a Twist on /cmd_vel.
+    let mut channels: HashMap<u32, bool> = HashMap::new();
     loop {
         loop {
             match outgoing.try_recv() {
@@ -422,7 +482,8 @@ fn run_client(
             return;
         }
         match ws.read() {
-            Ok(Message::Text(text)) => handle_request(&text, id, shared),
+            Ok(Message::Text(text)) => handle_text(&text, id, shared, &mut channels),
+            Ok(Message::Binary(data)) => handle_binary(&data, id, shared, &channels),
             Ok(Message::Close(_)) => return,
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
@@ -432,47 +493,208 @@ fn run_client(
     }
 }
 
-/// Handles a client's `subscribe` and `unsubscribe`; other requests are ignored (the server
-/// advertises no capability that takes requests).
-fn handle_request(text: &str, id: u64, shared: &Shared) {
-    let Ok(request) = serde_json::from_str::<Value>(text) else {
+/// Gives the warning of `kind` (rate limited, see [`super::teleop`]) to client `id` as a
+/// `status` message (level 1, warning) and keeps it for the run's log.
+fn warn_client(shared: &Shared, id: u64, kind: WarningKind, message: String) {
+    let Some(text) = shared.teleop.warn(kind, message, Instant::now()) else {
         return;
     };
-    let mut guard = shared.lock();
-    let state = &mut *guard;
-    let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
+    send_status(shared, id, text);
+}
+
+/// Queues a `status` warning for client `id`.
+fn send_status(shared: &Shared, id: u64, text: String) {
+    let status = json!({ "op": "status", "level": 1, "message": text });
+    let queue = shared
+        .lock()
+        .clients
+        .iter()
+        .find(|c| c.id == id)
+        .map(|c| c.queue.clone());
+    if let Some(queue) = queue {
+        let _ = queue.try_send(Message::Text(status.to_string().into()));
+    }
+}
+
+/// A client's JSON request: `subscribe` and `unsubscribe`, its channels' `advertise` and
+/// `unadvertise`; anything else is ignored with a warning.
+fn handle_text(text: &str, id: u64, shared: &Shared, channels: &mut HashMap<u32, bool>) {
+    let Ok(request) = serde_json::from_str::<Value>(text) else {
+        warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            "a request that is not JSON was ignored".into(),
+        );
         return;
     };
     match request["op"].as_str() {
-        Some("subscribe") => {
-            for sub in request["subscriptions"].as_array().into_iter().flatten() {
-                let (Some(sub_id), Some(channel)) = (sub["id"].as_u64(), sub["channelId"].as_u64())
-                else {
-                    continue;
-                };
-                let (Ok(sub_id), Some(index)) = (
-                    u32::try_from(sub_id),
-                    usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
-                ) else {
-                    continue;
-                };
-                if index >= state.channels.len() {
-                    continue;
-                }
-                client.subscriptions.insert(index, sub_id);
-                if let Some((time, data)) = state.latched.get(&index) {
-                    let _ = client.queue.try_send(message_data(sub_id, *time, data));
-                }
-                shared.subscribed.store(true, Ordering::SeqCst);
-            }
-        }
-        Some("unsubscribe") => {
-            for sub in request["subscriptionIds"].as_array().into_iter().flatten() {
-                if let Some(sub_id) = sub.as_u64() {
-                    client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
+        Some("subscribe" | "unsubscribe") => handle_request(&request, id, shared),
+        Some("advertise") => advertise_client_channels(&request, id, shared, channels),
+        Some("unadvertise") => {
+            for channel in entries(&request, "channelIds") {
+                if let Some(channel) = channel.as_u64().and_then(|c| u32::try_from(c).ok()) {
+                    channels.remove(&channel);
                 }
             }
         }
-        _ => {}
+        op => {
+            let op: String = op.unwrap_or("(none)").chars().take(40).collect();
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!("a request with op {op:?} was ignored (the server takes subscribe, unsubscribe, advertise, unadvertise)"),
+            );
+        }
+    }
+}
+
+/// The first [`MAX_REQUEST_ENTRIES`] entries of the array `key` of `request`.
+fn entries<'a>(request: &'a Value, key: &str) -> impl Iterator<Item = &'a Value> {
+    request[key]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .take(MAX_REQUEST_ENTRIES)
+}
+
+/// A client's `advertise`: its channels are recorded (at most [`MAX_CLIENT_CHANNELS`]); those
+/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored, with a
+/// warning, so that their messages are dropped without another.
+fn advertise_client_channels(
+    request: &Value,
+    id: u64,
+    shared: &Shared,
+    channels: &mut HashMap<u32, bool>,
+) {
+    for channel in entries(request, "channels") {
+        let Some(channel_id) = channel["id"].as_u64().and_then(|c| u32::try_from(c).ok()) else {
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                "a client channel without a valid id was ignored".into(),
+            );
+            continue;
+        };
+        if channels.len() >= MAX_CLIENT_CHANNELS && !channels.contains_key(&channel_id) {
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!("client channel {channel_id} ignored: at most {MAX_CLIENT_CHANNELS} channels per client"),
+            );
+            continue;
+        }
+        let field = |key: &str| channel[key].as_str().unwrap_or("");
+        let twist = field("topic") == TELEOP_TOPIC
+            && field("encoding") == "json"
+            && TWIST_SCHEMAS.contains(&field("schemaName"));
+        if !twist {
+            let short = |key: &str| field(key).chars().take(60).collect::<String>();
+            warn_client(
+                shared,
+                id,
+                WarningKind::Ignored,
+                format!(
+                    "client channel {channel_id} (topic {:?}, schema {:?}, encoding {:?}) ignored: the server takes only {} in json on {TELEOP_TOPIC}",
+                    short("topic"),
+                    short("schemaName"),
+                    short("encoding"),
+                    TWIST_SCHEMAS[0]
+                ),
+            );
+        }
+        channels.insert(channel_id, twist);
+    }
+}
+
+/// A client's binary frame: client message data (opcode 1, channel id as u32 LE, the
+/// message) on one of its Twist channels is a velocity command; anything else is dropped with
+/// a warning.
+fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &HashMap<u32, bool>) {
+    let (Some(&1), Some(channel)) = (
+        data.first(),
+        data.get(1..5)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+    ) else {
+        let opcode = data.first().map_or("none".into(), |o| format!("{o:#04x}"));
+        warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!("a binary frame of {} bytes with opcode {opcode} was ignored (the server takes client message data, opcode 0x01)", data.len()),
+        );
+        return;
+    };
+    match channels.get(&channel) {
+        Some(true) => {
+            let sim_time = f64::from_bits(shared.sim_time.load(Ordering::Relaxed));
+            if let Some(text) = shared.teleop.receive(&data[5..], Instant::now(), sim_time) {
+                send_status(shared, id, text);
+            }
+        }
+        // Advertised but not taken: warned about when advertised.
+        Some(false) => {}
+        None => warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!("a message on client channel {channel}, which was not advertised, was ignored"),
+        ),
+    }
+}
+
+/// Handles a client's `subscribe` and `unsubscribe` (their first [`MAX_REQUEST_ENTRIES`]
+/// entries). The latched messages of newly subscribed channels are framed and queued once the
+/// lock is released, one per channel.
+fn handle_request(request: &Value, id: u64, shared: &Shared) {
+    let mut latched: Vec<(usize, u32, u64, Arc<[u8]>)> = Vec::new();
+    let queue = {
+        let mut guard = shared.lock();
+        let state = &mut *guard;
+        let Some(client) = state.clients.iter_mut().find(|c| c.id == id) else {
+            return;
+        };
+        match request["op"].as_str() {
+            Some("subscribe") => {
+                for sub in entries(request, "subscriptions") {
+                    let (Some(sub_id), Some(channel)) =
+                        (sub["id"].as_u64(), sub["channelId"].as_u64())
+                    else {
+                        continue;
+                    };
+                    let (Ok(sub_id), Some(index)) = (
+                        u32::try_from(sub_id),
+                        usize::try_from(channel).ok().and_then(|c| c.checked_sub(1)),
+                    ) else {
+                        continue;
+                    };
+                    if index >= state.channels.len() {
+                        continue;
+                    }
+                    client.subscriptions.insert(index, sub_id);
+                    if let Some((time, data)) = state.latched.get(&index) {
+                        // The last subscription of a channel in the request is the one kept.
+                        latched.retain(|(i, ..)| *i != index);
+                        latched.push((index, sub_id, *time, Arc::clone(data)));
+                    }
+                    shared.subscribed.store(true, Ordering::SeqCst);
+                }
+            }
+            Some("unsubscribe") => {
+                for sub in entries(request, "subscriptionIds") {
+                    if let Some(sub_id) = sub.as_u64() {
+                        client.subscriptions.retain(|_, s| u64::from(*s) != sub_id);
+                    }
+                }
+            }
+            _ => {}
+        }
+        client.queue.clone()
+    };
+    for (_, sub_id, time, data) in latched {
+        let _ = queue.try_send(message_data(sub_id, time, &data));
     }
 }
