@@ -6,6 +6,9 @@
 // panel says "Unknown panel type", and saves a screenshot of the 3D panel.
 // Live mode: with a ws:// URL instead of MCAP_PATH, connects to that Foxglove WebSocket server
 // (`sim --live`, `?ds=foxglove-websocket`) instead and checks the same while the data streams in.
+// Teleop (live mode only): with VIEWER_TELEOP=BUTTON:MS (BUTTON up, down, left or right), once the
+// panels have settled, holds that button of the layout's Teleop panel pressed for MS milliseconds
+// (the panel publishes geometry_msgs/Twist while a button is held), as a user steering would.
 // Usage: node driver.js MCAP_PATH|WS_URL LAYOUT_PATH OUT_PNG
 // Prints one line "PASS ..." or "FAIL: reason" (details on stderr); exit code 0 / 1 (2: usage or setup).
 "use strict";
@@ -18,6 +21,9 @@ const { chromium } = require("playwright-core");
 const CHROMIUM = process.env.CHROMIUM ?? "/usr/bin/chromium";
 const SETTLE_MS = Number(process.env.VIEWER_SETTLE_MS ?? 8000);
 const TIMEOUT_MS = Number(process.env.VIEWER_TIMEOUT_MS ?? 120000);
+const TELEOP = process.env.VIEWER_TELEOP;
+// The Teleop panel's directional pad draws its buttons in this order.
+const TELEOP_BUTTONS = ["up", "down", "left", "right"];
 const HERE = __dirname;
 const STUDIO_ASSETS = path.dirname(require.resolve("@foxglove/studio-base/package.json")) + "/assets";
 const VENDOR = { react: path.dirname(require.resolve("react/package.json")), "react-dom": path.dirname(require.resolve("react-dom/package.json")) };
@@ -128,6 +134,13 @@ async function run(mcapPath, layoutPath, outPng) {
   if (!threeD) throw new Failure(`layout ${layoutPath} has no 3D panel`);
 
   const live = /^wss?:\/\//.test(mcapPath);
+  let teleop;
+  if (TELEOP !== undefined) {
+    const [button, ms] = TELEOP.split(":");
+    teleop = { index: TELEOP_BUTTONS.indexOf(button), button, ms: Number(ms) };
+    if (!live || teleop.index < 0 || !(teleop.ms > 0)) throw new Failure(`VIEWER_TELEOP=${TELEOP}: BUTTON:MS in live mode only`);
+    if (!panelIds.some((id) => id.startsWith("Teleop!"))) throw new Failure(`layout ${layoutPath} has no Teleop panel`);
+  }
   let mid;
   if (!live) {
     const { start, end } = await logTimes(mcapPath);
@@ -192,6 +205,23 @@ async function run(mcapPath, layoutPath, outPng) {
     await panel3d.locator("canvas").first().waitFor({ state: "attached", timeout: remaining() });
     await page.waitForTimeout(SETTLE_MS);
 
+    let teleopDone = "";
+    if (teleop) {
+      const id = panelIds.find((p) => p.startsWith("Teleop!"));
+      const pad = page.locator(`[data-testid="panel-mouseenter-container ${id}"] g[role="button"]`);
+      await pad.nth(teleop.index).waitFor({ state: "visible", timeout: remaining() }).catch(() => {
+        throw new Failure(`the Teleop panel ${id} shows no directional pad (cannot publish?)`);
+      });
+      const box = await pad.nth(teleop.index).boundingBox();
+      if (!box) throw new Failure(`the Teleop panel's ${teleop.button} button has no box`);
+      await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+      await page.mouse.down();
+      log(`teleop: holding ${teleop.button} for ${teleop.ms} ms`);
+      await page.waitForTimeout(teleop.ms);
+      await page.mouse.up();
+      teleopDone = `, held Teleop ${teleop.button} for ${teleop.ms} ms`;
+    }
+
     await problemsTab.click();
     await page.waitForTimeout(500);
     const noProblems = await page.getByText("No problems found").count();
@@ -225,7 +255,7 @@ async function run(mcapPath, layoutPath, outPng) {
     if (missingPanels.length > 0) reasons.push(`layout panels not shown: ${missingPanels.join(", ")}`);
     if (pageErrors.length > 0) log(`page errors (not failing): ${pageErrors.slice(0, 5).join(" | ")}`);
     if (reasons.length > 0) throw new Failure(reasons.join("; "));
-    return `PASS: ${panelIds.length} panels rendered, no problems, screenshot ${outPng}`;
+    return `PASS: ${panelIds.length} panels rendered, no problems${teleopDone}, screenshot ${outPng}`;
   } finally {
     await browser.close();
     server.close();
