@@ -464,7 +464,7 @@ fn run_client(
     shared: &Shared,
 ) {
     // The client's advertised channels: channel id -> whether it is a Twist on /cmd_vel.
-    let mut channels: HashMap<u32, bool> = HashMap::new();
+    let mut channels = ClientChannels::new();
     loop {
         loop {
             match outgoing.try_recv() {
@@ -518,7 +518,7 @@ fn send_status(shared: &Shared, id: u64, text: String) {
 
 /// A client's JSON request: `subscribe` and `unsubscribe`, its channels' `advertise` and
 /// `unadvertise`; anything else is ignored with a warning.
-fn handle_text(text: &str, id: u64, shared: &Shared, channels: &mut HashMap<u32, bool>) {
+fn handle_text(text: &str, id: u64, shared: &Shared, channels: &mut ClientChannels) {
     let Ok(request) = serde_json::from_str::<Value>(text) else {
         warn_client(
             shared,
@@ -559,14 +559,27 @@ fn entries<'a>(request: &'a Value, key: &str) -> impl Iterator<Item = &'a Value>
         .take(MAX_REQUEST_ENTRIES)
 }
 
+/// A client's advertised channels by id: taken (a Twist on `/cmd_vel`) or ignored.
+type ClientChannels = HashMap<u32, Result<(), IgnoredChannel>>;
+
+/// What a client advertised on a channel the server does not take.
+#[derive(Debug)]
+struct IgnoredChannel {
+    topic: String,
+    schema: String,
+    encoding: String,
+}
+
 /// A client's `advertise`: its channels are recorded (at most [`MAX_CLIENT_CHANNELS`]); those
-/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored, with a
-/// warning, so that their messages are dropped without another.
+/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored. Advertising
+/// them is no fault (Foxglove Studio advertises the topics of its 3D panel's publish tools,
+/// such as `/move_base_simple/goal`, on every connection); a message sent on one is warned
+/// about ([`handle_binary`]).
 fn advertise_client_channels(
     request: &Value,
     id: u64,
     shared: &Shared,
-    channels: &mut HashMap<u32, bool>,
+    channels: &mut ClientChannels,
 ) {
     for channel in entries(request, "channels") {
         let Some(channel_id) = channel["id"].as_u64().and_then(|c| u32::try_from(c).ok()) else {
@@ -591,29 +604,20 @@ fn advertise_client_channels(
         let twist = field("topic") == TELEOP_TOPIC
             && field("encoding") == "json"
             && TWIST_SCHEMAS.contains(&field("schemaName"));
-        if !twist {
-            let short = |key: &str| field(key).chars().take(60).collect::<String>();
-            warn_client(
-                shared,
-                id,
-                WarningKind::Ignored,
-                format!(
-                    "client channel {channel_id} (topic {:?}, schema {:?}, encoding {:?}) ignored: the server takes only {} in json on {TELEOP_TOPIC}",
-                    short("topic"),
-                    short("schemaName"),
-                    short("encoding"),
-                    TWIST_SCHEMAS[0]
-                ),
-            );
-        }
-        channels.insert(channel_id, twist);
+        let short = |key: &str| field(key).chars().take(60).collect::<String>();
+        let taken = twist.then_some(()).ok_or_else(|| IgnoredChannel {
+            topic: short("topic"),
+            schema: short("schemaName"),
+            encoding: short("encoding"),
+        });
+        channels.insert(channel_id, taken);
     }
 }
 
 /// A client's binary frame: client message data (opcode 1, channel id as u32 LE, the
 /// message) on one of its Twist channels is a velocity command; anything else is dropped with
 /// a warning.
-fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &HashMap<u32, bool>) {
+fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &ClientChannels) {
     let (Some(&1), Some(channel)) = (
         data.first(),
         data.get(1..5)
@@ -629,14 +633,21 @@ fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &HashMap<u32, 
         return;
     };
     match channels.get(&channel) {
-        Some(true) => {
+        Some(Ok(())) => {
             let sim_time = f64::from_bits(shared.sim_time.load(Ordering::Relaxed));
             if let Some(text) = shared.teleop.receive(&data[5..], Instant::now(), sim_time) {
                 send_status(shared, id, text);
             }
         }
-        // Advertised but not taken: warned about when advertised.
-        Some(false) => {}
+        Some(Err(ignored)) => warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!(
+                "a message on client channel {channel} (topic {:?}, schema {:?}, encoding {:?}) was ignored: the server takes only {} in json on {TELEOP_TOPIC}",
+                ignored.topic, ignored.schema, ignored.encoding, TWIST_SCHEMAS[0]
+            ),
+        ),
         None => warn_client(
             shared,
             id,
