@@ -129,7 +129,8 @@ pub struct SweepArgs {
     /// Terrain seeds as a half-open range A..B (e.g. 0..100 is seeds 0 to 99).
     #[arg(long, allow_hyphen_values = true, required = true)]
     pub seeds: Option<String>,
-    /// Variants, comma-separated, from tau, no-tau, open-loop.
+    /// Variants, comma-separated, from tau, no-time-shift (the paper's Fig. 18 baseline:
+    /// resets without eq. 28), no-tau, open-loop.
     #[arg(long, default_value = "tau,no-tau,open-loop")]
     pub variants: String,
     /// Worker threads, 1 to 256 (default: all cores).

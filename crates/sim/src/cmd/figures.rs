@@ -14,7 +14,8 @@
 //! - `fig16.png`: `tau` and `tau - t` against time;
 //! - `fig17.png`: the ground projection, `y` against `x` of the CoM, the measured and the
 //!   reference ZMP, with the planned footholds;
-//! - `fig18.png`: the same seed without tau adjust (stabilised inverse only), drawn as Fig. 15,
+//! - `fig18.png`: the paper's Fig. 18 baseline, the same seed "without using eq. (28)" (the
+//!   variant `no-time-shift`: the same resets, virtual time not shifted), drawn as Fig. 15,
 //!   with a red line at the fall if it fell; the title says how the run ended;
 //! - `zmp_tracking.png` (not a figure of the paper, hence no number): the walk of Figs. 15-17
 //!   seen from its stance soles. For every single-support cycle as the tracking metrics count
@@ -588,7 +589,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
     }
 
     let tau = record_walk(args.seed, &config, Variant::Tau, &model)?;
-    let no_tau = record_walk(args.seed, &config, Variant::NoTau, &model)?;
+    let baseline = record_walk(args.seed, &config, Variant::NoTimeShift, &model)?;
     let fig15 = format!(
         "Fig. 15: Time profile of CoM and ZMP on uneven floor ({}): {}",
         tau.describe(),
@@ -611,11 +612,14 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         &ground_projection_figure(&tau, &fig17),
     )?);
     let fig18 = format!(
-        "Fig. 18: Walking on uneven floor without tau adjust ({}): {}",
-        no_tau.describe(),
-        no_tau.ending()
+        "Fig. 18: Walking on uneven floor without tau adjust, eq. (28) ({}): {}",
+        baseline.describe(),
+        baseline.ending()
     );
-    pngs.push(render("fig18.png", &time_profile_figure(&no_tau, &fig18))?);
+    pngs.push(render(
+        "fig18.png",
+        &time_profile_figure(&baseline, &fig18),
+    )?);
     let metrics = &tau.result.tracking;
     let tracking = format!(
         "ZMP tracking in the stance sole ({}): {} single-support intervals ({} cycles), \
@@ -670,7 +674,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
         args.out.display(),
         args.seed,
         tau.ending(),
-        no_tau.ending()
+        baseline.ending()
     );
     Ok(())
 }

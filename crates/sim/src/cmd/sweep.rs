@@ -190,23 +190,26 @@ pub fn parse_seeds(text: &str) -> Result<Range<u64>, SimError> {
     }
 }
 
-/// Parses `--variants`: comma-separated names from `tau`, `no-tau`, `open-loop`. The result is
-/// in that order, without duplicates.
+/// Parses `--variants`: comma-separated names from `tau`, `no-time-shift`, `no-tau`,
+/// `open-loop`. The result is in that order, without duplicates.
 pub fn parse_variants(text: &str) -> Result<Vec<Variant>, SimError> {
-    let mut chosen = [false; Variant::ALL.len()];
+    let mut chosen = [false; Variant::EVERY.len()];
     for item in text.split(',').map(str::trim) {
-        let i = Variant::ALL
+        let i = Variant::EVERY
             .iter()
             .position(|v| v.name() == item)
             .ok_or_else(|| {
                 SimError::flag(
                     "--variants",
-                    format!("unknown variant {item:?} (expected tau, no-tau or open-loop)"),
+                    format!(
+                        "unknown variant {item:?} \
+                         (expected tau, no-time-shift, no-tau or open-loop)"
+                    ),
                 )
             })?;
         chosen[i] = true;
     }
-    Ok(Variant::ALL
+    Ok(Variant::EVERY
         .iter()
         .zip(chosen)
         .filter_map(|(v, c)| c.then_some(*v))
@@ -435,6 +438,10 @@ mod tests {
         assert_eq!(
             parse_variants("open-loop,tau,tau").unwrap(),
             [Variant::Tau, Variant::OpenLoop]
+        );
+        assert_eq!(
+            parse_variants("no-tau,no-time-shift,tau").unwrap(),
+            [Variant::Tau, Variant::NoTimeShift, Variant::NoTau]
         );
         assert!(matches!(
             parse_variants("tau,fast"),

@@ -566,12 +566,11 @@ pub enum Variant {
 }
 
 impl Variant {
-    /// The variants `sim sweep` accepts and runs by default, in output order. The Fig. 18
-    /// baseline ([`Variant::NoTimeShift`]) is not among them yet: sweep it as a configuration,
-    /// `sim sweep --set tau_adjust.time_shift=false`.
+    /// The variants `sim sweep` runs by default, in output order; `--variants` also accepts
+    /// the Fig. 18 baseline ([`Variant::NoTimeShift`], in [`Variant::EVERY`]).
     pub const ALL: [Variant; 3] = [Variant::Tau, Variant::NoTau, Variant::OpenLoop];
 
-    /// Every variant.
+    /// Every variant, in output order (the order of `Ord`).
     pub const EVERY: [Variant; 4] = [
         Variant::Tau,
         Variant::NoTimeShift,

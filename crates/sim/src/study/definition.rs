@@ -50,7 +50,7 @@ pub struct StudyDefinition {
     pub amplitudes: Vec<f64>,
     /// Terrain seeds: a non-empty half-open range.
     pub seeds: Range<u64>,
-    /// The variants: at least one, distinct, in [`Variant::ALL`] order.
+    /// The variants: at least one, distinct, in [`Variant::EVERY`] order.
     pub variants: Vec<Variant>,
     /// Which robot model, by content ([`model_id`]).
     pub model: String,
@@ -107,7 +107,7 @@ impl StudyDefinition {
         if self.variants.is_empty() || self.variants.windows(2).any(|w| w[0] >= w[1]) {
             return invalid(
                 "variants",
-                "not one or more of tau, no-tau, open-loop in that order".into(),
+                "not one or more of tau, no-time-shift, no-tau, open-loop in that order".into(),
             );
         }
         if let Some(s) = self.shard {

@@ -44,11 +44,13 @@ pub fn success_figure(
             } else {
                 format!("{} {label}", variant.name())
             };
-            let colour =
-                [1, 2, 0][Variant::ALL.iter().position(|v| *v == variant).unwrap_or(0) % 3];
+            let colour = [1, 3, 2, 0][Variant::EVERY
+                .iter()
+                .position(|v| *v == variant)
+                .unwrap_or(0)];
             Series::new(
                 name,
-                PALETTE[(colour + 3 * config) % PALETTE.len()],
+                PALETTE[(colour + 4 * config) % PALETTE.len()],
                 of_line().map(|(x, rate, _)| (x, rate)).collect(),
             )
             .with_mark(Mark::LinePoints)
