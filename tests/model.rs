@@ -414,10 +414,11 @@ fn a_malformed_model_file_is_a_model_error() {
         "<mujoco><worldbody><!-- TERRAIN --><body><geom type=\"box\"",
     )
     .unwrap();
-    // Read (for its includes) before MuJoCo sees it: refused as an input file, with the place.
     let err = load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err();
-    assert!(matches!(err, SimError::InputFile { .. }), "{err}");
-    assert!(err.to_string().contains("not well-formed XML"), "{err}");
+    assert!(
+        matches!(err, SimError::Model(MjError::Load { .. })),
+        "{err}"
+    );
     assert_eq!(err.exit_status(), 2);
 
     // Well-formed MJCF without the terrain marker is rejected before MuJoCo sees it.
