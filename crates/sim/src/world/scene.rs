@@ -151,17 +151,16 @@ fn collect_includes(
         reason,
     };
     let mut reader = quick_xml::Reader::from_str(xml);
+    // Lenient, so that the scan stops only where MuJoCo's parser, which reads the whole
+    // document before any include, fails too (mismatched end tags are its to name).
+    reader.config_mut().check_end_names = false;
     loop {
         let element = match reader.read_event() {
             Ok(Event::Start(e) | Event::Empty(e)) => e,
-            Ok(Event::Eof) => return Ok(()),
+            // Not well-formed: MuJoCo refuses the document, naming the error, before it reads
+            // any include.
+            Ok(Event::Eof) | Err(_) => return Ok(()),
             Ok(_) => continue,
-            Err(e) => {
-                return Err(refuse(
-                    format!("byte {}", reader.error_position()),
-                    format!("not well-formed XML: {e}"),
-                ))
-            }
         };
         if element.name().as_ref() != b"include" {
             continue;
