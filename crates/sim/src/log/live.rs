@@ -75,7 +75,7 @@ const LINGER: Duration = Duration::from_secs(2);
 /// How often the waits and the client threads poll.
 const POLL: Duration = Duration::from_millis(2);
 
-/// Largest message a client may send [bytes] (a `subscribe` to every channel is about 1 kB); a
+/// Largest message a client may send \[bytes\] (a `subscribe` to every channel is about 1 kB); a
 /// larger one ends its connection.
 pub const MAX_REQUEST_BYTES: usize = 64 << 10;
 
