@@ -154,8 +154,8 @@ fn a_twist_on_cmd_vel_is_the_latest_command_within_its_limits() {
             "id": 8, "topic": "/other", "encoding": "json", "schemaName": "geometry_msgs/Twist",
         }]}),
     );
-    assert!(next_status(&mut ws).contains("client channel 8"));
     ws.send(client_data(8, &twist(0.3, 0.0, 0.0))).unwrap();
+    assert!(next_status(&mut ws).contains("client channel 8 was ignored"));
     std::thread::sleep(WARNING_PERIOD);
     ws.send(client_data(99, &twist(0.3, 0.0, 0.0))).unwrap();
     assert!(next_status(&mut ws).contains("client channel 99, which was not advertised"));

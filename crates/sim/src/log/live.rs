@@ -560,8 +560,8 @@ fn entries<'a>(request: &'a Value, key: &str) -> impl Iterator<Item = &'a Value>
 }
 
 /// A client's `advertise`: its channels are recorded (at most [`MAX_CLIENT_CHANNELS`]); those
-/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored, with a
-/// warning, so that their messages are dropped without another.
+/// that are not a `geometry_msgs/Twist` in JSON on `/cmd_vel` are kept as ignored (a message on
+/// one is dropped with a warning).
 fn advertise_client_channels(
     request: &Value,
     id: u64,
@@ -588,24 +588,11 @@ fn advertise_client_channels(
             continue;
         }
         let field = |key: &str| channel[key].as_str().unwrap_or("");
+        // Viewers advertise channels of their own panels (Foxglove's 3D panel: a goal pose):
+        // not an error until something is published on them.
         let twist = field("topic") == TELEOP_TOPIC
             && field("encoding") == "json"
             && TWIST_SCHEMAS.contains(&field("schemaName"));
-        if !twist {
-            let short = |key: &str| field(key).chars().take(60).collect::<String>();
-            warn_client(
-                shared,
-                id,
-                WarningKind::Ignored,
-                format!(
-                    "client channel {channel_id} (topic {:?}, schema {:?}, encoding {:?}) ignored: the server takes only {} in json on {TELEOP_TOPIC}",
-                    short("topic"),
-                    short("schemaName"),
-                    short("encoding"),
-                    TWIST_SCHEMAS[0]
-                ),
-            );
-        }
         channels.insert(channel_id, twist);
     }
 }
@@ -635,8 +622,12 @@ fn handle_binary(data: &[u8], id: u64, shared: &Shared, channels: &HashMap<u32, 
                 send_status(shared, id, text);
             }
         }
-        // Advertised but not taken: warned about when advertised.
-        Some(false) => {}
+        Some(false) => warn_client(
+            shared,
+            id,
+            WarningKind::Ignored,
+            format!("a message on client channel {channel} was ignored: the server takes only {} in json on {TELEOP_TOPIC}", TWIST_SCHEMAS[0]),
+        ),
         None => warn_client(
             shared,
             id,
