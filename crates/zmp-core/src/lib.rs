@@ -12,6 +12,8 @@
 //! - [`reference`](mod@reference): the reference ZMP of a step plan and its sampled track; [`virtual_time`]:
 //!   the preview input as a function of virtual time (eq. 25) and the search for the shifted
 //!   virtual time at a reset (eq. 28).
+//! - [`footsteps`]: footstep plans as data (each step's foot, pose and durations), their
+//!   bounds and the reference ZMP of a walk built from them.
 //! - [`offline`]: one-axis offline runs reproducing the paper's figures.
 //!
 //! The per-cycle calls ([`AxisGenerator::step`], [`InverseSystem::step`], [`preview_input`],
@@ -55,6 +57,7 @@
 pub mod biped;
 pub mod cart;
 pub mod error;
+pub mod footsteps;
 pub mod generator;
 pub mod inverse;
 pub mod offline;
@@ -71,6 +74,10 @@ pub use biped::{
 };
 pub use cart::CartState;
 pub use error::ZmpError;
+pub use footsteps::{
+    Foot, FootPose, Footstep, FootstepData, FootstepError, FootstepLimits, FootstepPlan,
+    InitialFeet, StepPhase,
+};
 pub use generator::AxisGenerator;
 pub use inverse::InverseSystem;
 pub use offline::{run, AuxSignal, InverseMode, OfflineConfig, OfflineRun, Sample};

@@ -178,7 +178,7 @@ impl RecordedWalk {
 
     /// How the run ended, for titles.
     fn ending(&self) -> String {
-        let steps = self.plan.params().steps;
+        let steps = self.plan.steps();
         match self.result.outcome {
             Outcome::Walked => format!("walked all {steps} steps"),
             Outcome::Fell { time, reason } => format!(
@@ -258,7 +258,7 @@ pub fn record_walk(
     Ok(RecordedWalk {
         variant,
         seed,
-        plan: GaitPlan::new(config.plan),
+        plan: GaitPlan::new(config)?,
         record,
         result,
         soles,
@@ -370,7 +370,7 @@ pub fn ground_projection_figure(walk: &RecordedWalk, title: &str) -> Figure {
             .map(|c| f(c).map_or((f64::NAN, f64::NAN), |p| (p[0], p[1])))
             .collect()
     };
-    let steps = walk.plan.params().steps;
+    let steps = walk.plan.steps();
     let footholds = (0..=steps)
         .flat_map(|done| [Side::Right, Side::Left].map(|side| walk.plan.foothold(side, done)))
         .map(|h| (h.x, h.y))
@@ -478,9 +478,9 @@ pub fn zmp_tracking_figure(walk: &RecordedWalk, title: &str) -> Figure {
 /// `step_durations.png`: each step's duration in real time, for the walks `walks` (label,
 /// walk), with the planned duration (see the module documentation).
 pub fn step_durations_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Figure {
-    let p = walks.first().map(|(_, w)| *w.plan.params());
-    let planned = p.map_or(0.0, |p| p.single_support + p.double_support);
-    let steps = p.map_or(0, |p| p.steps);
+    let p = walks.first().map(|(_, w)| &w.plan);
+    let planned = p.map_or(0.0, |p| p.lift_off(2) - p.lift_off(1));
+    let steps = p.map_or(0, |p| p.steps());
     let mut series: Vec<Series> = walks
         .iter()
         .zip([PALETTE[4], PALETTE[2]])
@@ -741,7 +741,7 @@ mod tests {
         );
         assert!(samples.len() > 1000, "{} samples", samples.len());
         assert_eq!(samples.len(), metrics.ss_cycles);
-        assert!(walk.single_supports() >= walk.plan.params().steps);
+        assert!(walk.single_supports() >= walk.plan.steps());
         // The sole-edge fraction of the metrics is the figure's samples near the outline.
         let edge = samples
             .iter()

@@ -16,7 +16,10 @@
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
-//! - `[fall]`: when a run counts as a fall or as walked.
+//! - `[fall]`: when a run counts as a fall or as walked;
+//! - `footsteps` (absent by default): a footstep plan walked instead of `[plan]`'s straight
+//!   walk (`sim --footsteps FILE`, docs/footsteps.md), checked against
+//!   [`zmp_core::FootstepLimits::default`].
 //!
 //! The variants are presets over one configuration ([`Variant::apply`]): `tau` leaves it as it
 //! is, `no-time-shift` (the paper's Fig. 18) keeps the resets but not eq. (28), `no-tau`
@@ -29,7 +32,8 @@ pub mod file;
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{
-    AuxConfig, Coupling, InverseKind, NoRoot, PreviewParams, ResetPolicy, ResetTrigger,
+    AuxConfig, Coupling, FootstepLimits, InverseKind, NoRoot, PreviewParams, ResetPolicy,
+    ResetTrigger,
 };
 
 /// Largest number of steps of a walk.
@@ -58,6 +62,10 @@ pub struct WalkConfig {
     pub servo: ServoConfig,
     pub whole_body: WholeBodyConfig,
     pub fall: FallConfig,
+    /// A footstep plan (`sim --footsteps FILE`, docs/footsteps.md) walked instead of the
+    /// straight walk of `[plan]`; absent by default (then `[plan]` is the plan).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub footsteps: Option<zmp_core::FootstepPlan>,
 }
 
 /// `[plan]`: a straight walk (see [`crate::control::gait`]).
@@ -655,6 +663,17 @@ impl WalkConfig {
         in_range("plan.single_support", g.single_support, 0.1, 10.0, false)?;
         in_range("plan.double_support", g.double_support, 0.01, 10.0, false)?;
         in_range("plan.start", g.start, g.double_support, 10.0, false)?;
+        if let Some(plan) = &self.footsteps {
+            plan.validate(&FootstepLimits::default())
+                .map_err(|e| KeyError {
+                    key: if e.index == 0 {
+                        format!("footsteps.{}", e.key)
+                    } else {
+                        format!("footsteps step {}: {}", e.index, e.key)
+                    },
+                    reason: e.reason,
+                })?;
+        }
         for (axis, gains) in [("x", &self.feedback.x), ("y", &self.feedback.y)] {
             for (name, k) in [("k1", gains.k1), ("k2", gains.k2), ("k3", gains.k3)] {
                 in_range(&format!("feedback.{axis}.{name}"), k, -10.0, 10.0, false)?;

@@ -32,18 +32,21 @@ pub struct FootCompliance {
 
 impl FootCompliance {
     /// One update. `cop_ref` is the desired centre of pressure of each foot relative to its
-    /// sole centre `[x, y]`.
+    /// sole centre `[x, y]`, in the sole's own frame; `yaw` the commanded yaw of each sole,
+    /// which turns the measured centre of pressure (world axes) into that frame.
     pub fn update(
         &mut self,
         gains: &ComplianceConfig,
         dt: f64,
         m: &Measurement,
         cop_ref: Feet<[f64; 2]>,
+        yaw: Feet<f64>,
     ) {
         for (foot, a) in self.angles.iter_mut() {
             let fz = m.foot_fz[foot];
             let (err_pitch, err_roll) = match m.foot_cop[foot] {
-                Some(cop) if fz > CONTACT_FORCE => {
+                Some(world) if fz > CONTACT_FORCE => {
+                    let cop = to_sole(world, yaw[foot]);
                     // Torque of the pressure about the sole centre: tau_y = -x fz, tau_x = y fz.
                     let tau_y = -cop[0] * fz;
                     let tau_x = cop[1] * fz;
@@ -61,10 +64,17 @@ impl FootCompliance {
         }
     }
 
-    /// `[pitch, roll]` tilt of the sole target of `foot` \[rad\].
+    /// `[pitch, roll]` tilt of the sole target of `foot` \[rad\], about its own `y` and `x`
+    /// axes.
     pub fn tilt(&self, foot: Side) -> [f64; 2] {
         self.angles[foot]
     }
+}
+
+/// A horizontal vector `v` (world axes) in the axes of a sole turned by `yaw`.
+pub fn to_sole(v: [f64; 2], yaw: f64) -> [f64; 2] {
+    let (s, c) = yaw.sin_cos();
+    [c * v[0] + s * v[1], c * v[1] - s * v[0]]
 }
 
 #[cfg(test)]
@@ -90,7 +100,13 @@ mod tests {
         let mut c = FootCompliance::default();
         let m = measurement([0.0, 500.0], [[0.0; 2], [0.1, 0.0]]);
         for _ in 0..10 {
-            c.update(&ComplianceConfig::default(), 0.005, &m, Feet::default());
+            c.update(
+                &ComplianceConfig::default(),
+                0.005,
+                &m,
+                Feet::default(),
+                Feet::default(),
+            );
         }
         // Negative pitch about +y raises the toe, which moves the pressure back.
         assert!(c.tilt(Side::Left)[0] < 0.0);
@@ -102,12 +118,34 @@ mod tests {
         let gains = ComplianceConfig::default();
         let mut c = FootCompliance::default();
         let loaded = measurement([300.0, 300.0], [[0.1, 0.05]; 2]);
-        c.update(&gains, 0.005, &loaded, Feet::default());
+        c.update(&gains, 0.005, &loaded, Feet::default(), Feet::default());
         let before = c.tilt(Side::Right)[0].abs();
         let free = measurement([0.0, 0.0], [[0.0; 2]; 2]);
         for _ in 0..400 {
-            c.update(&gains, 0.005, &free, Feet::default());
+            c.update(&gains, 0.005, &free, Feet::default(), Feet::default());
         }
         assert!(before > 0.0 && c.tilt(Side::Right)[0].abs() < 0.05 * before);
+    }
+
+    #[test]
+    fn a_sole_turned_left_sees_pressure_at_world_plus_y_at_its_toe() {
+        let mut c = FootCompliance::default();
+        // The left foot faces +y (yaw 90 deg); its pressure is 0.1 m towards world +y.
+        let m = measurement([0.0, 500.0], [[0.0; 2], [0.0, 0.1]]);
+        let yaw = Feet {
+            right: 0.0,
+            left: std::f64::consts::FRAC_PI_2,
+        };
+        for _ in 0..10 {
+            c.update(
+                &ComplianceConfig::default(),
+                0.005,
+                &m,
+                Feet::default(),
+                yaw,
+            );
+        }
+        let [pitch, roll] = c.tilt(Side::Left);
+        assert!(pitch < 0.0 && roll.abs() < 1e-9 * pitch.abs());
     }
 }

@@ -34,7 +34,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 
 use crate::config::{PlacementConfig, WalkConfig};
-use crate::control::compliance::FootCompliance;
+use crate::control::compliance::{to_sole, FootCompliance};
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::support_polygon::SupportPolygon;
@@ -73,6 +73,8 @@ pub struct CycleReport {
     pub com_ref: [f64; 2],
     /// Sole-centre targets `[right, left]`.
     pub footholds: Feet<[f64; 3]>,
+    /// Yaw of the sole targets `[right, left]` \[rad\] (the plan's, interpolated in a swing).
+    pub foot_yaw: Feet<f64>,
     /// A reset happened this cycle (with its tau jump).
     pub reset: Option<zmp_core::Reset>,
     /// Whole-body CoM `[x, y]` of the commanded configuration (link CoM kinematics): what the
@@ -117,6 +119,10 @@ pub struct WalkController {
     last_footholds: Feet<[f64; 3]>,
     /// Offset of the commanded soles from the plan after a jump of virtual time.
     foot_offset: Feet<[f64; 3]>,
+    /// Yaw of the sole targets of the last cycle.
+    last_yaw: Feet<f64>,
+    /// Offset of the commanded soles' yaw from the plan after a jump of virtual time.
+    yaw_offset: Feet<f64>,
     /// Low-pass filtered measured ZMP (plan frame).
     zmp_filtered: Option<[f64; 2]>,
     /// Swing count of the last cycle's phase, to detect lift-off.
@@ -145,7 +151,7 @@ impl WalkController {
         robot: RobotIndex,
         stop: &AtomicBool,
     ) -> Result<Option<WalkController>, SimError> {
-        let plan = GaitPlan::new(config.plan);
+        let plan = GaitPlan::new(&config)?;
         let gains = PreviewGains::new(&config.preview)?;
         let dt = config.preview.dt;
         let span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
@@ -179,6 +185,8 @@ impl WalkController {
             compliance: FootCompliance::default(),
             last_footholds: robot.sole_site.map(|s| data.site_xpos()[s]),
             foot_offset: Feet::default(),
+            last_yaw: Feet::from_fn(|side| plan.foothold(side, 0).yaw),
+            yaw_offset: Feet::default(),
             zmp_filtered: None,
             last_swing: None,
             targets,
@@ -234,10 +242,11 @@ impl WalkController {
                     return Ok(false);
                 }
                 let out = pattern.step([0.0; 2]);
-                let footholds =
+                let (footholds, yaw) =
                     planned_soles(&self.plan, pattern.tau(), self.config.swing.clearance);
                 let com_ref = [out.next[0].x, out.next[1].x];
-                self.solve_whole_body(com_ref, self.waist_height, &footholds, &Feet::default())?;
+                let flat = Feet::default();
+                self.solve_whole_body(com_ref, self.waist_height, &footholds, yaw, &flat)?;
                 // The ZMP of sample k (the configuration commanded at sample k - 1 was for k).
                 if let (Some(z), true) = (self.model_zmp.push(self.links.xipos(), 0.0), k >= 1) {
                     for axis in 0..2 {
@@ -345,6 +354,7 @@ impl WalkController {
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);
+        let mut foot_yaw = Feet::from_fn(|side| planned_yaw(&self.plan, phase, side));
         // A jump of virtual time moves the planned feet at once; the commanded feet instead
         // take up the difference smoothly.
         if out.reset.is_some_and(|r| r.done() && r.shifted_tau()) {
@@ -352,6 +362,7 @@ impl WalkController {
                 for axis in 0..3 {
                     offset[axis] = self.last_footholds[side][axis] - footholds[side][axis];
                 }
+                self.yaw_offset[side] = self.last_yaw[side] - foot_yaw[side];
             }
         }
         let decay = (-self.config.preview.dt / self.config.tau_adjust.feet_rejoin).exp();
@@ -360,6 +371,8 @@ impl WalkController {
                 footholds[side][axis] += offset[axis];
                 offset[axis] *= decay;
             }
+            foot_yaw[side] += self.yaw_offset[side];
+            self.yaw_offset[side] *= decay;
         }
         let com_ref = [out.next[0].x, out.next[1].x];
         let next_pref = self.plan.reference_zmp(tau_next);
@@ -372,29 +385,33 @@ impl WalkController {
             // the commanded ZMP itself (kept inside the sole); in double support each foot's
             // pressure goes to its side towards the commanded ZMP between the feet, so that
             // the stance foot of the next single support already has its reference.
+            // In each sole's own frame: `cop_margin` is along and across the sole.
             let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
             let cop_ref = Feet::from_fn(|foot| {
+                let world = [want[0] - footholds[foot][0], want[1] - footholds[foot][1]];
+                let local = to_sole(world, foot_yaw[foot]);
                 [
-                    (want[0] - footholds[foot][0]).clamp(-margin[0], margin[0]),
-                    (want[1] - footholds[foot][1]).clamp(-margin[1], margin[1]),
+                    local[0].clamp(-margin[0], margin[0]),
+                    local[1].clamp(-margin[1], margin[1]),
                 ]
             });
             self.compliance
-                .update(gains, self.config.preview.dt, m, cop_ref);
+                .update(gains, self.config.preview.dt, m, cop_ref, foot_yaw);
             tilts = Feet::from_fn(|foot| self.compliance.tilt(foot));
         }
         let support_z = match phase {
             // Only the stance foot's ground counts while the other foot swings.
             Phase::Single { swing, .. } => self.feet[swing.other()].ground_z,
             Phase::Double { .. } => {
-                let w = left_support_weight(next_pref.1, &footholds);
+                let w = left_support_weight([next_pref.0, next_pref.1], &footholds, &foot_yaw);
                 footholds.right[2] + w * (footholds.left[2] - footholds.right[2])
             }
         };
-        let com_cmd =
-            self.solve_whole_body(com_ref, self.waist_height + support_z, &footholds, &tilts)?;
+        let waist_z = self.waist_height + support_z;
+        let com_cmd = self.solve_whole_body(com_ref, waist_z, &footholds, foot_yaw, &tilts)?;
         let zmp_model = self.model_zmp.push(self.links.xipos(), support_z);
         self.last_footholds = footholds;
+        self.last_yaw = foot_yaw;
         let dt = self.config.preview.dt;
         for i in 0..self.targets.len() {
             let lead = if self.config.servo.feedforward {
@@ -415,6 +432,7 @@ impl WalkController {
             uaux: out.uaux,
             com_ref,
             footholds,
+            foot_yaw,
             reset: out.reset,
             com_cmd,
             zmp_model,
@@ -513,15 +531,19 @@ impl WalkController {
     }
 
     /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
-    /// waist height `waist_z`, and the leg joint targets for the sole targets. Returns the
-    /// whole-body CoM `[x, y]` of the final configuration, whose link CoMs stay in `links`.
+    /// waist height `waist_z`, and the leg joint targets for the sole targets (centres
+    /// `footholds`, yaws `yaw`, tilted by `tilts` about their own axes). The waist faces the
+    /// mean yaw of the soles. Returns the whole-body CoM `[x, y]` of the final configuration,
+    /// whose link CoMs stay in `links`.
     fn solve_whole_body(
         &mut self,
         com_ref: [f64; 2],
         waist_z: f64,
         footholds: &Feet<[f64; 3]>,
+        yaw: Feet<f64>,
         tilts: &Feet<[f64; 2]>,
     ) -> Result<[f64; 2], SimError> {
+        let heading = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5 * (yaw.right + yaw.left));
         let iterations = self.config.whole_body.com_iterations;
         let mut waist = [
             com_ref[0] + self.waist_offset[0],
@@ -529,17 +551,16 @@ impl WalkController {
         ];
         let mut achieved = com_ref;
         for iteration in 0..=iterations {
-            let pose = Isometry3::from_parts(
-                Translation3::new(waist[0], waist[1], waist_z),
-                UnitQuaternion::identity(),
-            );
+            let pose =
+                Isometry3::from_parts(Translation3::new(waist[0], waist[1], waist_z), heading);
             let mut clamped = false;
             for side in Side::BOTH {
                 let f = footholds[side];
                 let [pitch, roll] = tilts[side];
                 let sole = Isometry3::from_parts(
                     Translation3::new(f[0], f[1], f[2]),
-                    UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw[side])
+                        * UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
                         * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
@@ -592,12 +613,28 @@ fn place(
     }
 }
 
-/// Sole-centre targets of the plan at virtual time `tau` on flat ground (what
+/// Yaw of the sole of `side` in `phase`: the plan's, interpolated like the horizontal
+/// position during its swing.
+fn planned_yaw(plan: &GaitPlan, phase: Phase, side: Side) -> f64 {
+    match phase {
+        Phase::Single { step, swing, s } if swing == side => {
+            let (from, to) = (
+                plan.foothold(side, step - 1).yaw,
+                plan.foothold(side, step).yaw,
+            );
+            from + (to - from) * swing_horizontal(s)
+        }
+        _ => plan.foothold(side, phase.steps_done()).yaw,
+    }
+}
+
+/// Sole-centre targets and yaws of the plan at virtual time `tau` on flat ground (what
 /// [`WalkController::foot_targets`] commands when every touchdown happens as planned).
-fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> Feet<[f64; 3]> {
+fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> (Feet<[f64; 3]>, Feet<f64>) {
     let phase = plan.phase(tau);
     let done = phase.steps_done();
-    Feet::from_fn(|side| match phase {
+    let yaw = Feet::from_fn(|side| planned_yaw(plan, phase, side));
+    let soles = Feet::from_fn(|side| match phase {
         Phase::Single { step, swing, s } if swing == side => {
             let from = plan.foothold(side, step - 1);
             let to = plan.foothold(side, step);
@@ -612,16 +649,20 @@ fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> Feet<[f64; 3]> {
             let hold = plan.foothold(side, done);
             [hold.x, hold.y, 0.0]
         }
-    })
+    });
+    (soles, yaw)
 }
 
 /// Fraction of the support on the left foot implied by the reference ZMP's lateral position
-/// `pref_y` between the feet.
-fn left_support_weight(pref_y: f64, footholds: &Feet<[f64; 3]>) -> f64 {
-    let span = footholds.left[1] - footholds.right[1];
+/// between the feet, across the walking direction (the mean yaw of the soles).
+fn left_support_weight(pref: [f64; 2], footholds: &Feet<[f64; 3]>, yaw: &Feet<f64>) -> f64 {
+    let heading = 0.5 * (yaw.right + yaw.left);
+    let right = [footholds.right[0], footholds.right[1]];
+    let across = |p: [f64; 2]| to_sole([p[0] - right[0], p[1] - right[1]], heading)[1];
+    let span = across([footholds.left[0], footholds.left[1]]);
     if span.abs() < 1e-6 {
         0.5
     } else {
-        ((pref_y - footholds.right[1]) / span).clamp(0.0, 1.0)
+        (across(pref) / span).clamp(0.0, 1.0)
     }
 }

@@ -1,23 +1,28 @@
-//! The footstep plan of a straight walk, as functions of virtual time `tau`.
+//! The footstep plan of a walk, as functions of virtual time `tau`.
 //!
-//! Everything that follows the plan — support phase, footholds, swing-foot phase and the
-//! reference ZMP of both axes — is evaluated on `tau`, never on simulation time, so that a
-//! jump of virtual time at a reset (eq. 28) shifts the whole gait consistently (docs/method.md#virtual-time).
+//! Everything that follows the plan — support phase, footholds (sole centre and yaw),
+//! swing-foot phase and the reference ZMP of both axes — is evaluated on `tau`, never on
+//! simulation time, so that a jump of virtual time at a reset (eq. 28) shifts the whole gait
+//! consistently (docs/method.md#virtual-time).
 //!
-//! The walk: both feet start side by side at `x = 0`, `y = ±foot_y`. There are `steps` swing
-//! phases, right foot first. Swings `1..steps-1` put the swing foot `step_length` ahead of the
-//! stance foot (footprint `i` at `x = i L`, one footprint per terrain plate); the last swing
-//! brings the trailing foot alongside the leading one, so the walk starts and ends in double
-//! support. Timing: an initial double support until `start`, then per step a single support of
-//! `single_support` and a double support of `double_support`.
+//! The plan is a [`zmp_core::FootstepPlan`]: a `--footsteps` file (docs/footsteps.md), or the
+//! straight walk of `[plan]` written as one ([`FootstepPlan::straight`]): both feet side by
+//! side at `x = 0`, `y = ±step_width / 2`; `steps` swings, right foot first; swings
+//! `1..steps-1` put the swing foot `step_length` ahead of the stance foot (footprint `i` at
+//! `x = i L`, one footprint per terrain plate); the last swing brings the trailing foot
+//! alongside the leading one, so the walk starts and ends in double support. Timing: an
+//! initial double support until `start`, then per step its single and its double support.
 //!
-//! The reference ZMP (docs/method.md#reference-zmp-of-a-walk, both axes): at the midpoint of the feet before the walk;
-//! moving to the first stance foot during the last `double_support` before `start`; on the
-//! stance foot in single support; moving linearly to the next stance foot in double support;
-//! after the last step, to the midpoint of the final feet.
+//! The reference ZMP (docs/method.md#reference-zmp-of-a-walk, both axes): at the midpoint of
+//! the feet before the walk; moving to the first stance foot during the first step's double
+//! support before `start`; on the stance foot in single support; moving linearly to the next
+//! stance foot in double support; after the last step, to the midpoint of the final feet.
 
-use crate::config::PlanConfig;
+use zmp_core::{Foot, FootPose, FootstepPlan, StepPhase};
+
+use crate::config::WalkConfig;
 use crate::world::kinematics::Side;
+use crate::SimError;
 
 /// Support phase at some virtual time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,129 +56,118 @@ impl Phase {
     }
 }
 
-/// A planned foothold: where a foot stands, on nominally flat ground at `z = 0`.
+/// A planned foothold: where a foot stands, on nominally flat ground at `z = 0`: its sole
+/// centre and the yaw of its sole \[rad\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Foothold {
     pub x: f64,
     pub y: f64,
+    pub yaw: f64,
 }
 
-/// The footstep plan: validated parameters and the derived timing.
+impl From<FootPose> for Foothold {
+    fn from(p: FootPose) -> Self {
+        Foothold {
+            x: p.x,
+            y: p.y,
+            yaw: p.yaw,
+        }
+    }
+}
+
+/// The foot of a side.
+pub fn foot(side: Side) -> Foot {
+    match side {
+        Side::Right => Foot::Right,
+        Side::Left => Foot::Left,
+    }
+}
+
+/// The side of a foot.
+pub fn side(foot: Foot) -> Side {
+    match foot {
+        Foot::Right => Side::Right,
+        Foot::Left => Side::Left,
+    }
+}
+
+/// The footstep plan of a walk.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaitPlan {
-    params: PlanConfig,
+    steps: FootstepPlan,
 }
 
 impl GaitPlan {
-    /// The plan of `params`. Precondition: `params` passed [`crate::config::WalkConfig::validate`]
+    /// The plan of `config`: its `footsteps` if it has them, else the straight walk of its
+    /// `[plan]`. Precondition: `config` passed [`crate::config::WalkConfig::validate`]
     /// (positive durations, `start >= double_support`, at least one step).
-    pub fn new(params: PlanConfig) -> GaitPlan {
-        GaitPlan { params }
+    pub fn new(config: &WalkConfig) -> Result<GaitPlan, SimError> {
+        let steps = match &config.footsteps {
+            Some(plan) => plan.clone(),
+            None => {
+                let p = &config.plan;
+                FootstepPlan::straight(
+                    p.steps,
+                    p.step_length,
+                    p.step_width,
+                    p.single_support,
+                    p.double_support,
+                    p.start,
+                )
+                .map_err(|e| SimError::Config {
+                    key: "plan.steps".into(),
+                    reason: e.reason,
+                })?
+            }
+        };
+        Ok(GaitPlan { steps })
     }
 
-    pub fn params(&self) -> &PlanConfig {
-        &self.params
+    /// The footsteps.
+    pub fn footsteps(&self) -> &FootstepPlan {
+        &self.steps
     }
 
-    /// Duration of one step (single plus double support).
-    fn period(&self) -> f64 {
-        self.params.single_support + self.params.double_support
+    /// Number of swings, the closing one included.
+    pub fn steps(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// Virtual time of the lift-off of swing `i` (1-based); past the last, the end of the plan.
+    pub fn lift_off(&self, i: usize) -> f64 {
+        self.steps.lift_off(i)
     }
 
     /// Virtual time at which the last double support ends and the robot stands still.
     pub fn end_time(&self) -> f64 {
-        self.params.start + self.params.steps as f64 * self.period()
+        self.steps.end_time()
     }
 
-    /// The foot that swings in swing `i` (1-based): right first, then alternating.
+    /// The foot that swings in swing `i` (1-based).
     pub fn swing_foot(&self, i: usize) -> Side {
-        if i % 2 == 1 {
-            Side::Right
-        } else {
-            Side::Left
-        }
+        side(self.steps.swing_foot(i))
     }
 
     /// Where `foot` stands after `done` swings.
-    pub fn foothold(&self, foot: Side, done: usize) -> Foothold {
-        let p = &self.params;
-        // Swings of this foot so far; footprint of swing i lands at min(i, steps - 1) * L.
-        let last_swing = (1..=done.min(p.steps))
-            .rev()
-            .find(|&i| self.swing_foot(i) == foot);
-        let x = match last_swing {
-            Some(i) => i.min(p.steps - 1) as f64 * p.step_length,
-            None => 0.0,
-        };
-        Foothold {
-            x,
-            y: foot.lateral_sign() * 0.5 * p.step_width,
-        }
+    pub fn foothold(&self, foot_side: Side, done: usize) -> Foothold {
+        self.steps.foothold(foot(foot_side), done).into()
     }
 
     /// Support phase at virtual time `tau`.
     pub fn phase(&self, tau: f64) -> Phase {
-        let p = &self.params;
-        if tau < p.start {
-            return Phase::Double { step: 0 };
-        }
-        let since = tau - p.start;
-        let k = (since / self.period()).floor();
-        if k >= p.steps as f64 {
-            return Phase::Double { step: p.steps };
-        }
-        let step = k as usize + 1;
-        let within = since - k * self.period();
-        if within < p.single_support {
-            Phase::Single {
+        match self.steps.phase(tau) {
+            StepPhase::Double { done } => Phase::Double { step: done },
+            StepPhase::Single { step, foot, s } => Phase::Single {
                 step,
-                swing: self.swing_foot(step),
-                s: within / p.single_support,
-            }
-        } else {
-            Phase::Double { step }
+                swing: side(foot),
+                s,
+            },
         }
     }
 
     /// Reference ZMP `(x, y)` at virtual time `tau` (see the module doc).
     pub fn reference_zmp(&self, tau: f64) -> (f64, f64) {
-        let p = &self.params;
-        let mid = |a: Foothold, b: Foothold| ((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
-        let lerp =
-            |a: (f64, f64), b: (f64, f64), s: f64| (a.0 + (b.0 - a.0) * s, a.1 + (b.1 - a.1) * s);
-        let stance_of = |step: usize| {
-            let foot = self.swing_foot(step).other();
-            let h = self.foothold(foot, step - 1);
-            (h.x, h.y)
-        };
-        let initial = mid(self.foothold(Side::Right, 0), self.foothold(Side::Left, 0));
-        if tau < p.start - p.double_support {
-            return initial;
-        }
-        if tau < p.start {
-            let s = (tau - (p.start - p.double_support)) / p.double_support;
-            return lerp(initial, stance_of(1), s);
-        }
-        match self.phase(tau) {
-            Phase::Single { step, .. } => stance_of(step),
-            Phase::Double { step } if step >= p.steps && tau >= self.end_time() => mid(
-                self.foothold(Side::Right, p.steps),
-                self.foothold(Side::Left, p.steps),
-            ),
-            Phase::Double { step } => {
-                let ds_start = p.start + (step - 1) as f64 * self.period() + p.single_support;
-                let s = ((tau - ds_start) / p.double_support).clamp(0.0, 1.0);
-                let to = if step >= p.steps {
-                    mid(
-                        self.foothold(Side::Right, p.steps),
-                        self.foothold(Side::Left, p.steps),
-                    )
-                } else {
-                    stance_of(step + 1)
-                };
-                lerp(stance_of(step), to, s)
-            }
-        }
+        self.steps.reference_zmp(tau)
     }
 }
 
@@ -182,7 +176,7 @@ mod tests {
     use super::*;
 
     fn plan() -> GaitPlan {
-        GaitPlan::new(PlanConfig::default())
+        GaitPlan::new(&WalkConfig::default()).unwrap()
     }
 
     #[test]

@@ -49,6 +49,7 @@
 use mujoco::{Data, Model};
 use serde::Serialize;
 
+use crate::control::compliance::to_sole;
 use crate::control::controller::CycleReport;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
@@ -133,9 +134,8 @@ pub struct SupportSample {
     /// measured pose (so a yawed or tilted foot is accounted for).
     pub cop: [f64; 2],
     /// The commanded ZMP `pref(tau[k]) + paux[k-1]` relative to the centre the previous cycle
-    /// commanded for this sole (the same sample pairing as the tracking error), in the plan's
-    /// axes: the commanded soles are never yawed (the ankle compliance only tilts them), so
-    /// these are the commanded sole's own x and y.
+    /// commanded for this sole (the same sample pairing as the tracking error), in the axes of
+    /// that commanded sole (turned by its commanded yaw; the ankle compliance only tilts it).
     pub commanded: [f64; 2],
 }
 
@@ -147,6 +147,7 @@ struct Commanded {
     com_ref: [f64; 2],
     com_cmd: [f64; 2],
     footholds: Feet<[f64; 3]>,
+    foot_yaw: Feet<f64>,
 }
 
 /// A single-support sample kept for the next cycle, whose measured motion gives its ZMP.
@@ -207,7 +208,7 @@ impl Tracking {
         max_cycles: usize,
         dt: f64,
     ) -> Result<Tracking, SimError> {
-        let steps = plan.params().steps;
+        let steps = plan.steps();
         Ok(Tracking {
             sole_site: robot.sole_site,
             sole_half: sole_half_sizes(model, robot)?,
@@ -281,7 +282,7 @@ impl Tracking {
             let servo = dist(com_plan, prev.com_cmd);
             self.servo_max = self.servo_max.max(servo);
             let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
-            support = self.support_sample(data, m, cmd, &prev.footholds);
+            support = self.support_sample(data, m, cmd, &prev.footholds, &prev.foot_yaw);
             if let (Some(sample), Some(p)) = (support, m.zmp) {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
@@ -310,6 +311,7 @@ impl Tracking {
             com_ref: report.com_ref,
             com_cmd: report.com_cmd,
             footholds: report.footholds,
+            foot_yaw: report.foot_yaw,
         });
         support
     }
@@ -319,11 +321,9 @@ impl Tracking {
     fn record_step_start(&mut self, tau_next: f64) {
         self.cycles += 1;
         let t = self.cycles as f64 * self.dt;
-        let p = self.plan.params();
-        let period = p.single_support + p.double_support;
         // Virtual time reaches the steps' starts in order (a jump may pass several at once).
         while let Some(start @ None) = self.step_starts.get_mut(self.steps_started) {
-            if tau_next < p.start + self.steps_started as f64 * period {
+            if tau_next < self.plan.lift_off(self.steps_started + 1) {
                 break;
             }
             *start = Some(t);
@@ -347,14 +347,15 @@ impl Tracking {
 
     /// The cycle's [`SupportSample`] if it is single support: one foot carries more than
     /// [`SINGLE_SUPPORT_SHARE`] of a total vertical force above [`SINGLE_SUPPORT_FORCE`].
-    /// `cmd` is the commanded ZMP of the sample and `footholds` the sole centres commanded for
-    /// it (plan frame).
+    /// `cmd` is the commanded ZMP of the sample, `footholds` and `yaw` the sole centres and
+    /// yaws commanded for it (plan frame).
     fn support_sample(
         &self,
         data: &Data,
         m: &Measurement,
         cmd: [f64; 2],
         footholds: &Feet<[f64; 3]>,
+        yaw: &Feet<f64>,
     ) -> Option<SupportSample> {
         let total = m.foot_fz.sum();
         if m.zmp.is_none() || total <= SINGLE_SUPPORT_FORCE {
@@ -377,7 +378,7 @@ impl Tracking {
         Some(SupportSample {
             side,
             cop: local,
-            commanded: [cmd[0] - hold[0], cmd[1] - hold[1]],
+            commanded: to_sole([cmd[0] - hold[0], cmd[1] - hold[1]], yaw[side]),
         })
     }
 

@@ -283,7 +283,7 @@ fn run_loop(
     for (i, act) in robot.actuator.iter().enumerate() {
         data.ctrl_mut()[*act] = robot.half_sitting[i];
     }
-    let plan = GaitPlan::new(config.plan);
+    let plan = GaitPlan::new(config)?;
     let end = plan.end_time() + config.fall.stand_after;
     // Room for every cycle of the plan run at half speed (virtual time may run slow).
     let max_cycles = (2.0 * (end + 1.0) / dt).ceil() as usize;
