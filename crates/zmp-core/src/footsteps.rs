@@ -612,7 +612,7 @@ impl FootstepPlan {
                 ));
             }
             if let Some(gap) = collision(&stance, &step.pose(), limits) {
-                return Err(err(index, "x", gap));
+                return Err(err(index, "y", gap));
             }
         }
         Ok(())

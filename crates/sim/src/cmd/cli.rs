@@ -236,6 +236,11 @@ pub struct WalkArgs {
     /// Number of steps, the closing step included, [1, 1000] (default: `[plan].steps`).
     #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<usize>,
+    /// Walk this footstep plan (TOML, or JSON for a `.json` name; docs/footsteps.md) instead
+    /// of the straight walk of `[plan]`; flat ground only. Checked before the walk: every
+    /// step within reach of its stance foot, soles apart, yaw change and durations bounded.
+    #[arg(long, value_name = "FILE", conflicts_with = "steps")]
+    pub footsteps: Option<PathBuf>,
     #[command(flatten)]
     pub variant: VariantFlags,
     #[command(flatten)]

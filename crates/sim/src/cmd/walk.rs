@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
 use crate::cmd::signals;
-use crate::config::{file, WalkConfig};
+use crate::config::{file, footsteps, WalkConfig};
 use crate::fsutil::{self, OutputFile};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
@@ -85,7 +85,7 @@ impl Summary {
             fall_time,
             fall_reason,
             steps_completed: result.steps_completed,
-            steps: config.plan.steps,
+            steps: config.steps(),
             sim_time: result.sim_time,
             time_shift: result.time_shift,
             resets: result.resets,
@@ -123,7 +123,10 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
             return Err(TerrainError::Amplitude(a).into());
         }
     }
-    let config = args.config.load(args.steps)?;
+    let mut config = args.config.load(args.steps)?;
+    if let Some(path) = &args.footsteps {
+        config.footsteps = Some(footsteps::load(path)?);
+    }
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
         TerrainKind::Random => TerrainSpec::Random {
@@ -233,6 +236,9 @@ impl Outputs {
         }
         if let Some(p) = &args.config.model {
             paths.push(("--model", p));
+        }
+        if let Some(p) = &args.footsteps {
+            paths.push(("--footsteps", p));
         }
         if let Some(p) = &mcap_path {
             paths.push(("--mcap", p));

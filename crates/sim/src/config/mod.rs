@@ -29,6 +29,7 @@
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
 pub mod file;
+pub mod footsteps;
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{
@@ -647,6 +648,11 @@ fn count_in_range(key: &str, value: usize, lo: usize, hi: usize) -> Result<(), K
 }
 
 impl WalkConfig {
+    /// Number of swings of the walk: the footstep plan's, or `[plan].steps`.
+    pub fn steps(&self) -> usize {
+        self.footsteps.as_ref().map_or(self.plan.steps, |p| p.len())
+    }
+
     /// Checks every key against its documented range; the error names the first offending key.
     pub fn validate(&self) -> Result<(), KeyError> {
         let p = &self.preview;

@@ -81,7 +81,7 @@ impl WalkLog {
             last_zmp: None,
             control_start: None,
             last_t: 0.0,
-            steps: walk.config.plan.steps,
+            steps: walk.config.steps(),
         })
     }
 
@@ -276,7 +276,7 @@ fn run_metadata(walk: &PreparedWalk) -> Result<BTreeMap<String, String>, SimErro
         ("seed", spec.terrain.seed().unwrap_or(0).to_string()),
         ("amplitude_m", spec.terrain.amplitude().to_string()),
         ("variant", spec.variant.name().to_owned()),
-        ("steps", walk.config.plan.steps.to_string()),
+        ("steps", walk.config.steps().to_string()),
         ("model", model),
         ("config_hash", file::short_hash(&walk.config)?),
         ("control_start_s", walk.config.fall.settle_time.to_string()),

@@ -87,8 +87,18 @@ impl TerrainSpec {
     }
 
     /// The terrain of a walk of `config`: one plate per footstep plus margin, of the step
-    /// length. Errors: see [`Terrain::random`].
+    /// length. Errors: see [`Terrain::random`]; plates under a footstep plan (they are laid
+    /// out for the straight walk of `[plan]`).
     pub fn build(&self, config: &WalkConfig) -> Result<Terrain, SimError> {
+        if config.footsteps.is_some() && *self != TerrainSpec::Flat {
+            return Err(SimError::Flag {
+                flag: "--terrain".into(),
+                reason: format!(
+                    "{}: a footstep plan walks on flat ground only (--terrain flat)",
+                    self.name()
+                ),
+            });
+        }
         match *self {
             TerrainSpec::Flat => Ok(Terrain::flat()),
             TerrainSpec::Random { seed, amplitude } => Ok(Terrain::random(
