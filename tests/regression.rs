@@ -13,7 +13,11 @@
 //! additions on flat ground (10 and 50 steps) and on the +-30 mm plates of seeds 0..4, and the
 //! paper's loops without the additions (`paper.toml`, `paper-plain-inverse.toml`) on the plates
 //! of seeds 0..4, where they fall; and the default configuration on +-80 mm plates of seeds
-//! 0..4, beyond what it always survives. A fall is expected with its step. All run on two
+//! 0..4, beyond what it always survives. External forces on flat ground with the three variants
+//! (docs/external-force.md): one push per direction (0.1 s at the waist at half of step 3's
+//! single support, 0.3 m/s forward and backward, 0.15 m/s inward and outward) and a sustained
+//! 50 N forward through the walk, with Section II.A off, known and estimated (column
+//! `disturbance`: the flags, `none` without). A fall is expected with its step. All run on two
 //! threads.
 //!
 //! After an intended change of the controller, regenerate the file with
@@ -28,7 +32,8 @@ use clap::Parser;
 use sim::cmd::cli::Cli;
 use sim::run::walk::{run, NoObserver};
 
-const HEADER: &str = "terrain,seed,amplitude,config,variant,steps,outcome,steps_completed";
+const HEADER: &str =
+    "terrain,seed,amplitude,config,variant,steps,disturbance,outcome,steps_completed";
 const AMPLITUDE: &str = "0.03";
 const SEEDS: std::ops::Range<u64> = 0..20;
 /// The variants of the default configuration's cases, with their flags.
@@ -54,6 +59,34 @@ const LONG_SEEDS: std::ops::Range<u64> = 0..3;
 const LONGEST_PLATES: usize = 100;
 /// Worker threads (CI has two cores).
 const THREADS: usize = 2;
+/// The external forces walked on flat ground: (label in the file, flags).
+const DISTURBANCES: [(&str, &[&str]); 7] = [
+    (
+        "push=forward:0.3@step3:0.5",
+        &["--push", "forward:0.3@step3:0.5"],
+    ),
+    (
+        "push=backward:0.3@step3:0.5",
+        &["--push", "backward:0.3@step3:0.5"],
+    ),
+    (
+        "push=inward:0.15@step3:0.5",
+        &["--push", "inward:0.15@step3:0.5"],
+    ),
+    (
+        "push=outward:0.15@step3:0.5",
+        &["--push", "outward:0.15@step3:0.5"],
+    ),
+    ("force=50:0", &["--external-force", "50,0"]),
+    (
+        "force=50:0+known",
+        &["--external-force", "50,0", "--compensate", "known"],
+    ),
+    (
+        "force=50:0+estimated",
+        &["--external-force", "50,0", "--compensate", "estimated"],
+    ),
+];
 
 /// One walk: terrain, seed, amplitude, configuration (`default` or a file of
 /// `configs/walk/` by its stem) and variant as written in the file.
@@ -65,20 +98,34 @@ struct Case {
     config: &'static str,
     variant: &'static str,
     steps: usize,
+    /// Label of the external force (`none`, or one of [`DISTURBANCES`]).
+    disturbance: &'static str,
 }
 
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{},{},{},{},{},{}",
-            self.terrain, self.seed, self.amplitude, self.config, self.variant, self.steps
+            "{},{},{},{},{},{},{}",
+            self.terrain,
+            self.seed,
+            self.amplitude,
+            self.config,
+            self.variant,
+            self.steps,
+            self.disturbance
         )
     }
 
     fn describe(&self) -> String {
         format!(
-            "terrain {} seed {} amplitude {} config {} variant {} steps {}",
-            self.terrain, self.seed, self.amplitude, self.config, self.variant, self.steps
+            "terrain {} seed {} amplitude {} config {} variant {} steps {} disturbance {}",
+            self.terrain,
+            self.seed,
+            self.amplitude,
+            self.config,
+            self.variant,
+            self.steps,
+            self.disturbance
         )
     }
 
@@ -110,6 +157,9 @@ impl Case {
         if self.config != "default" {
             args.extend_from_slice(&["--config", &file]);
         }
+        if let Some((_, forces)) = DISTURBANCES.iter().find(|(d, _)| *d == self.disturbance) {
+            args.extend_from_slice(forces);
+        }
         let cli = Cli::try_parse_from(&args).unwrap();
         let spec = sim::cmd::walk::spec(&cli.walk).unwrap();
         assert_eq!(spec.variant.name(), self.variant);
@@ -127,6 +177,7 @@ fn cases() -> Vec<Case> {
         config,
         variant,
         steps,
+        disturbance: "none",
     };
     let plates = |seed, amplitude, config, variant, steps| Case {
         terrain: "random",
@@ -135,6 +186,7 @@ fn cases() -> Vec<Case> {
         config,
         variant,
         steps,
+        disturbance: "none",
     };
     let names = VARIANTS.map(|(v, _)| v);
     let mut cases: Vec<Case> = names.iter().map(|&v| flat("default", v, 10)).collect();
@@ -171,6 +223,12 @@ fn cases() -> Vec<Case> {
             );
         }
         cases.push(plates(seed, HARD, "default", names[0], 10));
+    }
+    for (disturbance, _) in DISTURBANCES {
+        cases.extend(names.iter().map(|&v| Case {
+            disturbance,
+            ..flat("default", v, 10)
+        }));
     }
     cases
 }
@@ -228,11 +286,11 @@ fn read_expected() -> BTreeMap<String, (String, usize)> {
     lines
         .map(|line| {
             let fields: Vec<&str> = line.split(',').collect();
-            assert_eq!(fields.len(), 8, "bad line in expected.csv: {line}");
-            let steps = fields[7]
+            assert_eq!(fields.len(), 9, "bad line in expected.csv: {line}");
+            let steps = fields[8]
                 .parse()
                 .unwrap_or_else(|e| panic!("bad steps in {line}: {e}"));
-            (fields[..6].join(","), (fields[6].to_owned(), steps))
+            (fields[..7].join(","), (fields[7].to_owned(), steps))
         })
         .collect()
 }

@@ -175,6 +175,14 @@ impl ConfigSource {
                 };
             }
         }
+        // A key out of range that was not given itself, because of another key that was
+        // (`push.step` beyond a `plan.steps` given): bad input, named by the key.
+        if self.file.is_some() || !self.overrides.is_empty() {
+            return SimError::Flag {
+                flag: e.key,
+                reason: e.reason,
+            };
+        }
         SimError::Config {
             key: e.key,
             reason: e.reason,
@@ -277,6 +285,13 @@ mod tests {
             quoted.tau_adjust.no_root,
             crate::config::NoRootPolicy::Defer
         );
+        // Names as bare words or as TOML strings.
+        let chest = apply_override(&c, "push.point", "chest").unwrap();
+        assert_eq!(chest.push.point, crate::config::ForcePoint::Chest);
+        let back = apply_override(&c, "push.direction", "\"backward\"").unwrap();
+        assert_eq!(back.push.direction, crate::config::PushDirection::Backward);
+        let e = apply_override(&c, "push.direction", "sideways").unwrap_err();
+        assert!(e.to_string().contains("unknown variant"), "{e}");
         for (key, value, says) in [
             ("feedback.x.k4", "1", "unknown key"),
             ("nosuch.k", "1", "unknown key"),
@@ -285,6 +300,7 @@ mod tests {
             ("plan.steps", "ten", "invalid type: string"),
             ("plan.steps", "[1,", "not a TOML value"),
             ("inverse.mode", "plan", "expected `stabilised` or `plain`"),
+            ("plan.steps", "1 2", "not a TOML value"),
             ("plan.steps", "1.5", ""),
         ] {
             let e = apply_override(&c, key, value).unwrap_err().to_string();

@@ -17,6 +17,9 @@
 //!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
 //! - `[fall]`: when a run counts as a fall or as walked;
+//! - `[push]`, `[external_force]`, `[force_compensation]`: a push and a sustained force applied
+//!   by the simulation, and the paper's Section II.A in the controller ([`disturbance`]; all
+//!   off by default);
 //! - `footsteps` (absent by default): a footstep plan walked instead of `[plan]`'s straight
 //!   walk (`sim --footsteps FILE`, docs/footsteps.md), checked against
 //!   [`zmp_core::FootstepLimits::default`].
@@ -28,8 +31,14 @@
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
+pub mod disturbance;
 pub mod file;
 pub mod footsteps;
+
+pub use disturbance::{
+    CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
+    PushDirection, PushSize, PushTrigger,
+};
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{
@@ -63,6 +72,9 @@ pub struct WalkConfig {
     pub servo: ServoConfig,
     pub whole_body: WholeBodyConfig,
     pub fall: FallConfig,
+    pub push: PushConfig,
+    pub external_force: ExternalForceConfig,
+    pub force_compensation: ForceCompensationConfig,
     /// A footstep plan (`sim --footsteps FILE`, docs/footsteps.md) walked instead of the
     /// straight walk of `[plan]`; absent by default (then `[plan]` is the plan).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -767,6 +779,12 @@ impl WalkConfig {
         in_range("fall.stand_after", fall.stand_after, 0.0, 60.0, false)?;
         in_range("fall.waist_drop", fall.waist_drop, 0.0, 1.0, true)?;
         in_range("fall.lean", fall.lean, 0.0, 1.5, true)?;
+        disturbance::validate(
+            &self.push,
+            &self.external_force,
+            &self.force_compensation,
+            &self.plan,
+        )?;
         Ok(())
     }
 

@@ -138,6 +138,14 @@ impl GaitPlan {
         self.steps.lift_off(i)
     }
 
+    /// The single- and double-support durations of swing `i` (1-based; the last swing's
+    /// beyond the plan).
+    pub fn durations(&self, i: usize) -> (f64, f64) {
+        let steps = self.steps.steps();
+        let s = steps[i.clamp(1, steps.len()) - 1];
+        (s.single_support, s.double_support)
+    }
+
     /// Virtual time at which the last double support ends and the robot stands still.
     pub fn end_time(&self) -> f64 {
         self.steps.end_time()

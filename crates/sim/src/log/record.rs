@@ -12,6 +12,15 @@ use crate::SimError;
 /// Maximum number of support polygon vertices in a [`StateRecord`].
 pub const SUPPORT_POLYGON_MAX: usize = 8;
 
+/// An external force drawn as an arrow: its point of application and the force (world).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ForceArrow {
+    /// Point of application (m).
+    pub point: [f64; 3],
+    /// Force (N).
+    pub force: [f64; 3],
+}
+
 /// One control cycle of a run, in SI units and the world frame.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct StateRecord {
@@ -58,6 +67,15 @@ pub struct StateRecord {
     pub support_polygon: [[f64; 2]; SUPPORT_POLYGON_MAX],
     /// Number of used vertices of `support_polygon`.
     pub support_polygon_len: usize,
+    /// External force acting on the robot `[fx, fy]` (N, world; 0 when none acts).
+    pub applied_force: [f64; 2],
+    /// The controller's estimate of the external force `[fx, fy]` (N).
+    pub force_estimate: [f64; 2],
+    /// The Section II.A term of `paux` `[x, y]` (m).
+    pub paux_force: [f64; 2],
+    /// The external forces acting (push, sustained force), for the arrows of `/markers`;
+    /// `None` in a walk without external forces (no arrow entity at all).
+    pub forces: Option<[Option<ForceArrow>; 2]>,
 }
 
 /// Something that happened during a run, for the `/events` channel.
@@ -69,6 +87,14 @@ pub enum LogEvent {
     Phase { from: u8, to: u8 },
     /// A reset of the pattern (Section V); the virtual time jumped by `tau_jump` (s; WARNING).
     Reset { tau_jump: f64 },
+    /// An external force (`what`: `push` or `external force`) starts acting with `force`
+    /// `[fx, fy]` (N; WARNING).
+    ForceStart { what: &'static str, force: [f64; 2] },
+    /// An external force stops acting after applying `impulse` `[x, y]` (N s; INFO).
+    ForceEnd {
+        what: &'static str,
+        impulse: [f64; 2],
+    },
     /// The robot fell; the run stops (ERROR).
     Fall { reason: String },
     /// How the run ended, logged last: `outcome` is `walked` (INFO), `interrupted` (WARNING),
@@ -80,7 +106,7 @@ pub enum LogEvent {
 }
 
 /// The `/state` values of every cycle, by name, in the order they are written.
-pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
+pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 16] {
     [
         ("t", s.t),
         ("com_x", s.com[0]),
@@ -96,12 +122,14 @@ pub(super) fn state_fields(s: &StateRecord) -> [(&'static str, f64); 14] {
         ("fz_left", s.foot_fz.left),
         ("phase", f64::from(s.phase)),
         ("resets", f64::from(s.resets)),
+        ("force_x", s.applied_force[0]),
+        ("force_y", s.applied_force[1]),
     ]
 }
 
 /// The `/state` values of the pattern, written once the controller runs (`t_control` is
 /// [`StateRecord::t_control`]), by name, in the order they are written.
-pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str, f64); 15] {
+pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str, f64); 19] {
     [
         ("t_control", t_control),
         ("tau", s.tau),
@@ -118,6 +146,10 @@ pub(super) fn pattern_fields(s: &StateRecord, t_control: f64) -> [(&'static str,
         ("uaux_y", s.uaux[1]),
         ("foothold_right_x", s.footholds.right[0]),
         ("foothold_left_x", s.footholds.left[0]),
+        ("force_est_x", s.force_estimate[0]),
+        ("force_est_y", s.force_estimate[1]),
+        ("paux_force_x", s.paux_force[0]),
+        ("paux_force_y", s.paux_force[1]),
     ]
 }
 
@@ -149,6 +181,12 @@ pub(super) fn check_state(s: &StateRecord) -> Result<(), SimError> {
     }
     let pattern = s.t_control.map(|t| pattern_fields(s, t));
     let footholds = s.t_control.map(|_| s.footholds);
+    let arrows = s
+        .forces
+        .iter()
+        .flatten()
+        .flatten()
+        .flat_map(|a| a.point.into_iter().chain(a.force));
     let mut numbers = state_fields(s)
         .into_iter()
         .chain(pattern.into_iter().flatten())
@@ -159,7 +197,8 @@ pub(super) fn check_state(s: &StateRecord) -> Result<(), SimError> {
                 .iter()
                 .flatten()
                 .copied(),
-        );
+        )
+        .chain(arrows);
     match numbers.find(|v| !v.is_finite()) {
         Some(v) => Err(SimError::LogRecord(format!(
             "non-finite value {v} in the state record at t = {}",

@@ -122,6 +122,10 @@ pub struct TrackingMetrics {
     pub step_duration_max: Option<f64>,
     /// Standard deviation of `step_durations` (over the steps, not a sample estimate) \[s\].
     pub step_duration_std: Option<f64>,
+    /// Virtual time's lead over real time, `tau - t`, as each step starts (as in
+    /// `step_durations`, step 1 first, then the end of the plan) \[s\]: with the tau adjust of
+    /// eq. (28) the walk changes its speed, and these show by how much.
+    pub step_time_shifts: Vec<f64>,
 }
 
 /// One single-support cycle seen from its stance sole.
@@ -195,6 +199,8 @@ pub struct Tracking {
     /// Real time (from the controller's start) at which virtual time first reached the
     /// lift-off of step `i + 1` (the end of the plan for `i = steps`), `None` until then.
     step_starts: Vec<Option<f64>>,
+    /// `tau - t` when each of `step_starts` was reached.
+    step_shifts: Vec<f64>,
     /// Number of `step_starts` reached.
     steps_started: usize,
 }
@@ -233,6 +239,7 @@ impl Tracking {
             dt,
             cycles: 0,
             step_starts: vec![None; steps + 1],
+            step_shifts: Vec::with_capacity(steps + 1),
             steps_started: 0,
         })
     }
@@ -327,6 +334,7 @@ impl Tracking {
                 break;
             }
             *start = Some(t);
+            self.step_shifts.push(tau_next - t);
             self.steps_started += 1;
         }
     }
@@ -446,6 +454,7 @@ impl Tracking {
             step_duration_median: step_median,
             step_duration_max: sorted.last().copied(),
             step_duration_std: step_std,
+            step_time_shifts: self.step_shifts.clone(),
             step_durations,
         }
     }

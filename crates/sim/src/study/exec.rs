@@ -120,6 +120,7 @@ mod tests {
             ik_clamps: 0,
             physics_steps: 3000,
             wall_time_s: 0.1,
+            disturbance: Default::default(),
         }
     }
 
