@@ -327,6 +327,14 @@ impl BipedPattern {
         &self.tracks
     }
 
+    /// The reference ZMP tracks `[x, y]`, to re-plan the reference online
+    /// ([`ReferenceTrack::rewrite_from`]) beyond the samples the preview has committed to;
+    /// the pattern state is untouched, so the pattern does not jump (eq. 25 reads the new
+    /// samples from the next cycle on).
+    pub fn tracks_mut(&mut self) -> &mut [ReferenceTrack; 2] {
+        &mut self.tracks
+    }
+
     /// The inverse systems `[x, y]`.
     pub fn inverse(&self) -> &[InverseSystem; 2] {
         &self.inverse

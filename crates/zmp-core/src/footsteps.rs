@@ -386,6 +386,14 @@ impl FootstepPlan {
         }
     }
 
+    /// Replaces every step by `first` (from the initial feet). Allocation-free.
+    pub fn restart(&mut self, first: Footstep) {
+        self.steps.clear();
+        self.stance.truncate(1);
+        self.runs.clear();
+        self.push(first);
+    }
+
     /// Reserves room for `additional` more steps, so that [`FootstepPlan::push`] does not
     /// allocate (the timing runs get the same room).
     pub fn reserve(&mut self, additional: usize) {
@@ -619,9 +627,25 @@ impl FootstepPlan {
     }
 }
 
-/// `Some(reason)` if the sole rectangles at `a` and `b` are closer than the clearance
-/// (separating-axis test of the two rectangles, one inflated by the clearance).
-fn collision(a: &FootPose, b: &FootPose, limits: &FootstepLimits) -> Option<String> {
+/// Whether `step` lands within `limits` of the `stance` foot: reach along and across the
+/// stance sole, yaw change, and the two soles apart (what [`FootstepPlan::validate`] checks
+/// for each step, without its messages). Allocation-free.
+pub fn reachable(stance: &FootPose, step: &Footstep, limits: &FootstepLimits) -> bool {
+    let (dx, dy, dyaw) = stance.relative(&step.pose());
+    let out = dy * step.foot.lateral_sign();
+    let [x0, x1] = limits.step_x;
+    let [y0, y1] = limits.step_y;
+    dx >= x0
+        && dx <= x1
+        && out >= y0
+        && out <= y1
+        && dyaw.abs() <= limits.yaw
+        && apart(stance, &step.pose(), limits)
+}
+
+/// Whether the sole rectangles at `a` and `b` are at least the clearance apart
+/// (separating-axis test of the two rectangles). Allocation-free.
+fn apart(a: &FootPose, b: &FootPose, limits: &FootstepLimits) -> bool {
     let [hx, hy] = limits.sole_half;
     let c = limits.clearance;
     let axes = |p: &FootPose| {
@@ -633,12 +657,17 @@ fn collision(a: &FootPose, b: &FootPose, limits: &FootstepLimits) -> Option<Stri
     let dot = |u: [f64; 2], v: [f64; 2]| u[0] * v[0] + u[1] * v[1];
     // Half-extent of a rectangle with axes `u` and half-sizes along an axis `n`.
     let extent = |u: [[f64; 2]; 2], n: [f64; 2]| hx * dot(u[0], n).abs() + hy * dot(u[1], n).abs();
-    for n in [ua[0], ua[1], ub[0], ub[1]] {
-        let gap = dot(d, n).abs() - extent(ua, n) - extent(ub, n);
-        if gap >= c {
-            return None;
-        }
+    [ua[0], ua[1], ub[0], ub[1]]
+        .into_iter()
+        .any(|n| dot(d, n).abs() - extent(ua, n) - extent(ub, n) >= c)
+}
+
+/// `Some(reason)` if the sole rectangles at `a` and `b` are closer than the clearance.
+fn collision(a: &FootPose, b: &FootPose, limits: &FootstepLimits) -> Option<String> {
+    if apart(a, b, limits) {
+        return None;
     }
+    let c = limits.clearance;
     Some(format!(
         "the soles at ({:.3}, {:.3}) and ({:.3}, {:.3}) are less than {c} m apart",
         a.x, a.y, b.x, b.y

@@ -75,7 +75,7 @@ pub use biped::{
 pub use cart::CartState;
 pub use error::ZmpError;
 pub use footsteps::{
-    Foot, FootPose, Footstep, FootstepData, FootstepError, FootstepLimits, FootstepPlan,
+    reachable, Foot, FootPose, Footstep, FootstepData, FootstepError, FootstepLimits, FootstepPlan,
     InitialFeet, StepPhase,
 };
 pub use generator::AxisGenerator;

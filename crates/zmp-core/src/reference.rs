@@ -116,6 +116,23 @@ impl ReferenceTrack {
         s0 + alpha * (s1 - s0)
     }
 
+    /// Replaces the samples from index `from` on by `f(k dt)` for `k = from..count` (the
+    /// track then holds `f((count - 1) dt)` after it): an online re-plan of the reference
+    /// beyond what is already committed. Allocation-free while `count` is within the capacity
+    /// the track was built with (a track built by [`ReferenceTrack::from_fn`] has exactly its
+    /// length); `count` is cut to that capacity and kept above `from`, and `from` to at least 1
+    /// sample. A non-finite value of `f` is held at the sample before it.
+    pub fn rewrite_from(&mut self, from: usize, count: usize, mut f: impl FnMut(f64) -> f64) {
+        let from = from.clamp(1, self.samples.len());
+        let count = count.min(self.samples.capacity()).max(from);
+        self.samples.truncate(from);
+        for k in from..count {
+            let v = f(k as f64 * self.dt);
+            let held = self.samples[k - 1];
+            self.samples.push(if v.is_finite() { v } else { held });
+        }
+    }
+
     /// The value held after the last sample.
     pub fn final_value(&self) -> f64 {
         self.samples[self.samples.len() - 1]

@@ -266,6 +266,12 @@ pub struct WalkArgs {
     /// step within reach of its stance foot, soles apart, yaw change and durations bounded.
     #[arg(long, value_name = "FILE", conflicts_with = "steps")]
     pub footsteps: Option<PathBuf>,
+    /// Steer the walk by the timed velocity commands of this file (TOML, or JSON for a
+    /// `.json` name; docs/footsteps.md#velocity-commands): its footsteps are planned online,
+    /// at most --steps of them; the walk stops in place when the commands time out. Flat
+    /// ground only.
+    #[arg(long, value_name = "FILE", conflicts_with = "footsteps")]
+    pub commands: Option<PathBuf>,
     #[command(flatten)]
     pub variant: VariantFlags,
     #[command(flatten)]

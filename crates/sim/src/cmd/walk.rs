@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
 use crate::cmd::signals;
-use crate::config::{file, footsteps, WalkConfig};
+use crate::config::{commands, file, footsteps, WalkConfig};
 use crate::fsutil::{self, OutputFile};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
@@ -131,6 +131,9 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
     let mut config = args.forces.apply(args.config.load(args.steps)?)?;
     if let Some(path) = &args.footsteps {
         config.footsteps = Some(footsteps::load(path)?);
+    }
+    if let Some(path) = &args.commands {
+        config.commands = Some(commands::load(path)?);
     }
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
@@ -244,6 +247,9 @@ impl Outputs {
         }
         if let Some(p) = &args.footsteps {
             paths.push(("--footsteps", p));
+        }
+        if let Some(p) = &args.commands {
+            paths.push(("--commands", p));
         }
         if let Some(p) = &mcap_path {
             paths.push(("--mcap", p));

@@ -31,6 +31,7 @@
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
+pub mod commands;
 pub mod disturbance;
 pub mod file;
 pub mod footsteps;
@@ -79,6 +80,11 @@ pub struct WalkConfig {
     /// straight walk of `[plan]`; absent by default (then `[plan]` is the plan).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub footsteps: Option<zmp_core::FootstepPlan>,
+    /// Velocity commands (`sim --commands FILE`, docs/footsteps.md#velocity-commands) that
+    /// steer the walk: its footsteps are planned online, at most `[plan].steps` of them;
+    /// absent by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commands: Option<commands::CommandScript>,
 }
 
 /// `[plan]`: a straight walk (see [`crate::control::gait`]).
@@ -681,6 +687,18 @@ impl WalkConfig {
         in_range("plan.single_support", g.single_support, 0.1, 10.0, false)?;
         in_range("plan.double_support", g.double_support, 0.01, 10.0, false)?;
         in_range("plan.start", g.start, g.double_support, 10.0, false)?;
+        if let Some(script) = &self.commands {
+            script.check().map_err(|(key, reason)| KeyError {
+                key: format!("commands.{key}"),
+                reason,
+            })?;
+            if self.footsteps.is_some() {
+                return Err(KeyError {
+                    key: "commands".into(),
+                    reason: "a walk has footsteps or commands, not both".into(),
+                });
+            }
+        }
         if let Some(plan) = &self.footsteps {
             plan.validate(&FootstepLimits::default())
                 .map_err(|e| KeyError {

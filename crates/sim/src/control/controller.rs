@@ -37,11 +37,13 @@ use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
 
+use crate::config::commands::VelocityCommand;
 use crate::config::{PlacementConfig, WalkConfig};
 use crate::control::compliance::{to_sole, FootCompliance};
 use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
+use crate::control::steering::Steering;
 use crate::control::support_polygon::SupportPolygon;
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
@@ -54,6 +56,10 @@ use crate::SimError;
 /// How often the multibody correction before a walk polls the stop flag [samples of the plan]:
 /// a few milliseconds of work each.
 pub const STOP_POLL_SAMPLES: usize = 200;
+
+/// How long past its plan's end a steered walk's reference is sampled \[s\]; after that it
+/// holds its last value, the midpoint of the final feet.
+const REFERENCE_TAIL: f64 = 2.0;
 
 /// What one cycle decided, for logs and summaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,6 +156,8 @@ pub struct WalkController {
     support: SupportPolygon,
     /// Section II.A: the force estimator and the `paux` term.
     force: ForceCompensation,
+    /// The online footstep planner of a steered walk ([`crate::control::steering`]).
+    steering: Option<Steering>,
 }
 
 impl WalkController {
@@ -163,7 +171,12 @@ impl WalkController {
         robot: RobotIndex,
         stop: &AtomicBool,
     ) -> Result<Option<WalkController>, SimError> {
-        let plan = GaitPlan::new(&config)?;
+        let mut plan = GaitPlan::new(&config)?;
+        let steering = config.commands.as_ref().map(|c| {
+            // Room for every step a steered walk may plan: re-planning never allocates.
+            plan.footsteps_mut().reserve(config.plan.steps + 2);
+            Steering::new(&config.plan, config.plan.steps, c.timeout)
+        });
         let gains = PreviewGains::new(&config.preview)?;
         let dt = config.preview.dt;
         let span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
@@ -221,8 +234,11 @@ impl WalkController {
             plan,
             pattern,
             links,
+            steering,
         };
+        // A steered walk's plan changes as it walks: no correction computed before it.
         if correction.enabled
+            && controller.steering.is_none()
             && !controller.correct_reference(correction.iterations, [com[0], com[1]], stop)?
         {
             return Ok(None);
@@ -291,6 +307,50 @@ impl WalkController {
         self.last_targets = self.targets;
         self.ik_clamps = 0;
         Ok(true)
+    }
+
+    /// A steered walk ([`crate::control::steering`]): notes the command the source gave at
+    /// time `t` since the start (`None`: nothing arrived) and, when the commitment grew, the
+    /// command changed or the stream timed out, re-plans the uncommitted footsteps and
+    /// rewrites the reference ZMP from the first sample they change on (eq. 25 previews it
+    /// from the next cycle; the pattern state does not jump). Call it before
+    /// [`WalkController::cycle`]; nothing happens on a walk that is not steered.
+    /// Allocation-free.
+    pub fn steer(&mut self, t: f64, command: Option<VelocityCommand>) {
+        let Some(steering) = self.steering.as_mut() else {
+            return;
+        };
+        steering.hear(t, command);
+        let tau = self.pattern.tau();
+        // Committed: the swing in progress and the next one; in double support the next one.
+        let committed = match self.plan.phase(tau) {
+            Phase::Single { step, .. } => step + 1,
+            Phase::Double { step } => step + 1,
+        };
+        let Some(want) = steering.due(t, committed) else {
+            return;
+        };
+        let dt = self.config.preview.dt;
+        let until = tau + self.config.preview.horizon as f64 * dt + steering.period();
+        let keep = steering.replan(self.plan.footsteps_mut(), committed, want, until);
+        // The first sample that may change: the double support after the last kept step
+        // (it led to the end of the old plan, or to the first new step).
+        let change = if keep == 0 {
+            0.0
+        } else {
+            self.plan.lift_off(keep) + self.plan.durations(keep).0
+        };
+        let from = (change / dt).floor().max(0.0) as usize;
+        let count = ((self.plan.end_time() + REFERENCE_TAIL) / dt).ceil() as usize + 1;
+        let plan = &self.plan;
+        let [x, y] = self.pattern.tracks_mut();
+        x.rewrite_from(from, count, |t| plan.reference_zmp(t).0);
+        y.rewrite_from(from, count, |t| plan.reference_zmp(t).1);
+    }
+
+    /// Commands clamped to their limits so far (steered walks).
+    pub fn commands_clamped(&self) -> usize {
+        self.steering.as_ref().map_or(0, Steering::clamped)
     }
 
     /// The footstep plan.

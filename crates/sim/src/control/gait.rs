@@ -128,6 +128,11 @@ impl GaitPlan {
         &self.steps
     }
 
+    /// The footsteps, to re-plan them online ([`crate::control::steering`]).
+    pub fn footsteps_mut(&mut self) -> &mut FootstepPlan {
+        &mut self.steps
+    }
+
     /// Number of swings, the closing one included.
     pub fn steps(&self) -> usize {
         self.steps.len()

@@ -8,5 +8,6 @@ pub mod controller;
 pub mod force_compensation;
 pub mod gait;
 pub mod multibody;
+pub mod steering;
 pub mod support_polygon;
 pub mod swing;

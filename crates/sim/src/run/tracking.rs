@@ -185,7 +185,6 @@ pub struct Tracking {
     dropped: usize,
     /// Per-step drift, index = step (0 = standing before the first lift-off).
     drift: Vec<f64>,
-    plan: GaitPlan,
     /// Landing error of each swing, index = swing (0 unused), `None` until read.
     landing: Vec<Option<f64>>,
     max_all: f64,
@@ -230,7 +229,6 @@ impl Tracking {
             ss_cycles: 0,
             dropped: 0,
             drift: vec![0.0; steps + 1],
-            plan: plan.clone(),
             landing: vec![None; steps + 1],
             max_all: 0.0,
             solve_max: 0.0,
@@ -245,14 +243,16 @@ impl Tracking {
     }
 
     /// One cycle: the measurement `m` and the measured CoM `com` at the start of the cycle,
-    /// and what the controller decided in it. Returns the cycle's [`SupportSample`] if it is
-    /// single support. Allocation-free.
+    /// and what the controller decided in it, on its footstep plan `plan` (re-planned online
+    /// when the walk is steered). Returns the cycle's [`SupportSample`] if it is single
+    /// support. Allocation-free.
     pub fn record(
         &mut self,
         data: &Data,
         m: &Measurement,
         com: [f64; 3],
         report: &CycleReport,
+        plan: &GaitPlan,
     ) -> Option<SupportSample> {
         // The ZMP of the measured motion is that of the previous sample (central differences).
         let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
@@ -273,8 +273,8 @@ impl Tracking {
         }
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
-        self.record_landing(m, report.phase);
-        self.record_step_start(report.tau_next);
+        self.record_landing(m, report.phase, plan);
+        self.record_step_start(report.tau_next, plan);
         let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
@@ -325,12 +325,13 @@ impl Tracking {
 
     /// Notes the real time at which virtual time `tau_next` (the next cycle's) first reaches
     /// the planned start of a step.
-    fn record_step_start(&mut self, tau_next: f64) {
+    fn record_step_start(&mut self, tau_next: f64, plan: &GaitPlan) {
         self.cycles += 1;
         let t = self.cycles as f64 * self.dt;
         // Virtual time reaches the steps' starts in order (a jump may pass several at once).
         while let Some(start @ None) = self.step_starts.get_mut(self.steps_started) {
-            if tau_next < self.plan.lift_off(self.steps_started + 1) {
+            if self.steps_started > plan.steps() || tau_next < plan.lift_off(self.steps_started + 1)
+            {
                 break;
             }
             *start = Some(t);
@@ -340,15 +341,15 @@ impl Tracking {
     }
 
     /// Reads the landing error of the swing that ended before `phase`, once per swing.
-    fn record_landing(&mut self, m: &Measurement, phase: Phase) {
-        let steps = self.landing.len() - 1;
+    fn record_landing(&mut self, m: &Measurement, phase: Phase, plan: &GaitPlan) {
+        let steps = plan.steps();
         let (swing, foot) = match phase {
             Phase::Single { step, swing, .. } if step >= 2 => (step - 1, swing.other()),
-            Phase::Double { step } if step == steps => (step, self.plan.swing_foot(step)),
+            Phase::Double { step } if step == steps => (step, plan.swing_foot(step)),
             _ => return,
         };
         if let Some(slot @ None) = self.landing.get_mut(swing) {
-            let hold = self.plan.foothold(foot, swing);
+            let hold = plan.foothold(foot, swing);
             *slot = Some(dist(m.sole_xy[foot], [hold.x, hold.y]));
         }
     }

@@ -29,6 +29,7 @@ use mujoco::{Data, Model};
 use crate::config::{Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::{GaitPlan, Phase};
+use crate::control::steering::{CommandSource, ScriptSource};
 use crate::run::disturbance::{AppliedForces, Disturbance, DisturbanceReport, ForceEvent};
 use crate::run::outcome::{fall, FallReason, Outcome, SupportWatch};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
@@ -92,14 +93,16 @@ impl TerrainSpec {
     }
 
     /// The terrain of a walk of `config`: one plate per footstep plus margin, of the step
-    /// length. Errors: see [`Terrain::random`]; plates under a footstep plan (they are laid
-    /// out for the straight walk of `[plan]`).
+    /// length. Errors: see [`Terrain::random`]; plates under a footstep plan or a steered
+    /// walk (they are laid out for the straight walk of `[plan]`).
     pub fn build(&self, config: &WalkConfig) -> Result<Terrain, SimError> {
-        if config.footsteps.is_some() && *self != TerrainSpec::Flat {
+        let planned = config.footsteps.is_some() || config.commands.is_some();
+        if planned && *self != TerrainSpec::Flat {
             return Err(SimError::Flag {
                 flag: "--terrain".into(),
                 reason: format!(
-                    "{}: a footstep plan walks on flat ground only (--terrain flat)",
+                    "{}: a footstep plan or a steered walk walks on flat ground only \
+                     (--terrain flat)",
                     self.name()
                 ),
             });
@@ -271,7 +274,25 @@ impl PreparedWalk {
         observer: &mut dyn WalkObserver,
         stop: &AtomicBool,
     ) -> Result<WalkResult, SimError> {
-        run_loop(&self.model, &self.config, observer, stop)
+        match &self.config.commands {
+            Some(script) => {
+                let mut source = ScriptSource::new(script);
+                run_loop(&self.model, &self.config, observer, stop, Some(&mut source))
+            }
+            None => run_loop(&self.model, &self.config, observer, stop, None),
+        }
+    }
+
+    /// [`PreparedWalk::run_to_end`] steered by the velocity commands of `source`, polled once
+    /// per control cycle ([`crate::control::steering`]), for instance a live one; the
+    /// configuration's command file, if any, is not read.
+    pub fn run_steered(
+        &self,
+        observer: &mut dyn WalkObserver,
+        stop: &AtomicBool,
+        source: &mut dyn CommandSource,
+    ) -> Result<WalkResult, SimError> {
+        run_loop(&self.model, &self.config, observer, stop, Some(source))
     }
 }
 
@@ -298,6 +319,7 @@ fn run_loop(
     config: &WalkConfig,
     observer: &mut dyn WalkObserver,
     stop: &AtomicBool,
+    mut source: Option<&mut dyn CommandSource>,
 ) -> Result<WalkResult, SimError> {
     let wall = Instant::now();
     let robot = RobotIndex::new(model)?;
@@ -378,9 +400,13 @@ fn run_loop(
         }
         let t = data.time();
         let m = measure(&data, &robot);
+        if let Some(source) = source.as_deref_mut() {
+            let since = t - t0;
+            controller.steer(since, source.poll(since));
+        }
         let report = controller.cycle(&m)?;
         let com = data.subtree_com()[robot.waist_body];
-        let support = tracking.record(&data, &m, com, &report);
+        let support = tracking.record(&data, &m, com, &report, controller.plan());
         disturbance.record_cycle(&m, &report);
         let record = CycleRecord {
             t,
@@ -419,7 +445,7 @@ fn run_loop(
             observer.event(t, &WalkEvent::Fall { reason })?;
             break Outcome::Fell { time: t, reason };
         }
-        if report.tau_next >= end {
+        if report.tau_next >= controller.plan().end_time() + config.fall.stand_after {
             // Past the plan's end every step is done: the phase is the final double support.
             break Outcome::Walked;
         }
