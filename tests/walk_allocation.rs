@@ -3,12 +3,15 @@
 //! whole walk on ±30 mm plates with the support polygon's auxiliary ZMP (Section II.B) on; and
 //! a walk on flat ground with external forces (a push and a sustained force profile applied at
 //! their points, the force estimated and fed into `paux`, Section II.A; the forces bring resets
-//! and tau adjust there too). Allocations are counted by dhat's global allocator; one test
-//! function in this binary, as dhat requires.
+//! and tau adjust there too); and a walk steered by velocity commands (forward, turning,
+//! side-stepping, stopped by the timeout: every re-plan of the footsteps and rewrite of the
+//! reference ZMP happens inside the counted cycles). Allocations are counted by dhat's global
+//! allocator; one test function in this binary, as dhat requires.
 
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
+use sim::config::commands::{CommandScript, TimedCommand};
 use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{
@@ -69,6 +72,33 @@ fn main() {
         .expect("a force was configured");
     assert!(force.impulse.iter().any(|i| i.abs() > 0.0), "{force:?}");
     println!("the_control_loop_allocates_nothing_per_cycle with external forces: ok");
+    let mut steered = WalkConfig {
+        commands: Some(CommandScript {
+            timeout: 0.5,
+            end: 14.0,
+            commands: vec![
+                command(0.0, 0.3, 0.0, 0.0),
+                command(4.1, 0.1, 0.0, 0.3),
+                command(8.3, 0.0, -0.08, -0.2),
+            ],
+        }),
+        ..Default::default()
+    };
+    // At most 30 steps: the timeout stops the walk before.
+    steered.plan.steps = 30;
+    let result = the_control_loop_allocates_nothing_per_cycle(TerrainSpec::Flat, steered);
+    assert_eq!(result.outcome, Outcome::Walked);
+    assert!(result.steps_completed >= 15, "{}", result.steps_completed);
+    println!("the_control_loop_allocates_nothing_per_cycle steered by commands: ok");
+}
+
+fn command(t: f64, vx: f64, vy: f64, yaw_rate: f64) -> TimedCommand {
+    TimedCommand {
+        t,
+        vx,
+        vy,
+        yaw_rate,
+    }
 }
 
 /// Runs the walk and checks that its control cycles allocated nothing; returns its result.
@@ -86,8 +116,9 @@ fn the_control_loop_allocates_nothing_per_cycle(
     let mut counter = BlockCounter(Vec::with_capacity(10_000));
     let stop = AtomicBool::new(false);
     let result = walk.run(&mut counter, &stop).unwrap();
+    // A steered walk on flat ground walks without resets; the others exercise them.
     assert!(
-        result.resets > 0,
+        result.resets > 0 || walk.config.commands.is_some(),
         "the walk exercised resets and tau adjust"
     );
     let cycles = counter.0.len();
