@@ -144,3 +144,42 @@ fn a_bad_plan_is_refused_before_the_walk_naming_the_step_and_the_key() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("flat ground only"), "{err}");
 }
+
+#[test]
+fn hostile_footstep_and_command_files_are_refused_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let step = |x: &str, yaw: &str| {
+        format!("[[steps]]\nfoot = \"right\"\nx = {x}\ny = -0.08\nyaw = {yaw}\n")
+    };
+    let command = |head: &str, vx: &str| format!("{head}[[commands]]\nt = 0.0\nvx = {vx}\n");
+    let ok_head = "timeout = 0.5\nend = 5.0\n";
+    let cases: Vec<(&str, String)> = vec![
+        ("--footsteps", step("nan", "0.0")),
+        ("--footsteps", step("0.1", "inf")),
+        ("--footsteps", step("1e308", "0.0")),
+        (
+            "--footsteps",
+            "[straight]\nsteps = 1000000000\nstep_length = 0.1\n".into(),
+        ),
+        (
+            "--footsteps",
+            "[straight]\nsteps = 3\nstep_length = -0.0\nsingle = 1\n".into(),
+        ),
+        ("--footsteps", "steps = []\n".into()),
+        ("--commands", command(ok_head, "nan")),
+        ("--commands", command(ok_head, "0.5")),
+        ("--commands", command("timeout = inf\nend = 5.0\n", "0.1")),
+        ("--commands", command("timeout = 0.5\nend = -1.0\n", "0.1")),
+    ];
+    for (i, (flag, text)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("case{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+            .args([flag, path.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag} {text:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{flag} {text:?}: {err}");
+    }
+}
