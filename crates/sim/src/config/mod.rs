@@ -19,7 +19,10 @@
 //! - `[fall]`: when a run counts as a fall or as walked;
 //! - `[push]`, `[external_force]`, `[force_compensation]`: a push and a sustained force applied
 //!   by the simulation, and the paper's Section II.A in the controller ([`disturbance`]; all
-//!   off by default).
+//!   off by default);
+//! - `footsteps` (absent by default): a footstep plan walked instead of `[plan]`'s straight
+//!   walk (`sim --footsteps FILE`, docs/footsteps.md), checked against
+//!   [`zmp_core::FootstepLimits::default`].
 //!
 //! The variants are presets over one configuration ([`Variant::apply`]): `tau` leaves it as it
 //! is, `no-time-shift` (the paper's Fig. 18) keeps the resets but not eq. (28), `no-tau`
@@ -28,8 +31,10 @@
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
 
+pub mod commands;
 pub mod disturbance;
 pub mod file;
+pub mod footsteps;
 
 pub use disturbance::{
     CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
@@ -38,7 +43,8 @@ pub use disturbance::{
 
 use serde::{Deserialize, Deserializer, Serialize};
 use zmp_core::{
-    AuxConfig, Coupling, InverseKind, NoRoot, PreviewParams, ResetPolicy, ResetTrigger,
+    AuxConfig, Coupling, FootstepLimits, InverseKind, NoRoot, PreviewParams, ResetPolicy,
+    ResetTrigger,
 };
 
 /// Largest number of steps of a walk.
@@ -70,6 +76,15 @@ pub struct WalkConfig {
     pub push: PushConfig,
     pub external_force: ExternalForceConfig,
     pub force_compensation: ForceCompensationConfig,
+    /// A footstep plan (`sim --footsteps FILE`, docs/footsteps.md) walked instead of the
+    /// straight walk of `[plan]`; absent by default (then `[plan]` is the plan).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub footsteps: Option<zmp_core::FootstepPlan>,
+    /// Velocity commands (`sim --commands FILE`, docs/footsteps.md#velocity-commands) that
+    /// steer the walk: its footsteps are planned online, at most `[plan].steps` of them;
+    /// absent by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commands: Option<commands::CommandScript>,
 }
 
 /// `[plan]`: a straight walk (see [`crate::control::gait`]).
@@ -650,6 +665,11 @@ fn count_in_range(key: &str, value: usize, lo: usize, hi: usize) -> Result<(), K
 }
 
 impl WalkConfig {
+    /// Number of swings of the walk: the footstep plan's, or `[plan].steps`.
+    pub fn steps(&self) -> usize {
+        self.footsteps.as_ref().map_or(self.plan.steps, |p| p.len())
+    }
+
     /// Checks every key against its documented range; the error names the first offending key.
     pub fn validate(&self) -> Result<(), KeyError> {
         let p = &self.preview;
@@ -666,6 +686,29 @@ impl WalkConfig {
         in_range("plan.single_support", g.single_support, 0.1, 10.0, false)?;
         in_range("plan.double_support", g.double_support, 0.01, 10.0, false)?;
         in_range("plan.start", g.start, g.double_support, 10.0, false)?;
+        if let Some(script) = &self.commands {
+            script.check().map_err(|(key, reason)| KeyError {
+                key: format!("commands.{key}"),
+                reason,
+            })?;
+            if self.footsteps.is_some() {
+                return Err(KeyError {
+                    key: "commands".into(),
+                    reason: "a walk has footsteps or commands, not both".into(),
+                });
+            }
+        }
+        if let Some(plan) = &self.footsteps {
+            plan.validate(&FootstepLimits::default())
+                .map_err(|e| KeyError {
+                    key: if e.index == 0 {
+                        format!("footsteps.{}", e.key)
+                    } else {
+                        format!("footsteps step {}: {}", e.index, e.key)
+                    },
+                    reason: e.reason,
+                })?;
+        }
         for (axis, gains) in [("x", &self.feedback.x), ("y", &self.feedback.y)] {
             for (name, k) in [("k1", gains.k1), ("k2", gains.k2), ("k3", gains.k3)] {
                 in_range(&format!("feedback.{axis}.{name}"), k, -10.0, 10.0, false)?;

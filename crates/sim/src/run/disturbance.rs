@@ -259,19 +259,18 @@ impl Disturbance {
                 PushSize::Impulse => (p.magnitude / duration, p.magnitude),
                 PushSize::DeltaV => (mass * p.magnitude / duration, mass * p.magnitude),
             };
-            let params = plan.params();
-            let period = params.single_support + params.double_support;
-            let step_start = params.start + (p.step - 1) as f64 * period;
+            let step_start = plan.lift_off(p.step);
+            let (single, double) = plan.durations(p.step);
             let (start_at, trigger) = match (p.trigger, p.double_support) {
                 (PushTrigger::Time, _) => {
                     (p.time, format!("{} s after the controller starts", p.time))
                 }
                 (PushTrigger::Phase, false) => (
-                    step_start + p.phase * params.single_support,
+                    step_start + p.phase * single,
                     format!("step {} at {} % of single support", p.step, 100.0 * p.phase),
                 ),
                 (PushTrigger::Phase, true) => (
-                    step_start + params.single_support + 0.5 * params.double_support,
+                    step_start + single + 0.5 * double,
                     format!(
                         "step {} at the middle of the double support that ends it",
                         p.step
@@ -560,7 +559,6 @@ pub fn direction_xy(direction: PushDirection, phase: Phase, plan: &GaitPlan) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::PlanConfig;
 
     #[test]
     fn a_force_off_the_com_carries_its_moment() {
@@ -581,7 +579,7 @@ mod tests {
 
     #[test]
     fn inward_and_outward_follow_the_supporting_foot() {
-        let plan = GaitPlan::new(PlanConfig::default());
+        let plan = GaitPlan::new(&WalkConfig::default()).unwrap();
         // Step 1: the right foot swings, the left supports: outward is +y.
         let single = plan.phase(1.35);
         assert_eq!(

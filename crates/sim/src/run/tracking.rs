@@ -49,6 +49,7 @@
 use mujoco::{Data, Model};
 use serde::Serialize;
 
+use crate::control::compliance::to_sole;
 use crate::control::controller::CycleReport;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
@@ -137,9 +138,8 @@ pub struct SupportSample {
     /// measured pose (so a yawed or tilted foot is accounted for).
     pub cop: [f64; 2],
     /// The commanded ZMP `pref(tau[k]) + paux[k-1]` relative to the centre the previous cycle
-    /// commanded for this sole (the same sample pairing as the tracking error), in the plan's
-    /// axes: the commanded soles are never yawed (the ankle compliance only tilts them), so
-    /// these are the commanded sole's own x and y.
+    /// commanded for this sole (the same sample pairing as the tracking error), in the axes of
+    /// that commanded sole (turned by its commanded yaw; the ankle compliance only tilts it).
     pub commanded: [f64; 2],
 }
 
@@ -151,6 +151,7 @@ struct Commanded {
     com_ref: [f64; 2],
     com_cmd: [f64; 2],
     footholds: Feet<[f64; 3]>,
+    foot_yaw: Feet<f64>,
 }
 
 /// A single-support sample kept for the next cycle, whose measured motion gives its ZMP.
@@ -184,7 +185,6 @@ pub struct Tracking {
     dropped: usize,
     /// Per-step drift, index = step (0 = standing before the first lift-off).
     drift: Vec<f64>,
-    plan: GaitPlan,
     /// Landing error of each swing, index = swing (0 unused), `None` until read.
     landing: Vec<Option<f64>>,
     max_all: f64,
@@ -213,7 +213,7 @@ impl Tracking {
         max_cycles: usize,
         dt: f64,
     ) -> Result<Tracking, SimError> {
-        let steps = plan.params().steps;
+        let steps = plan.steps();
         Ok(Tracking {
             sole_site: robot.sole_site,
             sole_half: sole_half_sizes(model, robot)?,
@@ -229,7 +229,6 @@ impl Tracking {
             ss_cycles: 0,
             dropped: 0,
             drift: vec![0.0; steps + 1],
-            plan: plan.clone(),
             landing: vec![None; steps + 1],
             max_all: 0.0,
             solve_max: 0.0,
@@ -244,14 +243,16 @@ impl Tracking {
     }
 
     /// One cycle: the measurement `m` and the measured CoM `com` at the start of the cycle,
-    /// and what the controller decided in it. Returns the cycle's [`SupportSample`] if it is
-    /// single support. Allocation-free.
+    /// and what the controller decided in it, on its footstep plan `plan` (re-planned online
+    /// when the walk is steered). Returns the cycle's [`SupportSample`] if it is single
+    /// support. Allocation-free.
     pub fn record(
         &mut self,
         data: &Data,
         m: &Measurement,
         com: [f64; 3],
         report: &CycleReport,
+        plan: &GaitPlan,
     ) -> Option<SupportSample> {
         // The ZMP of the measured motion is that of the previous sample (central differences).
         let ground = if m.zmp.is_some() { m.zmp_z } else { 0.0 };
@@ -272,8 +273,8 @@ impl Tracking {
         }
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
-        self.record_landing(m, report.phase);
-        self.record_step_start(report.tau_next);
+        self.record_landing(m, report.phase, plan);
+        self.record_step_start(report.tau_next, plan);
         let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
@@ -288,7 +289,7 @@ impl Tracking {
             let servo = dist(com_plan, prev.com_cmd);
             self.servo_max = self.servo_max.max(servo);
             let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
-            support = self.support_sample(data, m, cmd, &prev.footholds);
+            support = self.support_sample(data, m, cmd, &prev.footholds, &prev.foot_yaw);
             if let (Some(sample), Some(p)) = (support, m.zmp) {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
@@ -317,20 +318,20 @@ impl Tracking {
             com_ref: report.com_ref,
             com_cmd: report.com_cmd,
             footholds: report.footholds,
+            foot_yaw: report.foot_yaw,
         });
         support
     }
 
     /// Notes the real time at which virtual time `tau_next` (the next cycle's) first reaches
     /// the planned start of a step.
-    fn record_step_start(&mut self, tau_next: f64) {
+    fn record_step_start(&mut self, tau_next: f64, plan: &GaitPlan) {
         self.cycles += 1;
         let t = self.cycles as f64 * self.dt;
-        let p = self.plan.params();
-        let period = p.single_support + p.double_support;
         // Virtual time reaches the steps' starts in order (a jump may pass several at once).
         while let Some(start @ None) = self.step_starts.get_mut(self.steps_started) {
-            if tau_next < p.start + self.steps_started as f64 * period {
+            if self.steps_started > plan.steps() || tau_next < plan.lift_off(self.steps_started + 1)
+            {
                 break;
             }
             *start = Some(t);
@@ -340,29 +341,30 @@ impl Tracking {
     }
 
     /// Reads the landing error of the swing that ended before `phase`, once per swing.
-    fn record_landing(&mut self, m: &Measurement, phase: Phase) {
-        let steps = self.landing.len() - 1;
+    fn record_landing(&mut self, m: &Measurement, phase: Phase, plan: &GaitPlan) {
+        let steps = plan.steps();
         let (swing, foot) = match phase {
             Phase::Single { step, swing, .. } if step >= 2 => (step - 1, swing.other()),
-            Phase::Double { step } if step == steps => (step, self.plan.swing_foot(step)),
+            Phase::Double { step } if step == steps => (step, plan.swing_foot(step)),
             _ => return,
         };
         if let Some(slot @ None) = self.landing.get_mut(swing) {
-            let hold = self.plan.foothold(foot, swing);
+            let hold = plan.foothold(foot, swing);
             *slot = Some(dist(m.sole_xy[foot], [hold.x, hold.y]));
         }
     }
 
     /// The cycle's [`SupportSample`] if it is single support: one foot carries more than
     /// [`SINGLE_SUPPORT_SHARE`] of a total vertical force above [`SINGLE_SUPPORT_FORCE`].
-    /// `cmd` is the commanded ZMP of the sample and `footholds` the sole centres commanded for
-    /// it (plan frame).
+    /// `cmd` is the commanded ZMP of the sample, `footholds` and `yaw` the sole centres and
+    /// yaws commanded for it (plan frame).
     fn support_sample(
         &self,
         data: &Data,
         m: &Measurement,
         cmd: [f64; 2],
         footholds: &Feet<[f64; 3]>,
+        yaw: &Feet<f64>,
     ) -> Option<SupportSample> {
         let total = m.foot_fz.sum();
         if m.zmp.is_none() || total <= SINGLE_SUPPORT_FORCE {
@@ -385,7 +387,7 @@ impl Tracking {
         Some(SupportSample {
             side,
             cop: local,
-            commanded: [cmd[0] - hold[0], cmd[1] - hold[1]],
+            commanded: to_sole([cmd[0] - hold[0], cmd[1] - hold[1]], yaw[side]),
         })
     }
 
