@@ -26,6 +26,7 @@ fn main() -> ExitCode {
         Some(Command::Sweep(args)) => sim::cmd::sweep::run(args),
         Some(Command::Figures(args)) => sim::cmd::figures::run(args).map(|()| ExitCode::SUCCESS),
         Some(Command::Config(args)) => sim::cmd::config::run(args),
+        Some(Command::Push(args)) => sim::cmd::push::run(args),
         None => sim::cmd::walk::run(&cli.walk),
     };
     match result {

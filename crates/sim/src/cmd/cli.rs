@@ -35,6 +35,9 @@ pub enum Command {
     Figures(FiguresArgs),
     /// Print the effective walk configuration (file, overrides and variant applied) as TOML.
     Config(ConfigArgs),
+    /// Push-recovery study: the largest push survived per variant x Section II.A x direction
+    /// x gait phase, by bisection; push.csv and a map per variant.
+    Push(PushArgs),
 }
 
 /// The walk configuration: a file, overrides and the model, shared by every walking command.
@@ -295,4 +298,82 @@ pub struct WalkArgs {
         allow_negative_numbers = true
     )]
     pub rate: f64,
+}
+
+/// `sim push`: a push-recovery study (`crate::cmd::push`), or `sim push merge`.
+#[derive(Debug, Args)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true,
+    after_help = "Exit status: 0 every cell finished, 2 bad input (nothing run), 3 a walk could \
+                  not run, 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; \
+                  only push.json is written)."
+)]
+pub struct PushArgs {
+    #[command(subcommand)]
+    pub command: Option<PushCommand>,
+    /// Variants, comma-separated, from tau, no-tau, open-loop.
+    #[arg(long, default_value = "tau,no-tau,open-loop")]
+    pub variants: String,
+    /// Section II.A modes, comma-separated, from off, known, estimated.
+    #[arg(long, default_value = "off,estimated")]
+    pub compensation: String,
+    /// Push directions, comma-separated, from forward, backward, left, right, inward, outward.
+    #[arg(long, default_value = "forward,backward,inward,outward")]
+    pub directions: String,
+    /// Gait phases, comma-separated: ssP (P % of the pushed step's single support, 0 to 100)
+    /// and ds (the middle of the double support that ends it).
+    #[arg(long, default_value = "ss20,ss50,ss80,ds")]
+    pub phases: String,
+    /// The pushed step, [1, steps].
+    #[arg(long, default_value_t = 4, allow_negative_numbers = true)]
+    pub step: usize,
+    /// The bisection's bracket LOW..HIGH of dv in m/s, 0 < LOW < HIGH <= 5, multiples of
+    /// 0.001.
+    #[arg(long, default_value = "0.05..1.55", allow_hyphen_values = true)]
+    pub bracket: String,
+    /// The bisection's resolution in m/s, a multiple of 0.001 that divides HIGH - LOW.
+    #[arg(long, default_value = "0.01", allow_hyphen_values = true)]
+    pub resolution: String,
+    /// Walks per cell at evenly spaced dv below the result that check the monotonicity the
+    /// bisection assumes, [0, 10].
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    pub checks: usize,
+    /// Number of steps of each walk (default: `[plan].steps` of the configuration).
+    #[arg(long, allow_negative_numbers = true)]
+    pub steps: Option<usize>,
+    #[command(flatten)]
+    pub config: ConfigFlags,
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, allow_negative_numbers = true)]
+    pub jobs: Option<usize>,
+    /// Run only shard K of N (0-based): the cells whose index is K modulo N; `auto` as for
+    /// `sim sweep --shard`.
+    #[arg(long, value_name = "K/N|auto")]
+    pub shard: Option<String>,
+    /// N of `--shard auto` (see `sim sweep --shard-count`).
+    #[arg(long, value_name = "N", requires = "shard")]
+    pub shard_count: Option<usize>,
+    /// Output directory: push.json, push.csv and, without --shard, push-<variant>.png.
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
+}
+
+/// The subcommands of `sim push`.
+#[derive(Debug, Subcommand)]
+pub enum PushCommand {
+    /// Join the output directories of the shards of one push study (`sim push --shard K/N`)
+    /// into the files a single `sim push` of the same definition writes, byte for byte.
+    Merge(PushMergeArgs),
+}
+
+/// `sim push merge`.
+#[derive(Debug, Args)]
+pub struct PushMergeArgs {
+    /// The output directories of the shards.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Output directory for the merged push.json, push.csv and maps (not one of the shards').
+    #[arg(long)]
+    pub out: PathBuf,
 }

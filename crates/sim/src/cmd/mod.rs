@@ -6,6 +6,7 @@ pub mod config;
 pub mod disturbance_flags;
 pub mod figures;
 pub mod pattern;
+pub mod push;
 pub mod signals;
 pub mod sweep;
 pub mod walk;

@@ -119,6 +119,7 @@ impl From<StudyError> for SimError {
                 SimError::flag("--out", reason)
             }
             StudyError::Threads(t) => SimError::Threads(t),
+            StudyError::CellFailed { .. } => SimError::flag("push", reason),
         }
     }
 }

@@ -171,6 +171,9 @@ pub enum StudyError {
         dir = dir.display()
     )]
     OutputIsInput { dir: PathBuf },
+    /// A walk of a push-recovery cell could not run (not a fall: an error of the run).
+    #[error("cell {cell}: a walk could not run: {reason}")]
+    CellFailed { cell: String, reason: String },
     /// The worker threads could not be started.
     #[error("cannot start the worker threads: {0}")]
     Threads(String),

@@ -21,6 +21,10 @@
 //! - [`session`], [`merge()`]: running (and resuming) a study into a directory, and merging
 //!   shard directories.
 //!
+//! [`push`] is the push-recovery study (`sim push`): the largest push survived per cell, by
+//! bisection, with its own definition (`push.json`), table (`push.csv`), maps and merge; it
+//! uses the executor's pool, the shards and the output files of the sweep.
+//!
 //! Nothing here prints or parses flags; errors are [`StudyError`]s, which the command line
 //! turns into its own.
 
@@ -31,6 +35,7 @@ pub mod grid;
 pub mod journal;
 pub mod merge;
 pub mod plan;
+pub mod push;
 pub mod report;
 pub mod session;
 pub mod stats;
