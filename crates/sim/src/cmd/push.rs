@@ -18,7 +18,6 @@ use crate::cmd::sweep::{parse_variants, shard, EXIT_ERRORED};
 use crate::config::PushDirection;
 use crate::run::outcome::Outcome;
 use crate::study::push::run::{describe_row, merge, run_study, PushProgress, PushReport};
-use crate::study::push::table::PushRow;
 use crate::study::push::{parse_mms, Cell, Compensation, Phase, PushDefinition, PushStudy};
 use crate::study::{build_version, exec, model_id, StudyError};
 use crate::SimError;
@@ -162,7 +161,6 @@ impl PushProgress for Bar {
     fn walk_ended(&self, _: &Cell, _: f64, _: &Outcome) {
         self.0.inc(1);
     }
-    fn cell_ended(&self, _: &Cell, _: &PushRow) {}
 }
 
 /// Prints every cell's result on stdout, in cell order, and why a map was not written.

@@ -55,7 +55,9 @@ fn label(row: &PushRow, study: &PushStudy) -> String {
     let value = match (row.dv_survived, row.dv_failed) {
         (None, _) => format!("<{}", mms_text(d.low)),
         (Some(_), None) => format!(">={}", mms_text(d.high)),
-        (Some(v), Some(_)) => format!("{v:.2}"),
+        // As many decimals as the resolution has.
+        (Some(v), Some(_)) if d.resolution.is_multiple_of(10) => format!("{v:.2}"),
+        (Some(v), Some(_)) => format!("{v:.3}"),
     };
     if row.check_failed.is_some() {
         value + "!"

@@ -32,17 +32,6 @@ pub const MAX_JSON_BYTES: u64 = 16 << 20;
 pub trait PushProgress: Sync {
     /// A walk of `cell` pushed with `dv` \[m/s\] ended with `outcome`.
     fn walk_ended(&self, cell: &Cell, dv: f64, outcome: &Outcome);
-    /// Cell `cell` finished with `row`.
-    fn cell_ended(&self, cell: &Cell, row: &PushRow);
-}
-
-/// A [`PushProgress`] that ignores everything.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct NoPushProgress;
-
-impl PushProgress for NoPushProgress {
-    fn walk_ended(&self, _: &Cell, _: f64, _: &Outcome) {}
-    fn cell_ended(&self, _: &Cell, _: &PushRow) {}
 }
 
 /// The bisection of cell `cell` of `study` (see the module doc of [`super`]); `None` when
@@ -151,7 +140,6 @@ pub fn bisect(
         fail_time,
         check_failed: check_failed.map(mps),
     };
-    progress.cell_ended(cell, &row);
     Ok(Some(row))
 }
 
