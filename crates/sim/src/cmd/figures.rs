@@ -56,7 +56,7 @@ use crate::fsutil;
 use crate::offline::pattern::{self, run_scenario};
 use crate::offline::scenario;
 use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
-use crate::run::outcome::Outcome;
+use crate::run::outcome::{Outcome, OutcomeName};
 use crate::run::tracking::{sole_half_sizes, SupportSample, EDGE_MARGIN};
 use crate::run::walk::{
     prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
@@ -179,16 +179,17 @@ impl RecordedWalk {
     /// How the run ended, for titles.
     fn ending(&self) -> String {
         let steps = self.plan.params().steps;
+        let name = OutcomeName::from(&self.result.outcome);
         match self.result.outcome {
-            Outcome::Walked => format!("walked all {steps} steps"),
+            Outcome::Walked => format!("{name} all {steps} steps"),
             Outcome::Fell { time, reason } => format!(
-                "fell at t = {:.2} s ({}) after {} of {steps} steps",
+                "{name} at t = {:.2} s ({}) after {} of {steps} steps",
                 time - self.t0(),
                 reason.describe(),
                 self.result.steps_completed
             ),
-            Outcome::Interrupted => "interrupted".into(),
-            Outcome::Diverged { time } => format!("diverged at t = {:.2} s", time - self.t0()),
+            Outcome::Interrupted => name.to_string(),
+            Outcome::Diverged { time } => format!("{name} at t = {:.2} s", time - self.t0()),
         }
     }
 

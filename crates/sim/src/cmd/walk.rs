@@ -29,7 +29,7 @@ use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
 use crate::log::walk_log::WalkLog;
 use crate::run::disturbance::DisturbanceReport;
-use crate::run::outcome::{FallReason, Outcome};
+use crate::run::outcome::{FallReason, Outcome, OutcomeName};
 use crate::run::tracking::TrackingMetrics;
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
 use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
@@ -38,7 +38,7 @@ use crate::SimError;
 /// The JSON summary of a walk (`--summary`).
 #[derive(Debug, Serialize)]
 pub struct Summary {
-    pub outcome: &'static str,
+    pub outcome: OutcomeName,
     pub fall_time: Option<f64>,
     pub fall_reason: Option<FallReason>,
     pub steps_completed: usize,
@@ -85,7 +85,7 @@ impl Summary {
         };
         let config = spec.effective_config();
         Ok(Summary {
-            outcome: result.outcome.name(),
+            outcome: OutcomeName::from(&result.outcome),
             fall_time,
             fall_reason,
             steps_completed: result.steps_completed,

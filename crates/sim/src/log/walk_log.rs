@@ -8,7 +8,8 @@
 //!   `model`, `config_hash` ([`file::short_hash`]), `control_start_s` (when the controller takes
 //!   over, `[fall].settle_time`) and `config` (the effective configuration as TOML,
 //!   [`file::to_toml`]);
-//! - `outcome`, at the end: `outcome` (`walked`, `fell`, `interrupted` or `error`) and, for a
+//! - `outcome`, at the end: `outcome` ([`OutcomeName`]: `walked`, `fell`, `interrupted`,
+//!   `diverged` or `error`) and, for a
 //!   run that ended, `steps_completed`, `sim_time_s`, `time_shift_s`, `resets`,
 //!   `ss_zmp_error_median_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall; `error`
 //!   (the message) for a run that failed.
@@ -30,7 +31,7 @@ use crate::config::file;
 use crate::log::mcap_writer::{LogOutputs, RunLogger};
 use crate::log::record::{ForceArrow, LogEvent, StateRecord, SUPPORT_POLYGON_MAX};
 use crate::run::disturbance::ForceEvent;
-use crate::run::outcome::{FallReason, Outcome};
+use crate::run::outcome::{FallReason, Outcome, OutcomeName};
 use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
@@ -104,9 +105,10 @@ impl WalkLog {
     pub fn finish(mut self, result: Result<&WalkResult, &SimError>) -> Result<(), SimError> {
         let mut outcome = BTreeMap::new();
         let mut put = |key: &str, value: String| outcome.insert(key.to_owned(), value);
-        let (name, summary, t) = match result {
+        let name = OutcomeName::of(result);
+        put("outcome", name.to_string());
+        let (summary, t) = match result {
             Ok(r) => {
-                put("outcome", r.outcome.name().to_owned());
                 put("steps_completed", r.steps_completed.to_string());
                 put("sim_time_s", r.sim_time.to_string());
                 put("time_shift_s", r.time_shift.to_string());
@@ -131,19 +133,18 @@ impl WalkLog {
                         format!("the simulation diverged at t = {time:.3} s, {steps}")
                     }
                 };
-                (r.outcome.name(), summary, r.sim_time.max(self.last_t))
+                (summary, r.sim_time.max(self.last_t))
             }
             Err(e) => {
-                put("outcome", "error".to_owned());
                 put("error", e.to_string());
-                ("error", e.to_string(), self.last_t)
+                (e.to_string(), self.last_t)
             }
         };
         self.log_start()?;
         self.logger.event(
             t,
             &LogEvent::End {
-                outcome: name,
+                outcome: name.as_str(),
                 summary,
             },
         )?;

@@ -1,10 +1,11 @@
-//! How a run ends (docs/method.md#closed-loop): walked, fell (and why), interrupted, diverged; and the fall
-//! test.
+//! How a run ends (docs/method.md#closed-loop): walked, fell (and why), interrupted, diverged;
+//! the outcome in words for every output ([`OutcomeName`]); and the fall test.
 
 use mujoco::{Data, Model};
 use serde::Serialize;
 
 use crate::config::FallConfig;
+use crate::run::walk::WalkResult;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 
@@ -49,14 +50,78 @@ pub enum Outcome {
 }
 
 impl Outcome {
-    /// `walked`, `fell`, `interrupted` or `diverged`.
+    /// `walked`, `fell`, `interrupted` or `diverged` ([`OutcomeName`]).
     pub fn name(&self) -> &'static str {
-        match self {
-            Outcome::Walked => "walked",
-            Outcome::Fell { .. } => "fell",
-            Outcome::Interrupted => "interrupted",
-            Outcome::Diverged { .. } => "diverged",
+        OutcomeName::from(self).as_str()
+    }
+}
+
+/// A walk's outcome in one word, as every output writes it (the walk summary, the study
+/// tables, the run log, the figures' titles): the [`Outcome`] of a walk that ended, or `error`
+/// for one that could not run to its end. [`OutcomeName::of`] is the one projection of a run
+/// into this word.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutcomeName {
+    Walked,
+    Fell,
+    Interrupted,
+    Diverged,
+    /// The run failed with an error (or, in a study, diverged: see
+    /// [`crate::study::table::RunResult`]).
+    Error,
+}
+
+impl OutcomeName {
+    /// Every outcome name.
+    pub const ALL: [OutcomeName; 5] = [
+        OutcomeName::Walked,
+        OutcomeName::Fell,
+        OutcomeName::Interrupted,
+        OutcomeName::Diverged,
+        OutcomeName::Error,
+    ];
+
+    /// The outcome of a run: its result's [`Outcome`], or [`OutcomeName::Error`] for a run that
+    /// failed.
+    pub fn of<E>(result: Result<&WalkResult, E>) -> OutcomeName {
+        match result {
+            Ok(r) => OutcomeName::from(&r.outcome),
+            Err(_) => OutcomeName::Error,
         }
+    }
+
+    /// `walked`, `fell`, `interrupted`, `diverged` or `error`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OutcomeName::Walked => "walked",
+            OutcomeName::Fell => "fell",
+            OutcomeName::Interrupted => "interrupted",
+            OutcomeName::Diverged => "diverged",
+            OutcomeName::Error => "error",
+        }
+    }
+
+    /// The outcome named `name` ([`OutcomeName::as_str`]), if any.
+    pub fn parse(name: &str) -> Option<OutcomeName> {
+        OutcomeName::ALL.into_iter().find(|o| o.as_str() == name)
+    }
+}
+
+impl From<&Outcome> for OutcomeName {
+    fn from(outcome: &Outcome) -> OutcomeName {
+        match outcome {
+            Outcome::Walked => OutcomeName::Walked,
+            Outcome::Fell { .. } => OutcomeName::Fell,
+            Outcome::Interrupted => OutcomeName::Interrupted,
+            Outcome::Diverged { .. } => OutcomeName::Diverged,
+        }
+    }
+}
+
+impl std::fmt::Display for OutcomeName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 
@@ -148,6 +213,25 @@ mod tests {
             },
             ..Measurement::default()
         }
+    }
+
+    #[test]
+    fn every_outcome_name_reads_back_and_an_error_is_one() {
+        for name in OutcomeName::ALL {
+            assert_eq!(OutcomeName::parse(name.as_str()), Some(name));
+            assert_eq!(
+                serde_json::to_value(name).unwrap(),
+                serde_json::Value::from(name.as_str())
+            );
+        }
+        assert_eq!(OutcomeName::parse("Walked"), None);
+        assert_eq!(OutcomeName::of::<&str>(Err("no model")), OutcomeName::Error);
+        let fell = Outcome::Fell {
+            time: 1.0,
+            reason: FallReason::BodyTilted,
+        };
+        assert_eq!(fell.name(), "fell");
+        assert_eq!(Outcome::Diverged { time: 1.0 }.name(), "diverged");
     }
 
     #[test]

@@ -40,7 +40,7 @@ use super::plan::{Plan, RunId, RunSpec};
 use super::stats::SuccessRate;
 use crate::config::Variant;
 use crate::fsutil;
-use crate::run::outcome::Outcome;
+use crate::run::outcome::{Outcome, OutcomeName};
 use crate::run::walk::WalkResult;
 use crate::SimError;
 
@@ -145,6 +145,7 @@ impl RunResult {
         match r.outcome {
             Outcome::Walked => Some(RunResult::Walked(metrics)),
             Outcome::Fell { time, .. } => Some(RunResult::Fell { time, metrics }),
+            // A study counts a diverged run as one that errored: it could not complete.
             Outcome::Diverged { time } => Some(RunResult::Error(
                 crate::SimError::Diverged { time }.to_string(),
             )),
@@ -152,12 +153,17 @@ impl RunResult {
         }
     }
 
-    /// `walked`, `fell` or `error`.
+    /// The outcome in the tables: `walked`, `fell` or `error` ([`OutcomeName`]).
     pub fn outcome(&self) -> &'static str {
+        self.outcome_name().as_str()
+    }
+
+    /// [`RunResult::outcome`] as its [`OutcomeName`].
+    pub fn outcome_name(&self) -> OutcomeName {
         match self {
-            RunResult::Walked(_) => "walked",
-            RunResult::Fell { .. } => "fell",
-            RunResult::Error(_) => "error",
+            RunResult::Walked(_) => OutcomeName::Walked,
+            RunResult::Fell { .. } => OutcomeName::Fell,
+            RunResult::Error(_) => OutcomeName::Error,
         }
     }
 
@@ -325,7 +331,8 @@ impl RunColumns {
             ("landing_error_max", self.landing_error_max.map(|n| n.0)),
         ];
         let outcome = self.outcome.as_str();
-        if outcome == "error" {
+        let name = OutcomeName::parse(outcome);
+        if name == Some(OutcomeName::Error) {
             if let Some((column, _)) = numbers.iter().find(|(_, v)| v.is_some()) {
                 return Err((column, "must be empty for a run that errored".into()));
             }
@@ -334,7 +341,7 @@ impl RunColumns {
             }
             return Ok(RunResult::Error(self.error.clone()));
         }
-        if !matches!(outcome, "walked" | "fell") {
+        if !matches!(name, Some(OutcomeName::Walked | OutcomeName::Fell)) {
             return Err(("outcome", format!("unknown outcome {outcome:?}")));
         }
         if !self.error.is_empty() {
@@ -388,9 +395,11 @@ impl RunColumns {
             com_drift_last: self.com_drift_last.map(|n| n.0),
             landing_error_max: self.landing_error_max.map(|n| n.0),
         };
-        match (outcome, self.fall_time) {
-            ("walked", None) => Ok(RunResult::Walked(metrics)),
-            ("walked", Some(_)) => Err(("fall_time", "must be empty for a run that walked".into())),
+        match (name, self.fall_time) {
+            (Some(OutcomeName::Walked), None) => Ok(RunResult::Walked(metrics)),
+            (Some(OutcomeName::Walked), Some(_)) => {
+                Err(("fall_time", "must be empty for a run that walked".into()))
+            }
             (_, Some(Num(time))) => Ok(RunResult::Fell { time, metrics }),
             (_, None) => Err(("fall_time", "is empty for a run that fell".into())),
         }
