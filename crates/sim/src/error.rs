@@ -26,6 +26,10 @@ pub enum SimError {
     /// The built-in walk configuration is invalid (a programming error, not an input).
     #[error("built-in configuration: {key}: {reason}")]
     Config { key: String, reason: String },
+    /// A walk configuration handed to [`crate::run::walk::prepare`] by its caller (a program
+    /// using the library, a test) has a key out of its range: bad input, named by the key.
+    #[error("configuration: {key}: {reason}")]
+    InvalidConfig { key: String, reason: String },
     /// The pattern generator rejected the run a scenario file describes.
     #[error("{path}: {source}")]
     ScenarioRun {
@@ -120,6 +124,7 @@ impl SimError {
             SimError::Flag { .. }
             | SimError::InputFile { .. }
             | SimError::Override { .. }
+            | SimError::InvalidConfig { .. }
             | SimError::ScenarioRun { .. }
             | SimError::Io { .. }
             | SimError::Zmp(_)

@@ -138,10 +138,11 @@ pub struct PreparedWalk {
     pub model: Model,
 }
 
-/// Checks `spec` (configuration ranges, amplitude) and builds its terrain and scene.
+/// Checks `spec` (configuration ranges, amplitude) and builds its terrain and scene. A key of
+/// the caller's configuration out of its range is [`SimError::InvalidConfig`] (bad input).
 pub fn prepare(spec: &WalkSpec) -> Result<PreparedWalk, SimError> {
     let config = spec.effective_config();
-    config.validate().map_err(|e| SimError::Config {
+    config.validate().map_err(|e| SimError::InvalidConfig {
         key: e.key,
         reason: e.reason,
     })?;
@@ -473,4 +474,35 @@ fn run_loop(
         wall_time_s: wall.elapsed().as_secs_f64(),
         disturbance: disturbance.finish(fall_time),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A caller's configuration with a key out of its range is the caller's bad input (exit
+    /// status 2), one line naming the key, found before anything is built.
+    #[test]
+    fn a_callers_invalid_configuration_is_bad_input_named_by_its_key() {
+        let mut config = WalkConfig::default();
+        config.plan.steps = 0;
+        let spec = WalkSpec {
+            terrain: TerrainSpec::Flat,
+            config,
+            variant: Variant::Tau,
+            model: RobotModel::Embedded,
+        };
+        let Err(e) = prepare(&spec) else {
+            panic!("plan.steps = 0 was accepted");
+        };
+        assert!(matches!(e, SimError::InvalidConfig { .. }), "{e:?}");
+        assert_eq!(e.exit_status(), 2);
+        let message = e.to_string();
+        assert!(
+            message.starts_with("configuration: plan.steps: must be in [1, "),
+            "{message}"
+        );
+        assert!(!message.contains("built-in"), "{message}");
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
 }
