@@ -186,10 +186,13 @@ pub struct Sample {
     pub uaux: f64,
 }
 
-/// Samples and summary numbers of an offline run.
+/// Samples and summary numbers of an offline run. With the `serde` feature it serialises as
+/// its summary numbers, without the samples.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct OfflineRun {
     /// One sample per control period.
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub samples: Vec<Sample>,
     /// End of the plan's last double support.
     pub planned_finish_time: f64,

@@ -54,10 +54,11 @@ pub fn run(args: &PatternArgs) -> Result<(), SimError> {
         scenario.path.display(),
         summary.samples,
         summary
+            .run
             .finish_time
             .map_or("never".to_owned(), |t| format!("{t:.3} s")),
-        summary.planned_finish_time,
-        summary.max_zmp_error_after,
+        summary.run.planned_finish_time,
+        summary.run.max_zmp_error_after,
         out.display()
     );
     Ok(())

@@ -626,7 +626,15 @@ pub struct KeyError {
     pub reason: String,
 }
 
-fn in_range(key: &str, value: f64, lo: f64, hi: f64, open_lo: bool) -> Result<(), KeyError> {
+/// The range check of every input key (the walk configuration and the scenario files of
+/// [`crate::offline::scenario`]): `value` finite and in `(lo, hi]` (`open_lo`) or `[lo, hi]`.
+pub(crate) fn in_range(
+    key: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    open_lo: bool,
+) -> Result<(), KeyError> {
     let ok = value.is_finite() && (if open_lo { value > lo } else { value >= lo }) && value <= hi;
     if ok {
         Ok(())
@@ -639,7 +647,14 @@ fn in_range(key: &str, value: f64, lo: f64, hi: f64, open_lo: bool) -> Result<()
     }
 }
 
-fn count_in_range(key: &str, value: usize, lo: usize, hi: usize) -> Result<(), KeyError> {
+/// The range check of every count of an input ([`in_range`] for whole numbers): `value` in
+/// `[lo, hi]`.
+pub(crate) fn count_in_range(
+    key: &str,
+    value: usize,
+    lo: usize,
+    hi: usize,
+) -> Result<(), KeyError> {
     if (lo..=hi).contains(&value) {
         Ok(())
     } else {
@@ -650,16 +665,32 @@ fn count_in_range(key: &str, value: usize, lo: usize, hi: usize) -> Result<(), K
     }
 }
 
+/// The ranges of `[preview]`, the one check of the preview parameters of a walk configuration
+/// and of a scenario file: `g` in (0, 100], `zc` in (0, 10], `dt` in [1e-4, 0.1], `q` and `r` in
+/// (0, 1e12], `horizon` in [1, [`MAX_HORIZON`]]. The error names the key as `preview.KEY`.
+pub(crate) fn validate_preview(p: &PreviewParams) -> Result<(), KeyError> {
+    in_range("preview.g", p.g, 0.0, 100.0, true)?;
+    in_range("preview.zc", p.zc, 0.0, 10.0, true)?;
+    in_range("preview.dt", p.dt, 1e-4, 0.1, false)?;
+    const MAX_WEIGHT: f64 = 1e12;
+    if p.q == 0.0 {
+        return Err(KeyError {
+            key: "preview.q".into(),
+            reason: format!(
+                "must be > 0, got 0: with Q = 0 the cost of eq. (6) weighs only the input, and \
+                 no preview controller stabilises the cart-table (range (0, {MAX_WEIGHT}])"
+            ),
+        });
+    }
+    in_range("preview.q", p.q, 0.0, MAX_WEIGHT, true)?;
+    in_range("preview.r", p.r, 0.0, MAX_WEIGHT, true)?;
+    count_in_range("preview.horizon", p.horizon, 1, MAX_HORIZON)
+}
+
 impl WalkConfig {
     /// Checks every key against its documented range; the error names the first offending key.
     pub fn validate(&self) -> Result<(), KeyError> {
-        let p = &self.preview;
-        in_range("preview.g", p.g, 0.0, 100.0, true)?;
-        in_range("preview.zc", p.zc, 0.0, 10.0, true)?;
-        in_range("preview.dt", p.dt, 1e-4, 0.1, false)?;
-        in_range("preview.q", p.q, 0.0, 1e12, true)?;
-        in_range("preview.r", p.r, 0.0, 1e12, true)?;
-        count_in_range("preview.horizon", p.horizon, 1, MAX_HORIZON)?;
+        validate_preview(&self.preview)?;
         let g = &self.plan;
         count_in_range("plan.steps", g.steps, 1, MAX_STEPS)?;
         in_range("plan.step_length", g.step_length, 0.0, 1.0, true)?;

@@ -22,45 +22,31 @@ pub const CSV_HEADER: &str = "t,tau,pref,paux,p,com,uref,uaux";
 /// Size of `plot.png` in pixels.
 pub const PLOT_SIZE: (u32, u32) = (1200, 1400);
 
-/// The numbers of `summary.json`.
+/// The numbers of `summary.json`: the summary numbers of the [`OfflineRun`] itself
+/// (`planned_finish_time` (docs/method.md#reference-zmp-of-a-walk), `finish_time`,
+/// `time_shift`, `max_abs_com`, `max_zmp_error_after`, `resets` (eq. 24),
+/// `tau_adjust_failures` (eq. 28), in seconds and metres), between what only the file adds:
+/// the scenario, the number of samples and the last virtual time.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary {
+pub struct Summary<'a> {
     /// The scenario file.
     pub scenario: String,
     /// Number of samples (rows of `series.csv`).
     pub samples: usize,
-    /// End of the plan's last double support \[s\] (docs/method.md#reference-zmp-of-a-walk).
-    pub planned_finish_time: f64,
-    /// First sample time at which `pref(tau)` reaches its final value \[s\]; `null` if never.
-    pub finish_time: Option<f64>,
-    /// `planned_finish_time - finish_time` \[s\]: positive when the pattern finished early.
-    pub time_shift: Option<f64>,
-    /// `max |com[k]|` \[m\].
-    pub max_abs_com: f64,
-    /// `max |p[k] - pref(tau[k]) - paux[k-1]|` \[m\] over `t >= aux end + 0.05 s`, or over the
-    /// whole run without an auxiliary ZMP.
-    pub max_zmp_error_after: f64,
-    /// Resets of the inverse system (eq. 24).
-    pub resets: usize,
-    /// Resets at which eq. (28) had no root in the window.
-    pub tau_adjust_failures: usize,
+    /// The run's numbers, without its samples.
+    #[serde(flatten)]
+    pub run: &'a OfflineRun,
     /// Virtual time of the last sample \[s\].
     pub final_tau: Option<f64>,
 }
 
-impl Summary {
-    /// The summary of a run of `scenario`.
-    pub fn new(scenario: &Scenario, run: &OfflineRun) -> Self {
+impl<'a> Summary<'a> {
+    /// The summary of `run`, a run of `scenario`.
+    pub fn new(scenario: &Scenario, run: &'a OfflineRun) -> Self {
         Self {
             scenario: scenario.path.display().to_string(),
             samples: run.samples.len(),
-            planned_finish_time: run.planned_finish_time,
-            finish_time: run.finish_time,
-            time_shift: run.time_shift,
-            max_abs_com: run.max_abs_com,
-            max_zmp_error_after: run.max_zmp_error_after,
-            resets: run.resets,
-            tau_adjust_failures: run.tau_adjust_failures,
+            run,
             final_tau: run.samples.last().map(|s| s.tau),
         }
     }

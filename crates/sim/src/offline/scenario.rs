@@ -59,7 +59,7 @@ use serde::Deserialize;
 use zmp_core::offline::{AuxSignal, InverseMode, OfflineConfig};
 use zmp_core::{InverseSystem, PreviewGains, PreviewParams, StepPlan};
 
-use crate::config::{number, MAX_HORIZON, MAX_STEPS, MAX_TAU_WINDOW};
+use crate::config::{self, number, MAX_STEPS, MAX_TAU_WINDOW};
 use crate::toml_input;
 use crate::SimError;
 
@@ -269,7 +269,14 @@ fn check(
     Ok(value + 0.0)
 }
 
-/// A finite value in `(lo, hi]` (`open_lo`) or `[lo, hi]`.
+/// `[section].key` of a key of the walk configuration's kind (`section.key`).
+fn scenario_key(e: config::KeyError) -> KeyError {
+    let (section, key) = e.key.rsplit_once('.').unwrap_or(("", &e.key));
+    key_error(section, key, e.reason)
+}
+
+/// A finite value in `(lo, hi]` (`open_lo`) or `[lo, hi]` ([`config::in_range`]); `-0`
+/// becomes 0.
 fn within(
     section: &str,
     key: &str,
@@ -277,31 +284,18 @@ fn within(
     (lo, hi): (f64, f64),
     open_lo: bool,
 ) -> Result<f64, KeyError> {
-    let bracket = if open_lo { '(' } else { '[' };
-    check(
-        section,
-        key,
-        value,
-        &format!("in {bracket}{lo}, {hi}]"),
-        |v| (if open_lo { v > lo } else { v >= lo }) && v <= hi,
-    )
+    config::in_range(&format!("{section}.{key}"), value, lo, hi, open_lo).map_err(scenario_key)?;
+    Ok(value + 0.0)
 }
 
 fn non_negative(section: &str, key: &str, value: f64) -> Result<f64, KeyError> {
     check(section, key, value, ">= 0", |v| v >= 0.0)
 }
 
-/// A count in `[lo, hi]`.
+/// A count in `[lo, hi]` ([`config::count_in_range`]).
 fn count(section: &str, key: &str, value: usize, lo: usize, hi: usize) -> Result<usize, KeyError> {
-    if (lo..=hi).contains(&value) {
-        Ok(value)
-    } else {
-        Err(key_error(
-            section,
-            key,
-            format!("must be in [{lo}, {hi}], got {value}"),
-        ))
-    }
+    config::count_in_range(&format!("{section}.{key}"), value, lo, hi).map_err(scenario_key)?;
+    Ok(value)
 }
 
 fn required<T>(section: &str, key: &str, value: Option<T>, context: &str) -> Result<T, KeyError> {
@@ -349,32 +343,20 @@ impl ScenarioFile {
 }
 
 impl PreviewSection {
+    /// The parameters, the defaults for keys not given, checked by the walk configuration's
+    /// `[preview]` ranges ([`config::validate_preview`]).
     fn params(self) -> Result<PreviewParams, KeyError> {
-        const S: &str = "preview";
         let d = PreviewParams::default();
-        let q = self.q.unwrap_or(d.q);
-        if q == 0.0 {
-            return Err(key_error(
-                S,
-                "q",
-                "must be > 0, got 0: with Q = 0 the cost of eq. (6) weighs only the input, and \
-                 no preview controller stabilises the cart-table",
-            ));
-        }
-        Ok(PreviewParams {
-            g: within(S, "g", self.g.unwrap_or(d.g), (0.0, 100.0), true)?,
-            zc: within(S, "zc", self.zc.unwrap_or(d.zc), (0.0, 10.0), true)?,
-            dt: within(S, "dt", self.dt.unwrap_or(d.dt), (1e-4, 0.1), false)?,
-            q: within(S, "q", q, (0.0, 1e12), true)?,
-            r: within(S, "r", self.r.unwrap_or(d.r), (0.0, 1e12), true)?,
-            horizon: count(
-                S,
-                "horizon",
-                self.horizon.unwrap_or(d.horizon),
-                1,
-                MAX_HORIZON,
-            )?,
-        })
+        let params = PreviewParams {
+            g: self.g.unwrap_or(d.g),
+            zc: self.zc.unwrap_or(d.zc),
+            dt: self.dt.unwrap_or(d.dt),
+            q: self.q.unwrap_or(d.q),
+            r: self.r.unwrap_or(d.r),
+            horizon: self.horizon.unwrap_or(d.horizon),
+        };
+        config::validate_preview(&params).map_err(scenario_key)?;
+        Ok(params)
     }
 }
 
