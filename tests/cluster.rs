@@ -10,6 +10,9 @@
 //! `kubernetes-validate` into a cached virtualenv the first time. Without them the tests fail
 //! and say what is missing. `SIM_CLUSTER_TESTS=0` skips them on a machine that cannot have
 //! them, with a line on stderr.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -52,7 +55,7 @@ fn a_sharded_sweep_through_slurm_merges_to_the_single_machine_files() {
     }
     run_script(
         "cluster/slurm/local-test.sh",
-        &[env!("CARGO_BIN_EXE_sim")],
+        &[common::SIM],
         "local-test.sh: PASS",
     );
 }

@@ -14,6 +14,9 @@
 //! and the debootstrap arguments, so later runs take seconds. It needs root and `debootstrap`
 //! (`install-deps.sh` installs it); `SIM_CLUSTER_TESTS=0` skips it, like the tests of
 //! `tests/cluster.rs`, with a line on stderr.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -209,7 +212,7 @@ fn the_image_packages_run_the_kubernetes_shards_and_merge() {
     }
     let root = image_root(&runtime_packages());
     let sim = root.join("usr/local/bin/sim");
-    fs::copy(env!("CARGO_BIN_EXE_sim"), &sim).unwrap();
+    fs::copy(common::SIM, &sim).unwrap();
     let data = root.join("data");
     if data.exists() {
         fs::remove_dir_all(&data).unwrap();
@@ -243,7 +246,7 @@ fn the_image_packages_run_the_kubernetes_shards_and_merge() {
     );
 
     let host = tempfile::tempdir().unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let output = common::sim(&[])
         .arg("sweep")
         .args(SWEEP_ARGS.split(' '))
         .args(["--jobs", "1", "--out"])

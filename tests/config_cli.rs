@@ -1,30 +1,21 @@
 //! The walk configuration on the command line: `sim config`, `--config FILE`, `--set`, the
 //! configuration and its hash in the summary, and a copied binary that runs without the source
 //! tree (the model and the paper's scenarios are built in).
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::sim_in as sim;
 use serde_json::Value;
 
 const DEFAULT_TOML: &str = include_str!("../configs/walk/default.toml");
 
+/// Runs the binary `bin` (a copy of `sim`) in `dir` with `args`.
 fn run(bin: &Path, dir: &Path, args: &[&str]) -> Output {
-    // A freshly copied binary can be "busy" for a moment while a process that another test
-    // thread forked still holds the copy's write descriptor (until it execs).
-    for _ in 0..50 {
-        match Command::new(bin).args(args).current_dir(dir).output() {
-            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
-                std::thread::sleep(std::time::Duration::from_millis(20))
-            }
-            other => return other.expect("run sim"),
-        }
-    }
-    panic!("{} stayed busy", bin.display())
-}
-
-fn sim(dir: &Path, args: &[&str]) -> Output {
-    run(Path::new(env!("CARGO_BIN_EXE_sim")), dir, args)
+    common::output(common::command(bin, args).current_dir(dir))
 }
 
 fn text(bytes: &[u8]) -> String {
@@ -181,7 +172,7 @@ fn the_summary_records_the_effective_configuration_and_its_hash() {
 /// A copy of the binary in a directory of its own.
 fn copied_binary(dir: &Path) -> PathBuf {
     let bin = dir.join("sim");
-    std::fs::copy(env!("CARGO_BIN_EXE_sim"), &bin).unwrap();
+    std::fs::copy(common::SIM, &bin).unwrap();
     bin
 }
 

@@ -15,9 +15,11 @@
 //!   0.5 N) and the 95th percentile below 12 N (30 %; measured 7.7 N along x, 6.2 N along y: the
 //!   cycles right after a touchdown, whose impact the 5 ms sampling of the foot forces and the
 //!   second difference of the CoM see differently).
+#![forbid(unsafe_code)]
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+
+use common::sim_in as sim;
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
@@ -210,14 +212,6 @@ fn a_push_gives_its_impulse_in_the_resolved_direction() {
         assert!((applied[1] - want).abs() < 1e-6, "t {t}: {applied:?}");
     }
     assert_eq!(acting_cycles, 20);
-}
-
-fn sim(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run sim")
 }
 
 #[test]

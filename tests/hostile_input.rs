@@ -8,22 +8,17 @@
 //!
 //! Most cases fail during validation, before any simulation, so the whole file runs in a few
 //! seconds; the signal and full-disk cases run walks of one step or stop a walk after ~0.3 s.
+#![forbid(unsafe_code)]
 
+mod common;
+
+use common::sim_in;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-
-fn sim_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run sim")
-}
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -863,7 +858,7 @@ fn complete_mcap_states(bytes: &[u8]) -> usize {
 /// status, the summary and the log.
 fn signal_stops_the_walk_cleanly(signal: &str, status: i32) {
     let dir = tempfile::tempdir().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let mut child = common::sim(&[])
         .args(["--steps", "60", "--no-feedback", "--mcap", "run.mcap"])
         .args(["--summary", "summary.json"])
         .current_dir(dir.path())
@@ -922,7 +917,7 @@ fn signal_after(
     signal: &str,
     delay: Duration,
 ) -> (std::process::ExitStatus, Duration) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let mut child = common::sim(&[])
         .args(args)
         .current_dir(dir)
         .stdout(Stdio::null())
@@ -1100,7 +1095,7 @@ fn a_diverging_simulation_ends_the_run_with_a_complete_summary() {
         if let Some(set) = extra {
             args.extend(["--set", set]);
         }
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        let mut child = common::sim(&[])
             .args(&args)
             .current_dir(dir.path())
             .stdout(Stdio::piped())

@@ -9,6 +9,7 @@
 //! - the paper's consequence, that virtual time then falls behind real time (the walk waits
 //!   for the foot), is checked by an ignored test: with today's inverse system and reset it
 //!   does not happen (`docs/support-polygon.md`).
+#![forbid(unsafe_code)]
 
 use std::sync::atomic::AtomicBool;
 

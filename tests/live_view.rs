@@ -3,6 +3,9 @@
 //! channels of the MCAP log (same topics, schemas and encodings), subscribes, and receives the
 //! messages, which are those of the MCAP file written by the same run, at a pace set by
 //! `--rate`. Also: the bounds of `--rate` and an address already in use.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader};
@@ -19,8 +22,8 @@ use tungstenite::Message;
 const RATE: f64 = 10.0;
 
 fn sim(dir: &Path, args: &[&str]) -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
-    cmd.args(args).current_dir(dir);
+    let mut cmd = common::sim(args);
+    cmd.current_dir(dir);
     cmd
 }
 

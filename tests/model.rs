@@ -1,6 +1,7 @@
 //! The hrp2c robot model (models/hrp2c/hrp2c.xml) checked against the robot contract (models/hrp2c/ROBOT.md)
 //! and the HRP-2 figures of docs/method.md#closed-loop: mass, height, joints, actuators, sensors, leg
 //! geometry, standing on flat ground and on random plates, and clear errors for bad models.
+#![forbid(unsafe_code)]
 
 use mujoco::{Data, GeomType, MjError, Model, ObjType};
 use sim::world::scene::{load_scene, RobotModel, SOLE_GEOMS};

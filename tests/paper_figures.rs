@@ -1,6 +1,7 @@
 //! The paper's offline figures (Figs. 5, 7, 9, 10, 12, 13 and eq. 16), run from the scenario
 //! files in `scenarios/paper/` through the `sim` library, checked against the numbers the paper
 //! reports and against independent computations from the samples.
+#![forbid(unsafe_code)]
 
 use std::path::{Path, PathBuf};
 

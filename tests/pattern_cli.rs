@@ -1,8 +1,11 @@
 //! `sim pattern` as a command: the files it writes for a good scenario, and exit status 2 with a
 //! message naming the file and the key (and nothing written) for bad ones.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 const CSV_HEADER: &str = "t,tau,pref,paux,p,com,uref,uaux";
 
@@ -23,7 +26,7 @@ fn paper(name: &str) -> PathBuf {
 }
 
 fn sim_pattern(scenario: &Path, out: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sim"))
+    common::sim(&[])
         .arg("pattern")
         .arg(scenario)
         .arg("--out")

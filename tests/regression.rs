@@ -22,6 +22,7 @@
 //!
 //! After an intended change of the controller, regenerate the file with
 //! `UPDATE_EXPECTED=1 cargo test --release -p sim --test regression` and commit it.
+#![forbid(unsafe_code)]
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

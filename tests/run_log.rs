@@ -3,10 +3,12 @@
 //! the logger promises (docs/method.md#run-logs): Foxglove's official schemas (as published in
 //! `foxglove/schemas/`), every message valid against its channel's schema, data from t = 0, the
 //! `run` and `outcome` metadata and a final event for every outcome.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::atomic::AtomicBool;
 
 use mujoco::{Data, Model, ObjType};
@@ -742,7 +744,7 @@ fn foxglove_channels_carry_the_published_schemas_and_every_message_validates() {
 
 /// Runs the `sim` binary in `dir` with `args`; returns the exit code.
 fn sim(dir: &Path, args: &[&str]) -> Option<i32> {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let out = common::sim(&[])
         .args(args)
         .current_dir(dir)
         .output()

@@ -2,6 +2,9 @@
 //! across thread counts, shards and their merge (byte for byte the single-machine files),
 //! `--resume`, an interrupted sweep, errored runs, and exit status 2 with one line for bad
 //! input.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -26,7 +29,7 @@ fn runs_csv_rows(dir: &Path) -> Vec<Vec<String>> {
 }
 
 fn sim(args: &[&str], out: Option<&Path>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
+    let mut cmd = common::sim(&[]);
     cmd.args(args);
     if let Some(out) = out {
         cmd.arg("--out").arg(out);
@@ -188,7 +191,7 @@ fn bad_sweep_input_exits_2_with_one_line() {
         ];
         let i = args.iter().position(|a| *a == flag).unwrap();
         args[i + 1] = value;
-        let output = Command::new(env!("CARGO_BIN_EXE_sim"))
+        let output = common::sim(&[])
             .args(&args)
             .arg("--out")
             .arg(&out)
@@ -320,7 +323,7 @@ fn reference() -> &'static Reference {
 }
 
 fn merge(dirs: &[&Path], extra: &[&str], out: &Path) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
+    let mut cmd = common::sim(&[]);
     cmd.args(["sweep", "merge"])
         .args(dirs)
         .args(extra)
@@ -522,7 +525,7 @@ fn resume_skips_the_finished_runs_and_completes_the_files() {
 fn sweep_with_rows(dir: &Path, rows: usize) -> std::process::Child {
     let mut args = DEFINITION.to_vec();
     args.extend_from_slice(&["--jobs", "1", "--out"]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let mut child = common::sim(&[])
         .args(&args)
         .arg(dir)
         .stdout(Stdio::null())
@@ -739,7 +742,7 @@ fn resume_and_merge_refuse_a_fifo_named_like_a_sweep_file_without_blocking() {
         copy_dir(&r.single, &dir, &others);
         let made = Command::new("mkfifo").arg(dir.join(name)).status().unwrap();
         assert!(made.success());
-        let mut resume = Command::new(env!("CARGO_BIN_EXE_sim"));
+        let mut resume = common::sim(&[]);
         resume
             .args(DEFINITION)
             .args(["--jobs", "1", "--resume", "--out"])
@@ -747,7 +750,7 @@ fn resume_and_merge_refuse_a_fifo_named_like_a_sweep_file_without_blocking() {
         let output = within(&mut resume, Duration::from_secs(60));
         assert_refused(&output, &[name, "not a regular file"], name);
         let merged = root.join(format!("merged-{name}"));
-        let mut merge = Command::new(env!("CARGO_BIN_EXE_sim"));
+        let mut merge = common::sim(&[]);
         merge
             .args(["sweep", "merge"])
             .arg(&dir)

@@ -1,5 +1,6 @@
 //! The random terrain of docs/method.md#closed-loop: plates 0.30 m long with heights uniform in [-a, +a]
 //! from a seeded portable generator, plate 0 at 0, and its MuJoCo ground geoms.
+#![forbid(unsafe_code)]
 
 use mujoco::{GeomType, ObjType};
 use sim::world::scene::{load_scene, RobotModel, GROUND_PLANE};

@@ -6,6 +6,9 @@
 //!
 //! The viewer must be set up (Debian's Chromium and `npm ci` in tests/viewer: `./install-deps.sh`
 //! or `tests/viewer/setup.sh`); without it the test fails and says so.
+#![forbid(unsafe_code)]
+
+mod common;
 
 use std::io::{BufRead, BufReader};
 use std::os::unix::fs::PermissionsExt;
@@ -49,7 +52,7 @@ fn foxglove_studio_shows_a_fresh_log_and_the_live_view_cleanly() {
 
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("walk.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let out = common::sim(&[])
         .args([
             "--terrain",
             "random",
@@ -97,7 +100,7 @@ fn foxglove_studio_shows_a_fresh_log_and_the_live_view_cleanly() {
 
     // The live view, slowed down so that the walk outlasts the viewer's check (at most 120 s
     // of wall clock for 12 s of walk); stopped by SIGTERM once the check is done.
-    let mut walk = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let mut walk = common::sim(&[])
         .args(["--steps", "12", "--live", "127.0.0.1:0", "--rate", "0.1"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

@@ -5,6 +5,7 @@
 //! their points, the force estimated and fed into `paux`, Section II.A; the forces bring resets
 //! and tau adjust there too). Allocations are counted by dhat's global allocator; one test
 //! function in this binary, as dhat requires.
+#![forbid(unsafe_code)]
 
 use std::sync::atomic::AtomicBool;
 

@@ -1,10 +1,14 @@
 //! The walk command (`sim` without a subcommand): exit status and messages for bad input, the
 //! JSON summary, determinism, the `--mcap` run log, and a log that survives an error in the
 //! middle of a run. Signals (SIGINT, SIGTERM, SIGHUP) are tested in `hostile_input.rs`.
+#![forbid(unsafe_code)]
 
+mod common;
+
+use common::{read_json, sim_in};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::atomic::AtomicBool;
 
 use clap::Parser;
@@ -18,14 +22,6 @@ use sim::SimError;
 
 /// The control period of the walk (s).
 const DT: f64 = 0.005;
-
-fn sim_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run sim")
-}
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -44,10 +40,6 @@ fn assert_bad_input(out: &Output, needle: &str) {
     );
     assert_eq!(err.lines().count(), 1, "one line expected: {err}");
     assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
-}
-
-fn read_json(path: &Path) -> BTreeMap<String, Value> {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// Messages of an MCAP file by topic: (log time, JSON payload).

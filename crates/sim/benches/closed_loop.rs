@@ -24,6 +24,7 @@
 //! requirement (at least 85 %), closed_loop / replay the share of the controller alone (bare
 //! stepping of a robot standing still is cheaper physics than a walk), closed_loop_mcap /
 //! closed_loop the logging overhead.
+#![forbid(unsafe_code)]
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;

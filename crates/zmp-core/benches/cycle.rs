@@ -1,6 +1,7 @@
 //! Per-cycle cost of the pattern generator: (a) one two-axis control cycle, (b) one virtual-time
 //! search over a 1 s window, (c) a naive baseline that rebuilds the previewed reference in a
 //! fresh `Vec` every cycle.
+#![forbid(unsafe_code)]
 
 use std::hint::black_box;
 use std::time::Duration;

@@ -1,4 +1,5 @@
 //! The per-cycle calls allocate nothing (counted by a global allocator in this test binary).
+#![forbid(unsafe_code)]
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! The two-axis pattern with its inverse systems and reset policies (eq. 22-24, 28): each
 //! trigger, the time shift on and off, every policy without a root, both couplings.
+#![forbid(unsafe_code)]
 
 mod common;
 

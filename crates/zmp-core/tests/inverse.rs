@@ -1,4 +1,5 @@
 //! Inverse system (eq. 20-24): exact inversion, pole placement, reset.
+#![forbid(unsafe_code)]
 
 use zmp_core::{AxisGenerator, CartState, InverseSystem, PreviewGains, PreviewParams, ZmpError};
 

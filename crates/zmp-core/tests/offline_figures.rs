@@ -1,4 +1,5 @@
 //! Offline runs of the paper's figures (Fig. 5, 7, 9a, 9b, 10, 12): sanity numbers.
+#![forbid(unsafe_code)]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! Preview gains: discretisation, Riccati solution, K, f_i and the transfer function (eq. 4-16).
+#![forbid(unsafe_code)]
 
 use nalgebra::{Matrix3, Matrix4, RowVector3, SMatrix, SVector, Vector3};
 use zmp_core::{cart, riccati, PreviewGains, PreviewParams, ZmpError};

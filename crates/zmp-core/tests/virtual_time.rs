@@ -1,4 +1,5 @@
 //! Preview input gp(tau) (eq. 25) and the virtual-time search (eq. 28).
+#![forbid(unsafe_code)]
 
 mod common;
 

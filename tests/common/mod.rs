@@ -1,0 +1,51 @@
+//! What the integration tests share: running the `sim` binary built for the test run (or a copy
+//! of it), and reading the JSON files it writes.
+//!
+//! Each test file includes this module (`mod common;`) and uses only part of it.
+#![allow(dead_code)]
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+
+/// The `sim` binary built for this test run.
+pub const SIM: &str = env!("CARGO_BIN_EXE_sim");
+
+/// A command that runs the `sim` binary with `args`, reading nothing (stdin is `/dev/null`).
+pub fn sim(args: &[&str]) -> Command {
+    command(Path::new(SIM), args)
+}
+
+/// A command that runs the binary `bin` (e.g. a copy of `sim`) with `args`, stdin `/dev/null`.
+pub fn command(bin: &Path, args: &[&str]) -> Command {
+    let mut cmd = Command::new(bin);
+    cmd.args(args).stdin(Stdio::null());
+    cmd
+}
+
+/// Runs `cmd` to completion and returns its output. A freshly copied binary can be "busy" for a
+/// moment while a process that another test thread forked still holds the copy's write
+/// descriptor (until it execs); the run is retried then.
+pub fn output(cmd: &mut Command) -> Output {
+    for _ in 0..50 {
+        match cmd.output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                std::thread::sleep(std::time::Duration::from_millis(20))
+            }
+            other => return other.expect("run sim"),
+        }
+    }
+    panic!("{:?} stayed busy", cmd.get_program())
+}
+
+/// Runs `sim ARGS` in the directory `dir` to completion.
+pub fn sim_in(dir: &Path, args: &[&str]) -> Output {
+    output(sim(args).current_dir(dir))
+}
+
+/// The JSON object in the file `path` (a summary), by key.
+pub fn read_json(path: &Path) -> BTreeMap<String, Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
