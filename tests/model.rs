@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 use mujoco::{Data, GeomType, MjError, Model, ObjType};
+use sim::world::error::WorldError;
 use sim::world::scene::{load_scene, RobotModel, SOLE_GEOMS};
 use sim::world::terrain::Terrain;
 use sim::SimError;
@@ -396,11 +397,13 @@ fn sole_sensors_measure_the_centre_of_pressure() {
 
 #[test]
 fn a_missing_model_file_is_an_io_error() {
-    let err = load_scene(
-        &RobotModel::File("/nonexistent/hrp2c.xml".into()),
-        &Terrain::flat(),
-    )
-    .unwrap_err();
+    let err = SimError::from(
+        load_scene(
+            &RobotModel::File("/nonexistent/hrp2c.xml".into()),
+            &Terrain::flat(),
+        )
+        .unwrap_err(),
+    );
     assert!(matches!(err, SimError::Io { .. }), "{err}");
     assert!(err.to_string().contains("/nonexistent/hrp2c.xml"));
     assert_eq!(err.exit_status(), 2);
@@ -415,7 +418,8 @@ fn a_malformed_model_file_is_a_model_error() {
         "<mujoco><worldbody><!-- TERRAIN --><body><geom type=\"box\"",
     )
     .unwrap();
-    let err = load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err();
+    let err =
+        SimError::from(load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err());
     assert!(
         matches!(err, SimError::Model(MjError::Load { .. })),
         "{err}"
@@ -424,8 +428,12 @@ fn a_malformed_model_file_is_a_model_error() {
 
     // Well-formed MJCF without the terrain marker is rejected before MuJoCo sees it.
     std::fs::write(&path, "<mujoco><worldbody/></mujoco>").unwrap();
-    let err = load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err();
-    assert!(matches!(err, SimError::TerrainMarker { .. }), "{err}");
+    let err =
+        SimError::from(load_scene(&RobotModel::File(path.clone()), &Terrain::flat()).unwrap_err());
+    assert!(
+        matches!(err, SimError::World(WorldError::TerrainMarker { .. })),
+        "{err}"
+    );
     assert!(err.to_string().contains("TERRAIN"));
 }
 

@@ -1,8 +1,12 @@
-//! The error type of the `sim` crate, one variant per cause. Only `main` maps them to exit
-//! status ([`SimError::exit_status`]): 2 for bad input, 3 for a run that could not complete.
+//! The error type of the `sim` crate, one variant per cause, composing the errors of the layers
+//! below ([`InputError`] of the input files, [`WorldError`] of the robot model). Only `main`
+//! maps them to exit status ([`SimError::exit_status`]): 2 for bad input, 3 for a run that could
+//! not complete.
 
 use std::path::PathBuf;
 
+use crate::input::InputError;
+use crate::world::error::WorldError;
 use crate::world::kinematics::IkError;
 use crate::world::terrain::TerrainError;
 
@@ -54,23 +58,11 @@ pub enum SimError {
     /// flag that sets the value.
     #[error("{flag}: {0}", flag = terrain_flag(.0))]
     Terrain(#[from] TerrainError),
-    /// The robot model does not have exactly one terrain marker.
-    #[error("the robot model must contain the marker {marker} exactly once (found {found})")]
-    TerrainMarker { marker: &'static str, found: usize },
-    /// The robot model does not fit the controller (e.g. its soles are not boxes).
-    #[error("robot model: {0}")]
-    RobotModel(String),
-    /// A physics option of the robot model (`<option>`) is out of its documented bound
-    /// ([`crate::world::scene::check_options`]); `model` is `--model PATH` or the built-in one.
-    #[error("{model}: <option {option}>: {reason}")]
-    ModelOption {
-        model: String,
-        option: &'static str,
-        reason: String,
-    },
-    /// MuJoCo gave a negative or out-of-range address for an object of the model.
-    #[error("bad model address {0}")]
-    ModelAddress(i32),
+    /// The robot model does not fit the simulation ([`WorldError`]: terrain marker, sole
+    /// geometry, `<option>` bounds, addresses); a model file that cannot be read is
+    /// [`SimError::Io`] or [`SimError::InputFile`], one MuJoCo rejects [`SimError::Model`].
+    #[error(transparent)]
+    World(WorldError),
     /// The control period is not a whole number of physics steps.
     #[error(
         "preview.dt: control period {dt} s is not a multiple of the physics timestep {timestep} s"
@@ -130,13 +122,17 @@ impl SimError {
             | SimError::Zmp(_)
             | SimError::Model(_)
             | SimError::Terrain(_)
-            | SimError::RobotModel(_)
-            | SimError::ModelOption { .. }
-            | SimError::TerrainMarker { .. }
+            | SimError::World(
+                WorldError::Input(_)
+                | WorldError::Model(_)
+                | WorldError::TerrainMarker { .. }
+                | WorldError::RobotModel(_)
+                | WorldError::ModelOption { .. },
+            )
             | SimError::ControlPeriod { .. }
             | SimError::LiveView { .. } => 2,
             SimError::Config { .. }
-            | SimError::ModelAddress(_)
+            | SimError::World(WorldError::ModelAddress(_))
             | SimError::NonFinite { .. }
             | SimError::Ik(_)
             | SimError::Diverged { .. }
@@ -145,6 +141,36 @@ impl SimError {
             | SimError::Encode { .. }
             | SimError::Plot { .. }
             | SimError::Threads(_) => 3,
+        }
+    }
+}
+
+/// An input file that cannot be read is the crate's [`SimError::Io`] or [`SimError::InputFile`].
+impl From<InputError> for SimError {
+    fn from(e: InputError) -> SimError {
+        match e {
+            InputError::Io { path, source } => SimError::Io { path, source },
+            InputError::InputFile {
+                path,
+                location,
+                reason,
+            } => SimError::InputFile {
+                path,
+                location,
+                reason,
+            },
+        }
+    }
+}
+
+/// The world's errors where they meet the others: a model file that cannot be read is an input
+/// error and a model MuJoCo rejects a model error, whichever layer met them.
+impl From<WorldError> for SimError {
+    fn from(e: WorldError) -> SimError {
+        match e {
+            WorldError::Input(e) => e.into(),
+            WorldError::Model(e) => SimError::Model(e),
+            other => SimError::World(other),
         }
     }
 }

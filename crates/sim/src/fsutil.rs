@@ -171,24 +171,7 @@ impl OutputFile {
 /// file: a FIFO, a device or a directory under an input's name is an error naming `path`, not
 /// a read that waits for a writer.
 pub fn open_regular(path: &Path) -> Result<File, SimError> {
-    let io = |source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file = OpenOptions::new()
-        .read(true)
-        .custom_flags(OFlag::O_NONBLOCK.bits())
-        .open(path)
-        .map_err(io)?;
-    if !file.metadata().map_err(io)?.is_file() {
-        return Err(SimError::InputFile {
-            path: path.to_owned(),
-            location: "file".into(),
-            reason: "not a regular file (a FIFO, a device or a directory), so it is not read"
-                .into(),
-        });
-    }
-    Ok(file)
+    Ok(crate::input::open_regular(path)?)
 }
 
 /// The lock file of a directory locked with [`DirLock`]; it stays in the directory.

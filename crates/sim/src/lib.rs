@@ -3,7 +3,7 @@
 //! Layers, each using only those above it in this list:
 //! - [`error`], [`config`]: the error type and the walk configuration (every gain of the walk,
 //!   from a TOML file or the built-in defaults); [`fsutil`]: output files that never appear
-//!   half-written;
+//!   half-written; [`input`]: an input file that cannot be read (under everything);
 //! - [`world`]: terrain, the MuJoCo scene, the robot's model index, leg kinematics, link
 //!   centres of mass, sensing;
 //! - [`control`]: footstep plan, swing, compliance and the controller cycle (eq. 29 and the
@@ -24,6 +24,7 @@ pub mod config;
 pub mod control;
 pub mod error;
 pub mod fsutil;
+pub mod input;
 pub mod log;
 pub mod offline;
 pub mod plot;

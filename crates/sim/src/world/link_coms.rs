@@ -27,8 +27,8 @@ use std::ops::Range;
 use mujoco::{JointType, Model};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 
+use crate::world::error::WorldError;
 use crate::world::robot::RobotIndex;
-use crate::SimError;
 
 /// How one joint moves the body that carries it (body frame, after the body's earlier joints).
 #[derive(Debug, Clone, Copy)]
@@ -89,11 +89,11 @@ impl LinkComs {
     /// The link CoM kinematics of the robot `robot` of `model`. `qpos` (length `nq`, e.g. the
     /// settled state) holds the joints of the robot's tree that are not among the 30 targets.
     ///
-    /// Errors ([`SimError::RobotModel`]): `qpos` has the wrong length, the waist's only joint
+    /// Errors ([`WorldError::RobotModel`]): `qpos` has the wrong length, the waist's only joint
     /// is not the free joint at [`RobotIndex::root_qpos`], a target joint is not a hinge or a
     /// slide, or another free joint lies in the tree.
-    pub fn new(model: &Model, robot: &RobotIndex, qpos: &[f64]) -> Result<LinkComs, SimError> {
-        let bad = |reason: String| SimError::RobotModel(reason);
+    pub fn new(model: &Model, robot: &RobotIndex, qpos: &[f64]) -> Result<LinkComs, WorldError> {
+        let bad = |reason: String| WorldError::RobotModel(reason);
         if qpos.len() != model.nq() {
             return Err(bad(format!(
                 "link CoM kinematics: qpos has {} entries, the model {}",
@@ -105,7 +105,7 @@ impl LinkComs {
         let (parent_id, root_id) = (model.body_parentid(), model.body_rootid());
         let (jnt_adr, jnt_num) = (model.body_jntadr(), model.body_jntnum());
         let qpos_adr = model.jnt_qposadr();
-        let index = |adr: i32| usize::try_from(adr).map_err(|_| SimError::ModelAddress(adr));
+        let index = |adr: i32| usize::try_from(adr).map_err(|_| WorldError::ModelAddress(adr));
         let mut links: Vec<Link> = Vec::new();
         let mut joints = Vec::new();
         // Link index of each body of the tree.
@@ -230,13 +230,13 @@ fn link_joint(
     adr: usize,
     target: Option<usize>,
     qpos: &[f64],
-) -> Result<LinkJoint, SimError> {
+) -> Result<LinkJoint, WorldError> {
     let axis = Vector3::from(model.jnt_axis()[j]);
     let anchor = Vector3::from(model.jnt_pos()[j]);
     let zero = model.qpos0().get(adr).copied().unwrap_or(0.0);
     let q = qpos.get(adr).copied().unwrap_or(0.0);
     let unsupported = |what: &str| {
-        SimError::RobotModel(format!(
+        WorldError::RobotModel(format!(
             "link CoM kinematics: joint {j} of the robot's tree is {what}"
         ))
     };
@@ -256,7 +256,7 @@ fn link_joint(
         (Some(JointType::Ball), None) => {
             let [w, x, y, z] = match qpos.get(adr..adr + 4) {
                 Some(&[w, x, y, z]) => [w, x, y, z],
-                _ => return Err(SimError::ModelAddress(i32::try_from(adr).unwrap_or(-1))),
+                _ => return Err(WorldError::ModelAddress(i32::try_from(adr).unwrap_or(-1))),
             };
             let quat = Quaternion::new(w, x, y, z);
             // As mju_normalize4: a vanishing quaternion is the identity.
@@ -492,7 +492,7 @@ mod tests {
         let short = vec![0.0; model.nq() - 1];
         assert!(matches!(
             LinkComs::new(&model, &robot, &short),
-            Err(SimError::RobotModel(_))
+            Err(WorldError::RobotModel(_))
         ));
     }
 }

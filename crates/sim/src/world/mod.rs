@@ -2,6 +2,7 @@
 //! (model index, leg kinematics, link centres of mass, sensing). Nothing here knows about the
 //! controller.
 
+pub mod error;
 pub mod kinematics;
 pub mod link_coms;
 pub mod robot;

@@ -3,9 +3,9 @@
 
 use mujoco::{Model, ObjType};
 
+use crate::world::error::WorldError;
 use crate::world::scene::SOLE_GEOMS;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// The 30 actuated joints in model order (HRP-2 names; the actuators share them).
 pub const JOINT_NAMES: [&str; 30] = [
@@ -82,8 +82,8 @@ pub struct RobotIndex {
 
 impl RobotIndex {
     /// Resolves every name; an unknown name is an error naming it.
-    pub fn new(model: &Model) -> Result<RobotIndex, SimError> {
-        let id = |kind, name| model.name2id(kind, name).map_err(SimError::from);
+    pub fn new(model: &Model) -> Result<RobotIndex, WorldError> {
+        let id = |kind, name| model.name2id(kind, name).map_err(WorldError::from);
         let mut joint_qpos = [0; 30];
         let mut actuator = [0; 30];
         let mut joint_range = [[0.0; 2]; 30];
@@ -152,14 +152,14 @@ impl RobotIndex {
     }
 }
 
-fn to_index(adr: i32) -> Result<usize, SimError> {
-    usize::try_from(adr).map_err(|_| SimError::ModelAddress(adr))
+fn to_index(adr: i32) -> Result<usize, WorldError> {
+    usize::try_from(adr).map_err(|_| WorldError::ModelAddress(adr))
 }
 
 /// Half-size `[x, y]` of each sole \[m\], from the size of its box geom (the outline the
 /// sole-edge fraction and the `zmp_tracking.png` figure use). Errors if a half-size is not
 /// finite and positive.
-pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2]>, SimError> {
+pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2]>, WorldError> {
     let sizes = model.geom_size();
     let sole_half = robot.sole_geom.map(|g| [sizes[g][0], sizes[g][1]]);
     if sole_half
@@ -167,7 +167,7 @@ pub fn sole_half_sizes(model: &Model, robot: &RobotIndex) -> Result<Feet<[f64; 2
         .flat_map(|(_, h)| h)
         .any(|v| !(v.is_finite() && *v > 0.0))
     {
-        return Err(SimError::RobotModel(format!(
+        return Err(WorldError::RobotModel(format!(
             "sole geoms must be boxes with positive half-sizes, got {sole_half:?}"
         )));
     }

@@ -17,9 +17,10 @@ use std::fmt::Write as _;
 use std::io::Read;
 use std::path::PathBuf;
 
+use crate::input::{self, InputError};
+use crate::world::error::WorldError;
 use crate::world::side::Feet;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
-use crate::SimError;
 
 /// The marker in the robot file that the ground replaces.
 pub const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
@@ -72,20 +73,20 @@ impl std::fmt::Display for RobotModel {
 
 impl RobotModel {
     /// The MJCF text of the model.
-    pub fn xml(&self) -> Result<Cow<'static, str>, SimError> {
+    pub fn xml(&self) -> Result<Cow<'static, str>, WorldError> {
         match self {
             RobotModel::Embedded => Ok(Cow::Borrowed(ROBOT_XML)),
             RobotModel::File(path) => {
-                let io = |source| SimError::Io {
+                let io = |source| InputError::Io {
                     path: path.clone(),
                     source,
                 };
-                let file = crate::fsutil::open_regular(path)?;
+                let file = input::open_regular(path)?;
                 let mut bytes = Vec::new();
                 file.take(MAX_MODEL_BYTES + 1)
                     .read_to_end(&mut bytes)
                     .map_err(io)?;
-                let refuse = |reason: String| SimError::InputFile {
+                let refuse = |reason: String| InputError::InputFile {
                     path: path.clone(),
                     location: "file".into(),
                     reason,
@@ -93,7 +94,8 @@ impl RobotModel {
                 if bytes.len() as u64 > MAX_MODEL_BYTES {
                     return Err(refuse(format!(
                         "longer than the limit of {MAX_MODEL_BYTES} bytes"
-                    )));
+                    ))
+                    .into());
                 }
                 let text = String::from_utf8(bytes).map_err(|_| refuse("not UTF-8 text".into()))?;
                 Ok(Cow::Owned(text))
@@ -178,10 +180,10 @@ fn push_box(
 
 /// The scene text: `robot_xml` with its terrain marker replaced by the ground of `terrain`.
 /// Errors if the marker is missing or appears more than once.
-pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError> {
+pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, WorldError> {
     match robot_xml.matches(TERRAIN_MARKER).count() {
         1 => Ok(robot_xml.replacen(TERRAIN_MARKER, &ground_xml(terrain), 1)),
-        found => Err(SimError::TerrainMarker {
+        found => Err(WorldError::TerrainMarker {
             marker: TERRAIN_MARKER,
             found,
         }),
@@ -198,10 +200,10 @@ pub const TIMESTEP_RANGE: [f64; 2] = [1e-5, 0.01];
 pub const SOLVER_ITERATIONS_RANGE: [i32; 2] = [1, 1000];
 
 /// The scene of `robot` on `terrain`, compiled by MuJoCo. Errors: the model file cannot be
-/// read ([`SimError::Io`]), has no terrain marker ([`SimError::TerrainMarker`]), MuJoCo
-/// rejects it ([`SimError::Model`]), or one of its options is out of its bound
+/// read ([`WorldError::Input`]), has no terrain marker ([`WorldError::TerrainMarker`]), MuJoCo
+/// rejects it ([`WorldError::Model`]), or one of its options is out of its bound
 /// ([`check_options`]).
-pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
+pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, WorldError> {
     let xml = scene_xml(&robot.xml()?, terrain)?;
     // MuJoCo knows the text only as a string: its errors name the model given.
     let model = mujoco::Model::from_xml_str(&xml).map_err(|e| match e {
@@ -211,7 +213,7 @@ pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model
         },
         other => other,
     })?;
-    check_options(&model).map_err(|(option, reason)| SimError::ModelOption {
+    check_options(&model).map_err(|(option, reason)| WorldError::ModelOption {
         model: robot.to_string(),
         option,
         reason,
