@@ -7,6 +7,7 @@
 //! side-stepping, stopped by the timeout: every re-plan of the footsteps and rewrite of the
 //! reference ZMP happens inside the counted cycles). Allocations are counted by dhat's global
 //! allocator; one test function in this binary, as dhat requires.
+#![forbid(unsafe_code)]
 
 use std::sync::atomic::AtomicBool;
 

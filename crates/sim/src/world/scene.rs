@@ -17,9 +17,10 @@ use std::fmt::Write as _;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+use crate::input::{self, InputError};
+use crate::world::error::WorldError;
 use crate::world::side::Feet;
 use crate::world::terrain::{Terrain, PLATE_HALF_WIDTH, RUN_OUT_LENGTH};
-use crate::SimError;
 
 /// The marker in the robot file that the ground replaces.
 pub const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
@@ -82,10 +83,10 @@ pub type IncludedFiles = Vec<(String, Vec<u8>)>;
 
 impl RobotModel {
     /// The MJCF text of the model.
-    pub fn xml(&self) -> Result<Cow<'static, str>, SimError> {
+    pub fn xml(&self) -> Result<Cow<'static, str>, WorldError> {
         match self {
             RobotModel::Embedded => Ok(Cow::Borrowed(ROBOT_XML)),
-            RobotModel::File(path) => read_model_file(path).map(Cow::Owned),
+            RobotModel::File(path) => Ok(Cow::Owned(read_model_file(path)?)),
         }
     }
 
@@ -96,7 +97,7 @@ impl RobotModel {
     /// refused without blocking), at most [`MAX_INCLUDE_DEPTH`] deep and [`MAX_INCLUDES`] in
     /// all. MuJoCo finds an included file by its name without the directory, so two different
     /// files of the same name are refused. Errors name the file and the include.
-    pub fn source(&self) -> Result<(Cow<'static, str>, IncludedFiles), SimError> {
+    pub fn source(&self) -> Result<(Cow<'static, str>, IncludedFiles), WorldError> {
         let xml = self.xml()?;
         let mut files = Vec::new();
         if let RobotModel::File(path) = self {
@@ -110,17 +111,17 @@ impl RobotModel {
 
 /// Reads a model file (the `--model` file or one it includes): a regular file of at most
 /// [`MAX_MODEL_BYTES`], UTF-8 text.
-fn read_model_file(path: &Path) -> Result<String, SimError> {
-    let io = |source| SimError::Io {
+fn read_model_file(path: &Path) -> Result<String, InputError> {
+    let io = |source| InputError::Io {
         path: path.to_owned(),
         source,
     };
-    let file = crate::fsutil::open_regular(path)?;
+    let file = input::open_regular(path)?;
     let mut bytes = Vec::new();
     file.take(MAX_MODEL_BYTES + 1)
         .read_to_end(&mut bytes)
         .map_err(io)?;
-    let refuse = |reason: String| SimError::InputFile {
+    let refuse = |reason: String| InputError::InputFile {
         path: path.to_owned(),
         location: "file".into(),
         reason,
@@ -143,9 +144,9 @@ fn collect_includes(
     depth: usize,
     seen: &mut Vec<PathBuf>,
     files: &mut IncludedFiles,
-) -> Result<(), SimError> {
+) -> Result<(), InputError> {
     use quick_xml::events::Event;
-    let refuse = |location: String, reason: String| SimError::InputFile {
+    let refuse = |location: String, reason: String| InputError::InputFile {
         path: path.to_owned(),
         location,
         reason,
@@ -291,10 +292,10 @@ fn push_box(
 
 /// The scene text: `robot_xml` with its terrain marker replaced by the ground of `terrain`.
 /// Errors if the marker is missing or appears more than once.
-pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, SimError> {
+pub fn scene_xml(robot_xml: &str, terrain: &Terrain) -> Result<String, WorldError> {
     match robot_xml.matches(TERRAIN_MARKER).count() {
         1 => Ok(robot_xml.replacen(TERRAIN_MARKER, &ground_xml(terrain), 1)),
-        found => Err(SimError::TerrainMarker {
+        found => Err(WorldError::TerrainMarker {
             marker: TERRAIN_MARKER,
             found,
         }),
@@ -312,10 +313,10 @@ pub const SOLVER_ITERATIONS_RANGE: [i32; 2] = [1, 1000];
 
 /// The scene of `robot` on `terrain`, compiled by MuJoCo with the files the model includes
 /// ([`RobotModel::source`]). Errors: the model file or a file it includes cannot be read
-/// ([`SimError::Io`], [`SimError::InputFile`]), has no terrain marker ([`SimError::TerrainMarker`]), MuJoCo
-/// rejects it ([`SimError::Model`]), or one of its options is out of its bound
+/// ([`WorldError::Input`]), has no terrain marker ([`WorldError::TerrainMarker`]), MuJoCo
+/// rejects it ([`WorldError::Model`]), or one of its options is out of its bound
 /// ([`check_options`]).
-pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, SimError> {
+pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model, WorldError> {
     let (robot_xml, included) = robot.source()?;
     let xml = scene_xml(&robot_xml, terrain)?;
     let files: Vec<(&str, &[u8])> = included
@@ -330,7 +331,7 @@ pub fn load_scene(robot: &RobotModel, terrain: &Terrain) -> Result<mujoco::Model
         },
         other => other,
     })?;
-    check_options(&model).map_err(|(option, reason)| SimError::ModelOption {
+    check_options(&model).map_err(|(option, reason)| WorldError::ModelOption {
         model: robot.to_string(),
         option,
         reason,
