@@ -276,6 +276,13 @@ pub struct WalkArgs {
     /// ground only.
     #[arg(long, value_name = "FILE", conflicts_with = "footsteps")]
     pub commands: Option<PathBuf>,
+    /// Steer the walk from the live view: the velocity commands that viewers publish on
+    /// `/cmd_vel` (Foxglove's Teleop panel of foxglove/layout.json) plan its footsteps online,
+    /// as with --commands; the robot steps in place until the first command comes, and stops
+    /// in place when none has come for `TELEOP_TIMEOUT` (0.5 s of walk time). Needs --live;
+    /// flat ground only.
+    #[arg(long, requires = "live", conflicts_with_all = ["footsteps", "commands"])]
+    pub teleop: bool,
     #[command(flatten)]
     pub variant: VariantFlags,
     #[command(flatten)]

@@ -23,10 +23,13 @@ use serde::Serialize;
 
 use crate::cmd::cli::{TerrainKind, WalkArgs};
 use crate::cmd::signals;
+use crate::config::commands::VelocityCommand;
 use crate::config::{commands, file, footsteps, WalkConfig};
+use crate::control::steering::CommandSource;
 use crate::fsutil::{self, OutputFile};
 use crate::log::live::{self, LiveView};
 use crate::log::mcap_writer::LogOutputs;
+use crate::log::teleop::TeleopHandle;
 use crate::log::walk_log::WalkLog;
 use crate::run::disturbance::DisturbanceReport;
 use crate::run::outcome::{FallReason, Outcome, OutcomeName};
@@ -134,6 +137,14 @@ pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
     }
     if let Some(path) = &args.commands {
         config.commands = Some(commands::load(path)?);
+    }
+    if args.teleop {
+        // Commands come only from the live view: none in the file, the stream open all run.
+        config.commands = Some(commands::CommandScript {
+            timeout: TELEOP_TIMEOUT,
+            end: commands::MAX_END,
+            commands: Vec::new(),
+        });
     }
     let terrain = match args.terrain {
         TerrainKind::Flat => TerrainSpec::Flat,
@@ -311,11 +322,22 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
             log.wait_for_viewer(signals.stop_flag());
         }
     }
+    let teleop = if args.teleop {
+        log.as_ref().and_then(WalkLog::teleop)
+    } else {
+        None
+    };
     let observer: &mut dyn WalkObserver = match &mut log {
         Some(log) => log,
         None => &mut NoObserver,
     };
-    let result = walk.run_to_end(observer, signals.stop_flag());
+    let result = match teleop {
+        Some(handle) => {
+            let mut source = TeleopSource::new(handle);
+            walk.run_steered(observer, signals.stop_flag(), &mut source)
+        }
+        None => walk.run_to_end(observer, signals.stop_flag()),
+    };
     // The log records how the run ended, an error included, and is kept also when the run
     // failed, so that the failure can be looked at; a log that cannot be finished is removed.
     let finished = log.map(|log| log.finish(result.as_ref()));
@@ -418,4 +440,40 @@ fn metres(v: Option<f64>) -> String {
 /// `12.5 %`, or `n/a`.
 fn percent(v: Option<f64>) -> String {
     v.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v))
+}
+
+/// How long a `--teleop` walk goes on without a command before it stops in place \[s\] (walk
+/// time): Foxglove's Teleop panel publishes only while a button is held, 10 times a second in
+/// foxglove/layout.json.
+pub const TELEOP_TIMEOUT: f64 = 0.5;
+
+/// The velocity commands of the live view's clients as the walk's command source: a command
+/// each time a new one has arrived; until the first one, standing still in the walk (zero
+/// velocity: stepping in place), so that the walk waits for its driver.
+struct TeleopSource {
+    handle: TeleopHandle,
+    last: Option<u64>,
+}
+
+impl TeleopSource {
+    fn new(handle: TeleopHandle) -> TeleopSource {
+        TeleopSource { handle, last: None }
+    }
+}
+
+impl CommandSource for TeleopSource {
+    fn poll(&mut self, _t: f64) -> Option<VelocityCommand> {
+        match self.handle.latest_command() {
+            None => Some(VelocityCommand::default()),
+            Some(c) if Some(c.seq) == self.last => None,
+            Some(c) => {
+                self.last = Some(c.seq);
+                Some(VelocityCommand {
+                    vx: c.vx,
+                    vy: c.vy,
+                    yaw_rate: c.yaw_rate,
+                })
+            }
+        }
+    }
 }

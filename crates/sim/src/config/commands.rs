@@ -16,6 +16,8 @@ pub const VY: f64 = 0.1;
 pub const YAW_RATE: f64 = 0.35;
 /// Largest timeout of a command stream \[s\].
 pub const MAX_TIMEOUT: f64 = 10.0;
+/// Latest `end` of a command script \[s\].
+pub const MAX_END: f64 = 1e5;
 
 /// A velocity command in the robot's frame: forward `vx` \[m/s\], to the left `vy` \[m/s\],
 /// `yaw_rate` counter-clockwise \[rad/s\].
@@ -104,7 +106,7 @@ impl CommandScript {
                 format!("must be in (0, {MAX_TIMEOUT}] s, got {}", self.timeout),
             ));
         }
-        if !(self.end.is_finite() && self.end >= 0.0 && self.end <= 1e5) {
+        if !(self.end.is_finite() && self.end >= 0.0 && self.end <= MAX_END) {
             return Err((
                 "end".into(),
                 format!("must be in [0, 1e5] s, got {}", self.end),
