@@ -287,10 +287,11 @@ fn pattern_figures_and_config_stop_on_signals_without_writing() {
     let (status, took) = signal_after(&mut child, "INT", Duration::from_millis(800));
     assert_stopped(&mut child, status, took, 130, "SIGINT");
 
-    // The figures: offline runs, then walks of several seconds.
+    // The figures: offline runs (a few tenths of a second), then walks (about 2 s on an idle
+    // core): a signal in each phase.
     for (after, signal, code, name) in [
         (Duration::from_millis(300), "TERM", 143, "SIGTERM"),
-        (Duration::from_secs(3), "HUP", 129, "SIGHUP"),
+        (Duration::from_millis(1200), "HUP", 129, "SIGHUP"),
     ] {
         let mut child = sim(dir.path(), &["figures", "--out", "figures"])
             .stdout(Stdio::null())

@@ -373,7 +373,7 @@ pub struct PushArgs {
     /// N of `--shard auto` (see `sim sweep --shard-count`).
     #[arg(long, value_name = "N", requires = "shard")]
     pub shard_count: Option<usize>,
-    /// Output directory: push.json, push.csv and, without --shard, push-<variant>.png.
+    /// Output directory: push.json, push.csv and, without --shard, push-VARIANT.png.
     #[arg(long, required = true)]
     pub out: Option<PathBuf>,
 }
