@@ -13,7 +13,7 @@ use sha2::{Digest, Sha256};
 
 use super::error::StudyError;
 use super::grid::{axes_of, Axis, Grid};
-use super::plan::{Plan, RunId, RunSpec, Shard, MAX_SHARDS};
+use super::plan::{Plan, RunId, RunSpec, Shard};
 use crate::config::{file, Variant, WalkConfig};
 use crate::run::walk::{TerrainSpec, WalkSpec};
 use crate::world::scene::RobotModel;
@@ -74,6 +74,19 @@ pub fn model_id(model: &RobotModel) -> Result<String, SimError> {
     Ok(format!("{kind} sha256:{hex}"))
 }
 
+/// Checks that `model` is the study's, whose [`model_id`] is `expected`: a study is resumed,
+/// merged or run with the model it was defined with. Errors: [`StudyError::Invalid`] (`model`).
+pub fn check_model(model: &RobotModel, expected: &str) -> Result<(), StudyError> {
+    let id = model_id(model)?;
+    if id != expected {
+        return Err(StudyError::Invalid {
+            field: "model",
+            reason: format!("the model given is {id}, the study's is {expected}"),
+        });
+    }
+    Ok(())
+}
+
 impl StudyDefinition {
     /// Checks every field against its documented range (the axes are checked by
     /// [`Grid::new`]). Errors: [`StudyError::Invalid`] naming the field.
@@ -110,16 +123,8 @@ impl StudyDefinition {
                 "not one or more of tau, no-time-shift, no-tau, open-loop in that order".into(),
             );
         }
-        if let Some(s) = self.shard {
-            if s.count == 0 || s.count > MAX_SHARDS || s.index >= s.count {
-                return invalid(
-                    "shard",
-                    format!(
-                        "{}/{} is not shard K of N with K < N <= {MAX_SHARDS}",
-                        s.index, s.count
-                    ),
-                );
-            }
+        if let Some(Err(reason)) = self.shard.map(Shard::check) {
+            return invalid("shard", reason);
         }
         self.base
             .validate()

@@ -190,6 +190,19 @@ pub struct Shard {
     pub count: usize,
 }
 
+impl Shard {
+    /// Why this is not shard K of N with K < N <= [`MAX_SHARDS`], if it is not.
+    pub fn check(self) -> Result<(), String> {
+        if self.count == 0 || self.count > MAX_SHARDS || self.index >= self.count {
+            return Err(format!(
+                "{}/{} is not shard K of N with K < N <= {MAX_SHARDS}",
+                self.index, self.count
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

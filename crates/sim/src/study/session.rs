@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
-use super::definition::{model_id, Study};
+use super::definition::{check_model, Study};
 use super::error::StudyError;
 use super::exec::{run_all, Progress};
 use super::journal::Journal;
@@ -55,16 +55,7 @@ impl<'a> Session<'a> {
         dir: &Path,
         resume: bool,
     ) -> Result<Session<'a>, StudyError> {
-        let id = model_id(model)?;
-        if id != study.definition().model {
-            return Err(StudyError::Invalid {
-                field: "model",
-                reason: format!(
-                    "the model given is {id}, the study's is {}",
-                    study.definition().model
-                ),
-            });
-        }
+        check_model(model, &study.definition().model)?;
         // Bad input (the configuration, the model) is refused before anything is written.
         let work = study.indices();
         if let Some(&first) = work.first() {

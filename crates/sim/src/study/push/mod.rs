@@ -35,7 +35,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::error::StudyError;
-use super::plan::{Shard, MAX_SHARDS};
+use super::plan::Shard;
 use crate::config::{
     file, CompensationMode, PushDirection, PushSize, PushTrigger, Variant, WalkConfig,
 };
@@ -290,16 +290,8 @@ impl PushDefinition {
                 format!("{} is not in 0..={MAX_CHECKS}", self.checks),
             );
         }
-        if let Some(s) = self.shard {
-            if s.count == 0 || s.count > MAX_SHARDS || s.index >= s.count {
-                return invalid(
-                    "shard",
-                    format!(
-                        "{}/{} is not shard K of N with K < N <= {MAX_SHARDS}",
-                        s.index, s.count
-                    ),
-                );
-            }
+        if let Some(Err(reason)) = self.shard.map(Shard::check) {
+            return invalid("shard", reason);
         }
         self.base
             .validate()

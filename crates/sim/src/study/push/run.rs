@@ -20,8 +20,8 @@ use super::{mms_text, Cell, PushStudy, PUSH_CSV, PUSH_JSON};
 use crate::fsutil::{self, DirLock, OutputFile};
 use crate::run::outcome::Outcome;
 use crate::run::walk::{prepare, NoObserver};
+use crate::study::definition::check_model;
 use crate::study::error::StudyError;
-use crate::study::model_id;
 use crate::world::scene::RobotModel;
 use crate::SimError;
 
@@ -214,16 +214,7 @@ pub fn run_study(
     stop: &AtomicBool,
     progress: &dyn PushProgress,
 ) -> Result<PushReport, StudyError> {
-    let id = model_id(model)?;
-    if id != study.definition().model {
-        return Err(StudyError::Invalid {
-            field: "model",
-            reason: format!(
-                "the model given is {id}, the study's is {}",
-                study.definition().model
-            ),
-        });
-    }
+    check_model(model, &study.definition().model)?;
     let work = study.indices();
     if let Some(&first) = work.first() {
         prepare(&study.walk_spec(&study.cell(first), study.definition().low, model))?;
