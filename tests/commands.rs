@@ -3,6 +3,7 @@
 //! command is in the first uncommitted footstep; the walking speed is within 0.05 m/s of the
 //! command two steps after it; the walk stops within two steps of the timeout, the feet side
 //! by side; a 200-step random but valid command script walks in every variant.
+#![forbid(unsafe_code)]
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;

@@ -4,6 +4,7 @@
 //! 90 degree turn is done within its 6 steps with the single-support ZMP tracking of the
 //! walk-quality targets; a bad plan is refused before the walk with one line naming the step
 //! and the key (exit status 2).
+#![forbid(unsafe_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

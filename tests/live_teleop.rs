@@ -1,15 +1,17 @@
-//! Teleoperation through the live view (issue 21, items 4 and 6, the server's side): the server
+//! Teleoperation through the live view (the server's side): the server
 //! advertises `clientPublish` with the JSON encoding, takes a client's `geometry_msgs/Twist` on
 //! `/cmd_vel` as the latest velocity command (clamped to its limits; non-finite or malformed
 //! messages refused, the command unchanged), and warns (rate limited) about everything else.
 //! Hostile clients — malformed requests, oversized frames, unknown opcodes and channel ids,
 //! floods of commands, many clients, clients that stop reading — neither stall nor crash the
 //! run, and a good viewer keeps its rate.
+#![forbid(unsafe_code)]
 
-use std::io::{BufRead, BufReader};
+mod common;
+
 use std::net::{SocketAddr, TcpStream};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -179,22 +181,9 @@ fn a_twist_on_cmd_vel_is_the_latest_command_within_its_limits() {
 }
 
 fn sim(dir: &Path, args: &[&str]) -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sim"));
-    cmd.args(args).current_dir(dir);
+    let mut cmd = common::sim(args);
+    cmd.current_dir(dir);
     cmd
-}
-
-/// Reads the child's stderr until the line announcing the live view; returns its address.
-fn live_addr(child: &mut Child) -> SocketAddr {
-    let stderr = child.stderr.take().unwrap();
-    let mut lines = BufReader::new(stderr).lines();
-    let line = lines.next().unwrap().unwrap();
-    let url = line
-        .strip_prefix("live view: ws://")
-        .unwrap_or_else(|| panic!("unexpected stderr: {line}"));
-    let addr = url.split(' ').next().unwrap().parse().unwrap();
-    std::thread::spawn(move || lines.for_each(drop));
-    addr
 }
 
 /// The channel id of each topic, read from the server's advertisements.
@@ -253,7 +242,7 @@ fn hostile_clients_neither_stall_nor_crash_the_run() {
     .stderr(Stdio::piped())
     .spawn()
     .unwrap();
-    let addr = live_addr(&mut child);
+    let addr = common::live_addr(&mut child);
     let mut good = open(addr);
     let ids = channel_ids(&mut good);
     let all: Vec<Value> = ids

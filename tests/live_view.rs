@@ -9,10 +9,9 @@
 mod common;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
@@ -26,23 +25,6 @@ fn sim(dir: &Path, args: &[&str]) -> Command {
     let mut cmd = common::sim(args);
     cmd.current_dir(dir);
     cmd
-}
-
-/// Reads the child's stderr until the line announcing the live view; returns its address.
-fn live_addr(child: &mut Child) -> SocketAddr {
-    let stderr = child.stderr.take().unwrap();
-    let mut lines = BufReader::new(stderr).lines();
-    let line = lines
-        .next()
-        .expect("a line on stderr")
-        .expect("readable stderr");
-    let url = line
-        .strip_prefix("live view: ws://")
-        .unwrap_or_else(|| panic!("unexpected stderr: {line}"));
-    let addr = url.split(' ').next().unwrap();
-    // Keep draining stderr so the child never blocks on it.
-    std::thread::spawn(move || lines.for_each(drop));
-    addr.parse().unwrap()
 }
 
 /// Messages by topic in an MCAP file: log time and payload.
@@ -78,7 +60,7 @@ fn a_websocket_client_receives_the_channels_and_messages_of_the_log() {
     .stderr(Stdio::piped())
     .spawn()
     .unwrap();
-    let addr = live_addr(&mut child);
+    let addr = common::live_addr(&mut child);
     assert!(addr.ip().is_loopback());
 
     let stream = TcpStream::connect(addr).unwrap();
@@ -342,7 +324,7 @@ fn a_flooding_client_does_not_stall_a_good_viewer() {
     .stderr(Stdio::piped())
     .spawn()
     .unwrap();
-    let addr = live_addr(&mut child);
+    let addr = common::live_addr(&mut child);
     let (mut good, ids) = connect(addr);
     let state = ids["/state"];
     let latched = ids["/robot_description"];

@@ -2,6 +2,7 @@
 //! phase, a coarse bracket) writes its files, gives the same bytes with 1 and 2 threads and as
 //! two shards merged, agrees with single `sim --push` walks at its result, and refuses bad
 //! flags with exit status 2 and one line.
+#![forbid(unsafe_code)]
 
 use std::path::Path;
 use std::process::{Command, Output};

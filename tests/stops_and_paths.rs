@@ -4,6 +4,7 @@
 //! nested without end, and an include found beside the model file; SIGINT, SIGTERM and SIGHUP
 //! while `sim pattern`, `sim figures` and `sim config` work (exit status 128 + N within a
 //! second, no file written).
+#![forbid(unsafe_code)]
 
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Output, Stdio};

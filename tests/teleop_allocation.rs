@@ -1,6 +1,7 @@
 //! Polling the live view's latest velocity command allocates nothing: the walk may call
 //! `TeleopHandle::latest_command` in every control cycle (allocations counted by dhat's global
 //! allocator; one test in this binary, as dhat requires).
+#![forbid(unsafe_code)]
 
 use std::net::TcpStream;
 use std::time::{Duration, Instant};

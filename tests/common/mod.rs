@@ -5,8 +5,10 @@
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 
 use serde_json::Value;
 
@@ -48,4 +50,21 @@ pub fn sim_in(dir: &Path, args: &[&str]) -> Output {
 /// The JSON object in the file `path` (a summary), by key.
 pub fn read_json(path: &Path) -> BTreeMap<String, Value> {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Reads the stderr of a `sim --live` child until the line announcing the live view and
+/// returns its address; the rest of stderr is drained, so that the child never blocks on it.
+pub fn live_addr(child: &mut Child) -> SocketAddr {
+    let stderr = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(stderr).lines();
+    let line = lines
+        .next()
+        .expect("a line on stderr")
+        .expect("readable stderr");
+    let url = line
+        .strip_prefix("live view: ws://")
+        .unwrap_or_else(|| panic!("unexpected stderr: {line}"));
+    let addr = url.split(' ').next().unwrap();
+    std::thread::spawn(move || lines.for_each(drop));
+    addr.parse().unwrap()
 }
