@@ -15,9 +15,8 @@ use rand_chacha::ChaCha8Rng;
 use sim::cmd::cli::Cli;
 use sim::control::gait::Phase;
 use sim::run::outcome::Outcome;
-use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver, WalkResult};
+use sim::run::walk::{prepare, CycleRecord, ObserverError, WalkEvent, WalkObserver, WalkResult};
 use sim::world::side::Side;
-use sim::SimError;
 
 /// One landing: the step, the swing foot's commanded sole centre at touchdown and the time
 /// (since the controller started).
@@ -41,7 +40,7 @@ struct Steps {
 }
 
 impl WalkObserver for Steps {
-    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), ObserverError> {
         let t0 = *self.t0.get_or_insert(r.t);
         let t = r.t - t0;
         match r.report.phase {
@@ -66,7 +65,7 @@ impl WalkObserver for Steps {
         self.last = Some([m.sole_xy.right, m.sole_xy.left]);
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }

@@ -27,9 +27,8 @@ use serde_json::Value;
 use sim::config::file;
 use sim::run::disturbance::ForceEvent;
 use sim::run::walk::{
-    prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
+    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
 };
-use sim::SimError;
 
 /// Control period [s].
 const DT: f64 = 0.005;
@@ -49,7 +48,7 @@ struct Forces {
 }
 
 impl WalkObserver for Forces {
-    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), ObserverError> {
         let t0 = *self.t0.get_or_insert(r.t);
         let f = r.measurement.applied_force;
         self.samples
@@ -57,7 +56,7 @@ impl WalkObserver for Forces {
         self.times.push(r.t);
         Ok(())
     }
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError> {
         self.events.push((t, *event));
         Ok(())
     }

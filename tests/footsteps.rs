@@ -14,9 +14,8 @@ use clap::Parser;
 use mujoco::Data;
 use sim::cmd::cli::Cli;
 use sim::run::outcome::Outcome;
-use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver, WalkResult};
+use sim::run::walk::{prepare, CycleRecord, ObserverError, WalkEvent, WalkObserver, WalkResult};
 use sim::world::side::{Feet, Side};
-use sim::SimError;
 use zmp_core::FootstepPlan;
 
 fn example(name: &str) -> PathBuf {
@@ -32,14 +31,14 @@ struct Soles {
 }
 
 impl WalkObserver for Soles {
-    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), ObserverError> {
         let m = &r.measurement;
         let pose = |s: Side| [m.sole_xy[s][0], m.sole_xy[s][1], m.sole_yaw[s]];
         let done = r.report.phase.steps_done();
         self.cycles.push((done, Feet::from_fn(pose)));
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }

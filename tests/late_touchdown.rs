@@ -16,9 +16,10 @@ use std::sync::atomic::AtomicBool;
 use mujoco::Data;
 use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
-use sim::run::walk::{prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkSpec};
+use sim::run::walk::{
+    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkSpec,
+};
 use sim::world::scene::RobotModel;
-use sim::SimError;
 
 /// Half-size of the sole (x, y) [m] (models/hrp2c: 0.24 by 0.14 m).
 const SOLE_HALF: [f64; 2] = [0.12, 0.07];
@@ -27,11 +28,11 @@ const SOLE_HALF: [f64; 2] = [0.12, 0.07];
 struct Cycles(Vec<CycleRecord>);
 
 impl WalkObserver for Cycles {
-    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
         self.0.push(*record);
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }

@@ -406,7 +406,6 @@ fn a_missing_model_file_is_an_io_error() {
     );
     assert!(matches!(err, SimError::Io { .. }), "{err}");
     assert!(err.to_string().contains("/nonexistent/hrp2c.xml"));
-    assert_eq!(err.exit_status(), 2);
 }
 
 #[test]
@@ -424,7 +423,6 @@ fn a_malformed_model_file_is_a_model_error() {
         matches!(err, SimError::Model(MjError::Load { .. })),
         "{err}"
     );
-    assert_eq!(err.exit_status(), 2);
 
     // Well-formed MJCF without the terrain marker is rejected before MuJoCo sees it.
     std::fs::write(&path, "<mujoco><worldbody/></mujoco>").unwrap();
@@ -444,5 +442,4 @@ fn an_unknown_joint_name_is_an_error() {
     assert!(matches!(err, MjError::UnknownName { .. }));
     let err = SimError::from(err);
     assert!(err.to_string().contains("RLEG_JOINT6"), "{err}");
-    assert_eq!(err.exit_status(), 2);
 }

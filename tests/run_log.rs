@@ -18,7 +18,8 @@ use sim::cmd::cli::Cli;
 use sim::log::mcap_writer::{LogOutputs, RunLogger};
 use sim::log::record::{LogEvent, StateRecord};
 use sim::log::walk_log::WalkLog;
-use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
+use sim::log::LogError;
+use sim::run::walk::{prepare, CycleRecord, ObserverError, WalkEvent, WalkObserver};
 use sim::world::side::Feet;
 use sim::world::terrain::Terrain;
 use sim::SimError;
@@ -473,7 +474,7 @@ fn unwritable_path_fails_at_create() {
     )
     .err()
     .expect("cannot create");
-    assert!(matches!(err, SimError::Io { .. }), "{err}");
+    assert!(matches!(err, LogError::Io { .. }), "{err}");
 }
 
 #[test]
@@ -492,7 +493,7 @@ fn non_finite_state_is_an_error_and_the_file_stays_valid() {
     };
     assert!(matches!(
         logger.log_cycle(&data, &bad),
-        Err(SimError::LogRecord(_))
+        Err(LogError::Record(_))
     ));
     let negative_time = StateRecord { t: -1.0, ..good };
     assert!(logger.log_cycle(&data, &negative_time).is_err());
@@ -915,17 +916,17 @@ struct FailingObserver {
 }
 
 impl WalkObserver for FailingObserver {
-    fn settle(&mut self, data: &Data, t: f64) -> Result<(), SimError> {
+    fn settle(&mut self, data: &Data, t: f64) -> Result<(), ObserverError> {
         self.log.settle(data, t)
     }
-    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
         if self.cycles == self.fail_at {
-            return Err(SimError::Diverged { time: record.t });
+            return Err(SimError::Diverged { time: record.t }.into());
         }
         self.cycles += 1;
         self.log.cycle(data, record)
     }
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError> {
         self.log.event(t, event)
     }
 }

@@ -93,7 +93,6 @@ fn bad_parameters_are_errors() {
     ] {
         let err = SimError::from(Terrain::random(0, a, STEP, 5).unwrap_err());
         assert!(matches!(err, SimError::Terrain(_)), "amplitude {a}: {err}");
-        assert_eq!(err.exit_status(), 2);
     }
     for l in [0.0, -0.3, f64::NAN, f64::INFINITY] {
         assert!(Terrain::random(0, 0.03, l, 5).is_err(), "plate length {l}");

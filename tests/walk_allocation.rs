@@ -16,10 +16,9 @@ use sim::config::commands::{CommandScript, TimedCommand};
 use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{
-    prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
+    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
 };
 use sim::world::scene::RobotModel;
-use sim::SimError;
 
 #[global_allocator]
 static ALLOC: dhat::Alloc = dhat::Alloc;
@@ -28,13 +27,13 @@ static ALLOC: dhat::Alloc = dhat::Alloc;
 struct BlockCounter(Vec<u64>);
 
 impl WalkObserver for BlockCounter {
-    fn cycle(&mut self, _: &Data, _: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, _: &CycleRecord) -> Result<(), ObserverError> {
         if self.0.len() < self.0.capacity() {
             self.0.push(dhat::HeapStats::get().total_blocks);
         }
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }

@@ -17,7 +17,7 @@ use serde_json::Value;
 use sim::cmd::cli::Cli;
 use sim::log::mcap_writer::LogOutputs;
 use sim::log::walk_log::WalkLog;
-use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver};
+use sim::run::walk::{prepare, CycleRecord, ObserverError, WalkEvent, WalkObserver};
 use sim::SimError;
 
 /// The control period of the walk (s).
@@ -355,14 +355,14 @@ struct FailingObserver {
 }
 
 impl WalkObserver for FailingObserver {
-    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
         if self.cycles == self.fail_at {
-            return Err(SimError::Diverged { time: 0.25 });
+            return Err(SimError::Diverged { time: 0.25 }.into());
         }
         self.cycles += 1;
         self.log.cycle(data, record)
     }
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError> {
         self.log.event(t, event)
     }
 }

@@ -37,20 +37,21 @@ use nix::time::{clock_gettime, ClockId};
 use sim::cmd::cli::Cli;
 use sim::log::mcap_writer::LogOutputs;
 use sim::log::walk_log::WalkLog;
-use sim::run::walk::{prepare, CycleRecord, NoObserver, PreparedWalk, WalkEvent, WalkObserver};
+use sim::run::walk::{
+    prepare, CycleRecord, NoObserver, ObserverError, PreparedWalk, WalkEvent, WalkObserver,
+};
 use sim::world::robot::RobotIndex;
-use sim::SimError;
 
 /// Records the servo targets of every control cycle.
 #[derive(Default)]
 struct CtrlRecorder(Vec<Vec<f64>>);
 
 impl WalkObserver for CtrlRecorder {
-    fn cycle(&mut self, data: &Data, _: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, data: &Data, _: &CycleRecord) -> Result<(), ObserverError> {
         self.0.push(data.ctrl().to_vec());
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }
@@ -177,7 +178,7 @@ fn closed_loop(c: &mut Criterion) {
                 |()| {
                     let mut log = WalkLog::create(LogOutputs::mcap(&log_path), &s).unwrap();
                     let r = s.run(&mut log, &stop).unwrap();
-                    log.finish(Ok(&r)).unwrap();
+                    log.finish::<std::convert::Infallible>(Ok(&r)).unwrap();
                     assert_eq!(r.physics_steps, steps);
                     r
                 },

@@ -1,13 +1,20 @@
-//! The error type of the `sim` crate, one variant per cause, composing the errors of the layers
-//! below ([`InputError`] of the input files, [`WorldError`] of the robot model). Only `main`
-//! maps them to exit status ([`SimError::exit_status`]): 2 for bad input, 3 for a run that could
-//! not complete.
+//! The error type of the `sim` crate at the top, where the layers meet: [`SimError`] composes
+//! the errors of the layers below, each kept in its own layer ([`InputError`] of the input
+//! files, [`ConfigError`] of the walk configuration, [`WorldError`] (and [`TerrainError`]) of
+//! the robot model and the ground, [`ControlError`] of the controller, [`LogError`] of the run
+//! log), and adds the causes met above them: the flags of the command line, the run (a
+//! diverged simulation), the studies, the figures, signals. Each layer's message is shown as
+//! it is (`#[error(transparent)]`). Exit statuses are chosen by `main.rs` alone, from the
+//! composed error: 2 for bad input, 3 for a run that could not complete, 128 + N for signal N.
 
 use std::path::PathBuf;
 
+use crate::config::ConfigError;
+use crate::control::ControlError;
 use crate::input::InputError;
+use crate::log::LogError;
+use crate::run::walk::ObserverError;
 use crate::world::error::WorldError;
-use crate::world::kinematics::IkError;
 use crate::world::terrain::TerrainError;
 
 /// Everything that can go wrong in a `sim` command.
@@ -16,7 +23,7 @@ pub enum SimError {
     /// A command-line flag has a value outside its documented range, or flags conflict.
     #[error("{flag}: {reason}")]
     Flag { flag: String, reason: String },
-    /// A TOML input file (scenario or walk configuration) is invalid: `location` is
+    /// A TOML input file (scenario, study directory file) is invalid: `location` is
     /// `[section].key (line L)` when known, or `file`.
     #[error("{path}: {location}: {reason}")]
     InputFile {
@@ -24,29 +31,23 @@ pub enum SimError {
         location: String,
         reason: String,
     },
-    /// A `--set section.key=VALUE` override is invalid.
-    #[error("--set {key}: {reason}")]
-    Override { key: String, reason: String },
-    /// The built-in walk configuration is invalid (a programming error, not an input).
-    #[error("built-in configuration: {key}: {reason}")]
-    Config { key: String, reason: String },
-    /// A walk configuration handed to [`crate::run::walk::prepare`] by its caller (a program
-    /// using the library, a test) has a key out of its range: bad input, named by the key.
-    #[error("configuration: {key}: {reason}")]
-    InvalidConfig { key: String, reason: String },
-    /// The pattern generator rejected the run a scenario file describes.
-    #[error("{path}: {source}")]
-    ScenarioRun {
-        path: PathBuf,
-        #[source]
-        source: zmp_core::ZmpError,
-    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
+    },
+    /// The walk configuration is invalid, where it was given (a file, `--set`, the caller's
+    /// value, the built-in one), or does not fit the model ([`ConfigError`]).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The pattern generator rejected the run a scenario file describes.
+    #[error("{path}: {source}")]
+    ScenarioRun {
+        path: PathBuf,
+        #[source]
+        source: zmp_core::ZmpError,
     },
     /// The pattern generator rejected its parameters or failed.
     #[error(transparent)]
@@ -63,33 +64,19 @@ pub enum SimError {
     /// [`SimError::Io`] or [`SimError::InputFile`], one MuJoCo rejects [`SimError::Model`].
     #[error(transparent)]
     World(WorldError),
-    /// The control period is not a whole number of physics steps.
-    #[error(
-        "preview.dt: control period {dt} s is not a multiple of the physics timestep {timestep} s"
-    )]
-    ControlPeriod { dt: f64, timestep: f64 },
-    /// A signal of the control loop became NaN or infinite.
-    #[error("non-finite {signal} at tau = {tau:.3} s")]
-    NonFinite { signal: &'static str, tau: f64 },
-    /// The leg inverse kinematics refused its input.
-    #[error("inverse kinematics: {0}")]
-    Ik(#[from] IkError),
+    /// The controller could not be built or could not complete a cycle ([`ControlError`]).
+    #[error(transparent)]
+    Control(#[from] ControlError),
     /// The physics diverged.
     #[error("the simulation diverged at t = {time:.3} s")]
     Diverged { time: f64 },
-    /// The MCAP run log could not be written.
-    #[error("{path}: MCAP: {reason}")]
-    Mcap { path: PathBuf, reason: String },
-    /// The live view's server cannot listen on its address (`--live`).
-    #[error("--live {addr}: {reason}")]
-    LiveView {
-        addr: std::net::SocketAddr,
-        reason: String,
-    },
-    /// A record given to the run log is invalid (non-finite, out of range).
-    #[error("run log: {0}")]
-    LogRecord(String),
-    /// A value could not be encoded (JSON, TOML, URDF).
+    /// The run log (MCAP file, live view) could not be written ([`LogError`]).
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// An observer of a walk other than the run log failed (its own error).
+    #[error(transparent)]
+    Observer(ObserverError),
+    /// A value could not be encoded (JSON of a summary or a study).
     #[error("encoding {what}: {reason}")]
     Encode { what: &'static str, reason: String },
     /// A plot could not be drawn.
@@ -111,42 +98,6 @@ impl SimError {
         SimError::Flag {
             flag: flag.into(),
             reason: reason.into(),
-        }
-    }
-
-    /// Exit status of the command line: 2 for bad input (flags, files, model, output paths),
-    /// 3 for a run that could not complete.
-    pub fn exit_status(&self) -> u8 {
-        match self {
-            SimError::Flag { .. }
-            | SimError::InputFile { .. }
-            | SimError::Override { .. }
-            | SimError::InvalidConfig { .. }
-            | SimError::ScenarioRun { .. }
-            | SimError::Io { .. }
-            | SimError::Zmp(_)
-            | SimError::Model(_)
-            | SimError::Terrain(_)
-            | SimError::World(
-                WorldError::Input(_)
-                | WorldError::Model(_)
-                | WorldError::TerrainMarker { .. }
-                | WorldError::RobotModel(_)
-                | WorldError::ModelOption { .. },
-            )
-            | SimError::ControlPeriod { .. }
-            | SimError::LiveView { .. } => 2,
-            SimError::Config { .. }
-            | SimError::World(WorldError::ModelAddress(_))
-            | SimError::NonFinite { .. }
-            | SimError::Ik(_)
-            | SimError::Diverged { .. }
-            | SimError::Mcap { .. }
-            | SimError::LogRecord(_)
-            | SimError::Encode { .. }
-            | SimError::Plot { .. }
-            | SimError::Threads(_) => 3,
-            SimError::Interrupted { status } => *status,
         }
     }
 }
@@ -177,6 +128,20 @@ impl From<WorldError> for SimError {
             WorldError::Input(e) => e.into(),
             WorldError::Model(e) => SimError::Model(e),
             other => SimError::World(other),
+        }
+    }
+}
+
+/// An observer's error out of a run: the run log's [`LogError`] (or a [`SimError`]) as itself,
+/// any other as [`SimError::Observer`].
+impl From<ObserverError> for SimError {
+    fn from(e: ObserverError) -> SimError {
+        match e.downcast::<LogError>() {
+            Ok(e) => SimError::Log(*e),
+            Err(e) => match e.downcast::<SimError>() {
+                Ok(e) => *e,
+                Err(e) => SimError::Observer(e),
+            },
         }
     }
 }

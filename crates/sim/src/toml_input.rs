@@ -5,31 +5,31 @@ use std::io::Read;
 use std::ops::Range;
 use std::path::Path;
 
-use crate::SimError;
+use crate::input::InputError;
 
 /// Largest input file read \[bytes\]; a longer file is refused (and a device such as `/dev/zero`
-/// or a FIFO before any read, [`crate::fsutil::open_regular`]).
+/// or a FIFO before any read, [`crate::input::open_regular`]).
 pub const MAX_INPUT_BYTES: u64 = 1 << 20;
 
-/// Reads a UTF-8 text file (a regular file, [`crate::fsutil::open_regular`]) of at most [`MAX_INPUT_BYTES`].
-pub fn read(path: &Path) -> Result<String, SimError> {
-    let io = |source| SimError::Io {
+/// Reads a UTF-8 text file (a regular file, [`crate::input::open_regular`]) of at most [`MAX_INPUT_BYTES`].
+pub fn read(path: &Path) -> Result<String, InputError> {
+    let io = |source| InputError::Io {
         path: path.to_owned(),
         source,
     };
-    let file = crate::fsutil::open_regular(path)?;
+    let file = crate::input::open_regular(path)?;
     let mut bytes = Vec::new();
     file.take(MAX_INPUT_BYTES + 1)
         .read_to_end(&mut bytes)
         .map_err(io)?;
     if bytes.len() as u64 > MAX_INPUT_BYTES {
-        return Err(SimError::InputFile {
+        return Err(InputError::InputFile {
             path: path.to_owned(),
             location: "file".into(),
             reason: format!("longer than the limit of {MAX_INPUT_BYTES} bytes"),
         });
     }
-    String::from_utf8(bytes).map_err(|_| SimError::InputFile {
+    String::from_utf8(bytes).map_err(|_| InputError::InputFile {
         path: path.to_owned(),
         location: "file".into(),
         reason: "not UTF-8 text".into(),
@@ -61,13 +61,13 @@ pub fn line_of(text: &str, dotted: &str) -> Option<usize> {
 
 /// Turns a TOML (syntax or type) error into `path: [section].key: reason`, finding the key from
 /// the error's span in the source text.
-pub fn syntax_error(path: &Path, text: &str, error: &toml::de::Error) -> SimError {
+pub fn syntax_error(path: &Path, text: &str, error: &toml::de::Error) -> InputError {
     let reason = one_line(error.message());
     let location = match error.span() {
         Some(span) => locate(text, span, &reason),
         None => "file".to_owned(),
     };
-    SimError::InputFile {
+    InputError::InputFile {
         path: path.to_owned(),
         location,
         reason,

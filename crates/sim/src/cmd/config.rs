@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use crate::cmd::cli::{ConfigArgs, ConfigFlags, VariantFlags};
 use crate::cmd::signals;
 use crate::config::{
-    file, InverseMode, NoRootPolicy, TauAdjustConfig, Trigger, Variant, WalkConfig,
+    file, ConfigError, InverseMode, NoRootPolicy, TauAdjustConfig, Trigger, Variant, WalkConfig,
 };
 use crate::world::scene::RobotModel;
 use crate::SimError;
@@ -59,10 +59,11 @@ impl ConfigFlags {
             .rev()
             .find(|o| o.trim().starts_with("preview."))
         {
-            return Err(SimError::Override {
+            return Err(ConfigError::Override {
                 key: o.clone(),
                 reason,
-            });
+            }
+            .into());
         }
         Err(match &self.config {
             Some(path) => SimError::InputFile {

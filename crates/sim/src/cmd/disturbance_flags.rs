@@ -235,7 +235,6 @@ mod tests {
             e,
             "--push: push.step: must be in [1, plan.steps = 10], got 11"
         );
-        assert_eq!(SimError::flag("--push", "").exit_status(), 2);
         let huge = ForceFlags {
             external_force: Some("5000,0".into()),
             ..ForceFlags::default()

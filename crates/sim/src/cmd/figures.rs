@@ -66,7 +66,7 @@ use crate::plot::{self, Figure, Mark, Panel, Series, PALETTE};
 use crate::run::outcome::{Outcome, OutcomeName};
 use crate::run::tracking::{sole_half_sizes, SupportSample, EDGE_MARGIN};
 use crate::run::walk::{
-    prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
+    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
 };
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
@@ -135,11 +135,11 @@ pub struct Recorder {
 }
 
 impl WalkObserver for Recorder {
-    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
         self.cycles.push(*record);
         Ok(())
     }
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError> {
         self.events.push((t, *event));
         Ok(())
     }

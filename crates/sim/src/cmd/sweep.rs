@@ -41,7 +41,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cmd::cli::{ConfigFlags, MergeArgs, SweepArgs, SweepCommand};
 use crate::cmd::signals::{self, signal_name};
-use crate::config::{file, Variant};
+use crate::config::{file, ConfigError, Variant};
 use crate::study::table::SUCCESS_PNG;
 use crate::study::{
     self, build_version, exec, model_id, Axis, MergeOptions, Progress, Report, RunResult, RunSpec,
@@ -75,18 +75,21 @@ impl From<StudyError> for SimError {
         match e {
             StudyError::Sim(e) => e,
             StudyError::Invalid { field, reason } => SimError::flag(flag_of(field), reason),
-            StudyError::DuplicateAxis { axis } => SimError::Override {
+            StudyError::DuplicateAxis { axis } => ConfigError::Override {
                 key: axis,
                 reason: "this key is already swept by an earlier --set".into(),
-            },
-            StudyError::TooManyConfigurations { axis } => SimError::Override {
+            }
+            .into(),
+            StudyError::TooManyConfigurations { axis } => ConfigError::Override {
                 key: axis,
                 reason: format!("the grid would exceed {MAX_CONFIGS} configurations"),
-            },
-            StudyError::SameConfiguration { label, other } => SimError::Override {
+            }
+            .into(),
+            StudyError::SameConfiguration { label, other } => ConfigError::Override {
                 key: label,
                 reason: format!("gives the same configuration as {other}"),
-            },
+            }
+            .into(),
             StudyError::TooManyRuns { .. } => SimError::flag("--seeds/--amplitudes/--set", reason),
             StudyError::File {
                 path,

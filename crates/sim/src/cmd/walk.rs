@@ -395,11 +395,8 @@ pub fn run(args: &WalkArgs) -> Result<ExitCode, SimError> {
         Outcome::Walked => ExitCode::SUCCESS,
         Outcome::Fell { .. } => ExitCode::from(1),
         Outcome::Interrupted => ExitCode::from(signals.exit_status().unwrap_or(130)),
-        Outcome::Diverged { time } => {
-            let error = SimError::Diverged { time };
-            eprintln!("error: {error}");
-            ExitCode::from(error.exit_status())
-        }
+        // Reported, and mapped to its exit status, by `main` like every error.
+        Outcome::Diverged { time } => return Err(SimError::Diverged { time }),
     })
 }
 

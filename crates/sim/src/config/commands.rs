@@ -6,7 +6,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{toml_input, SimError};
+use crate::config::ConfigError;
+use crate::input::InputError;
+use crate::toml_input;
 
 /// Forward speed limits `[min, max]` \[m/s\].
 pub const VX: [f64; 2] = [-0.1, 0.375];
@@ -130,12 +132,14 @@ impl CommandScript {
 }
 
 /// Reads and checks the command file `path` (JSON if it ends in `.json`, TOML otherwise).
-pub fn load(path: &Path) -> Result<CommandScript, SimError> {
+pub fn load(path: &Path) -> Result<CommandScript, ConfigError> {
     let text = toml_input::read(path)?;
-    let bad = |location: String, reason: String| SimError::InputFile {
-        path: path.to_owned(),
-        location,
-        reason,
+    let bad = |location: String, reason: String| {
+        ConfigError::from(InputError::InputFile {
+            path: path.to_owned(),
+            location,
+            reason,
+        })
     };
     let script: CommandScript = if path.extension().is_some_and(|e| e == "json") {
         serde_json::from_str(&text).map_err(|e| {

@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
-use super::{KeyError, WalkConfig};
+use super::{ConfigError, KeyError, WalkConfig};
+use crate::input::InputError;
 use crate::toml_input;
-use crate::SimError;
 
 /// The shipped default configuration (`configs/walk/default.toml`), identical to
 /// [`WalkConfig::default`] (a test keeps them together).
@@ -33,9 +33,9 @@ pub struct ConfigSource {
 /// A `--set section.key=VALUE` split at the first `=`. One key and one value per `--set`: a
 /// line break (or any other control character) is refused, as TOML would read what follows it
 /// as more keys or tables.
-pub fn split_override(text: &str) -> Result<(String, String), SimError> {
+pub fn split_override(text: &str) -> Result<(String, String), ConfigError> {
     if text.chars().any(char::is_control) {
-        return Err(SimError::Override {
+        return Err(ConfigError::Override {
             key: text.escape_debug().to_string(),
             reason: "contains a line break or another control character (one section.key=VALUE \
                      per --set)"
@@ -46,7 +46,7 @@ pub fn split_override(text: &str) -> Result<(String, String), SimError> {
         Some((key, value)) if !key.trim().is_empty() => {
             Ok((key.trim().to_owned(), value.trim().to_owned()))
         }
-        _ => Err(SimError::Override {
+        _ => Err(ConfigError::Override {
             key: text.to_owned(),
             reason: "expected section.key=VALUE".into(),
         }),
@@ -55,7 +55,7 @@ pub fn split_override(text: &str) -> Result<(String, String), SimError> {
 
 /// Reads the configuration file `path` (or the defaults without one), applies `overrides`
 /// (`section.key=VALUE` each) in order and validates the result.
-pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<WalkConfig, SimError> {
+pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<WalkConfig, ConfigError> {
     let mut source = ConfigSource::default();
     let mut config = match path {
         Some(path) => {
@@ -77,7 +77,7 @@ pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<WalkConfig, Sim
 
 /// `config` with every `-0.0` replaced by `0.0`: the same walk, so it prints, and hashes, as
 /// the same configuration.
-fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, SimError> {
+fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, ConfigError> {
     fn positive_zeros(v: &mut toml::Value) {
         match v {
             toml::Value::Float(f) => *f += 0.0,
@@ -86,7 +86,7 @@ fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, SimError> {
             _ => {}
         }
     }
-    let encode = |e: String| SimError::Encode {
+    let encode = |e: String| ConfigError::Encode {
         what: "configuration",
         reason: e,
     };
@@ -97,14 +97,18 @@ fn without_negative_zeros(config: &WalkConfig) -> Result<WalkConfig, SimError> {
 }
 
 /// Parses configuration text (types and unknown keys; ranges are [`WalkConfig::validate`]'s).
-pub fn parse(path: &Path, text: &str) -> Result<WalkConfig, SimError> {
-    toml::from_str(text).map_err(|e| toml_input::syntax_error(path, text, &e))
+pub fn parse(path: &Path, text: &str) -> Result<WalkConfig, ConfigError> {
+    toml::from_str(text).map_err(|e| toml_input::syntax_error(path, text, &e).into())
 }
 
 /// `config` with the dotted `key` set to the TOML `value` (one value: TOML text that holds
 /// more, such as `3\n[fall]\nlean = 9`, is refused).
-pub fn apply_override(config: &WalkConfig, key: &str, value: &str) -> Result<WalkConfig, SimError> {
-    let err = |reason: String| SimError::Override {
+pub fn apply_override(
+    config: &WalkConfig,
+    key: &str,
+    value: &str,
+) -> Result<WalkConfig, ConfigError> {
+    let err = |reason: String| ConfigError::Override {
         key: format!("{key}={value}").escape_debug().to_string(),
         reason,
     };
@@ -158,9 +162,9 @@ pub fn apply_override(config: &WalkConfig, key: &str, value: &str) -> Result<Wal
 
 impl ConfigSource {
     /// The error for a key out of range, named where the key was given.
-    fn error(&self, e: KeyError) -> SimError {
+    fn error(&self, e: KeyError) -> ConfigError {
         if let Some((key, value)) = self.overrides.iter().rev().find(|(k, _)| *k == e.key) {
-            return SimError::Override {
+            return ConfigError::Override {
                 key: format!("{key}={value}"),
                 reason: e.reason,
             };
@@ -168,22 +172,23 @@ impl ConfigSource {
         if let Some((path, text)) = &self.file {
             if let Some(line) = toml_input::line_of(text, &e.key) {
                 let (section, key) = e.key.rsplit_once('.').unwrap_or(("", &e.key));
-                return SimError::InputFile {
+                return InputError::InputFile {
                     path: path.clone(),
                     location: format!("[{section}].{key} (line {line})"),
                     reason: e.reason,
-                };
+                }
+                .into();
             }
         }
         // A key out of range that was not given itself, because of another key that was
         // (`push.step` beyond a `plan.steps` given): bad input, named by the key.
         if self.file.is_some() || !self.overrides.is_empty() {
-            return SimError::Flag {
-                flag: e.key,
+            return ConfigError::Implied {
+                key: e.key,
                 reason: e.reason,
             };
         }
-        SimError::Config {
+        ConfigError::BuiltIn {
             key: e.key,
             reason: e.reason,
         }
@@ -191,8 +196,8 @@ impl ConfigSource {
 }
 
 /// The configuration as TOML, every key written (what `sim config` prints).
-pub fn to_toml(config: &WalkConfig) -> Result<String, SimError> {
-    toml::to_string(config).map_err(|e| SimError::Encode {
+pub fn to_toml(config: &WalkConfig) -> Result<String, ConfigError> {
+    toml::to_string(config).map_err(|e| ConfigError::Encode {
         what: "configuration",
         reason: e.to_string(),
     })
@@ -200,7 +205,7 @@ pub fn to_toml(config: &WalkConfig) -> Result<String, SimError> {
 
 /// A short hash of the configuration: the first 12 hex digits of the SHA-256 of [`to_toml`].
 /// Equal configurations have equal hashes on every machine.
-pub fn short_hash(config: &WalkConfig) -> Result<String, SimError> {
+pub fn short_hash(config: &WalkConfig) -> Result<String, ConfigError> {
     let digest = Sha256::digest(to_toml(config)?.as_bytes());
     Ok(digest[..6].iter().map(|b| format!("{b:02x}")).collect())
 }
@@ -336,7 +341,7 @@ mod tests {
             "{e}"
         );
         let c = load(Some(&path.with_file_name("none.toml")), &[]);
-        assert!(matches!(c, Err(SimError::Io { .. })));
+        assert!(matches!(c, Err(ConfigError::Input(InputError::Io { .. }))));
     }
 
     #[test]

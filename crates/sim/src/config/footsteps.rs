@@ -15,8 +15,10 @@ use std::path::Path;
 use serde::Deserialize;
 use zmp_core::{Foot, FootPose, Footstep, FootstepLimits, FootstepPlan, InitialFeet};
 
+use crate::config::ConfigError;
 use crate::config::PlanConfig;
-use crate::{toml_input, SimError};
+use crate::input::InputError;
+use crate::toml_input;
 
 /// One step as written: the durations may come from the file's defaults.
 #[derive(Debug, Deserialize)]
@@ -57,17 +59,19 @@ struct FootstepFile {
 }
 
 /// Reads and checks the footstep file `path`.
-pub fn load(path: &Path) -> Result<FootstepPlan, SimError> {
+pub fn load(path: &Path) -> Result<FootstepPlan, ConfigError> {
     let text = toml_input::read(path)?;
     parse(path, &text)
 }
 
 /// Parses and checks footstep text (JSON if `path` ends in `.json`, TOML otherwise).
-pub fn parse(path: &Path, text: &str) -> Result<FootstepPlan, SimError> {
-    let bad = |location: String, reason: String| SimError::InputFile {
-        path: path.to_owned(),
-        location,
-        reason,
+pub fn parse(path: &Path, text: &str) -> Result<FootstepPlan, ConfigError> {
+    let bad = |location: String, reason: String| {
+        ConfigError::from(InputError::InputFile {
+            path: path.to_owned(),
+            location,
+            reason,
+        })
     };
     let file: FootstepFile = if path.extension().is_some_and(|e| e == "json") {
         serde_json::from_str(text).map_err(|e| {

@@ -33,8 +33,11 @@
 
 pub mod commands;
 pub mod disturbance;
+pub mod error;
 pub mod file;
 pub mod footsteps;
+
+pub use error::ConfigError;
 
 pub use disturbance::{
     CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,

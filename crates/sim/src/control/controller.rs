@@ -46,12 +46,12 @@ use crate::control::multibody::MultibodyZmp;
 use crate::control::steering::Steering;
 use crate::control::support_polygon::SupportPolygon;
 use crate::control::swing::{swing_height, swing_horizontal};
+use crate::control::ControlError;
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
 use crate::world::link_coms::LinkComs;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// How often the multibody correction before a walk polls the stop flag [samples of the plan]:
 /// a few milliseconds of work each.
@@ -170,7 +170,7 @@ impl WalkController {
         data: &Data,
         robot: RobotIndex,
         stop: &AtomicBool,
-    ) -> Result<Option<WalkController>, SimError> {
+    ) -> Result<Option<WalkController>, ControlError> {
         let mut plan = GaitPlan::new(&config)?;
         let steering = config.commands.as_ref().map(|c| {
             // Room for every step a steered walk may plan: re-planning never allocates.
@@ -255,7 +255,7 @@ impl WalkController {
         iterations: usize,
         com: [f64; 2],
         stop: &AtomicBool,
-    ) -> Result<bool, SimError> {
+    ) -> Result<bool, ControlError> {
         let dt = self.config.preview.dt;
         let gains = PreviewGains::new(&self.config.preview)?;
         let original: [Vec<f64>; 2] = [0, 1].map(|a| self.pattern.tracks()[a].samples().to_vec());
@@ -380,7 +380,7 @@ impl WalkController {
     }
 
     /// One control cycle from the measurement `m`. Allocation-free.
-    pub fn cycle(&mut self, m: &Measurement) -> Result<CycleReport, SimError> {
+    pub fn cycle(&mut self, m: &Measurement) -> Result<CycleReport, ControlError> {
         let tau = self.pattern.tau();
         let pref = self.plan.reference_zmp(tau);
         let pref = [pref.0, pref.1];
@@ -431,7 +431,7 @@ impl WalkController {
         };
         let paux = [0, 1].map(|a| paux[a] + paux_support[a]);
         if paux.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::NonFinite {
+            return Err(ControlError::NonFinite {
                 signal: "auxiliary ZMP",
                 tau,
             });
@@ -630,7 +630,7 @@ impl WalkController {
         footholds: &Feet<[f64; 3]>,
         yaw: Feet<f64>,
         tilts: &Feet<[f64; 2]>,
-    ) -> Result<[f64; 2], SimError> {
+    ) -> Result<[f64; 2], ControlError> {
         let heading = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5 * (yaw.right + yaw.left));
         let iterations = self.config.whole_body.com_iterations;
         let mut waist = [

@@ -39,12 +39,12 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use zmp_core::PreviewParams;
 
 use crate::config::{CompensationMode, ForceCompensationConfig};
+use crate::control::ControlError;
 use crate::world::kinematics::{leg_fk, LegGeometry};
 use crate::world::link_coms::LinkComs;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// Vertical force \[N\] above which a foot counts as standing still under the robot.
 pub const LOADED_FORCE: f64 = 50.0;
@@ -82,7 +82,7 @@ impl ForceEstimator {
         qpos: &[f64],
         dt: f64,
         time_constant: f64,
-    ) -> Result<ForceEstimator, SimError> {
+    ) -> Result<ForceEstimator, ControlError> {
         let body_mass = model
             .body_mass()
             .iter()
@@ -192,7 +192,7 @@ impl ForceCompensation {
         model: &Model,
         robot: &RobotIndex,
         qpos: &[f64],
-    ) -> Result<ForceCompensation, SimError> {
+    ) -> Result<ForceCompensation, ControlError> {
         Ok(ForceCompensation {
             estimator: ForceEstimator::new(model, robot, qpos, preview.dt, config.time_constant)?,
             scale: preview.zc / (robot.mass * preview.g),

@@ -20,9 +20,9 @@
 
 use zmp_core::{Foot, FootPose, FootstepPlan, StepPhase};
 
+use crate::config::ConfigError;
 use crate::config::WalkConfig;
 use crate::world::kinematics::Side;
-use crate::SimError;
 
 /// Support phase at some virtual time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,7 +101,7 @@ impl GaitPlan {
     /// The plan of `config`: its `footsteps` if it has them, else the straight walk of its
     /// `[plan]`. Precondition: `config` passed [`crate::config::WalkConfig::validate`]
     /// (positive durations, `start >= double_support`, at least one step).
-    pub fn new(config: &WalkConfig) -> Result<GaitPlan, SimError> {
+    pub fn new(config: &WalkConfig) -> Result<GaitPlan, ConfigError> {
         let steps = match &config.footsteps {
             Some(plan) => plan.clone(),
             None => {
@@ -114,7 +114,7 @@ impl GaitPlan {
                     p.double_support,
                     p.start,
                 )
-                .map_err(|e| SimError::Config {
+                .map_err(|e| ConfigError::BuiltIn {
                     key: "plan.steps".into(),
                     reason: e.reason,
                 })?

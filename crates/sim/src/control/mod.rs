@@ -5,9 +5,12 @@
 
 pub mod compliance;
 pub mod controller;
+pub mod error;
 pub mod force_compensation;
 pub mod gait;
 pub mod multibody;
 pub mod steering;
 pub mod support_polygon;
 pub mod swing;
+
+pub use error::ControlError;

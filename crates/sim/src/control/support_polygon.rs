@@ -23,10 +23,10 @@
 use mujoco::Model;
 
 use crate::config::SupportPolygonConfig;
+use crate::control::ControlError;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// The support polygon's auxiliary ZMP, with its filter state.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,7 +40,7 @@ pub struct SupportPolygon {
 impl SupportPolygon {
     /// The soles of `robot` in `model`. Errors if a sole geom's half-size is not finite and
     /// positive.
-    pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, SimError> {
+    pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, ControlError> {
         let sole_half = crate::world::robot::sole_half_sizes(model, robot)?;
         Ok(SupportPolygon {
             sole_half,

@@ -51,7 +51,7 @@ use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
 
 use super::teleop::{Teleop, TeleopHandle, WarningKind, TELEOP_TOPIC, TWIST_SCHEMAS};
-use crate::SimError;
+use crate::log::LogError;
 
 /// The default address of `sim --live`.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -90,14 +90,11 @@ pub const MAX_CLIENT_CHANNELS: usize = 64;
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// Checks a `--rate`: finite and in `(0, MAX_RATE]`.
-pub fn check_rate(rate: f64) -> Result<(), SimError> {
+pub fn check_rate(rate: f64) -> Result<(), LogError> {
     if rate.is_finite() && rate > 0.0 && rate <= MAX_RATE {
         Ok(())
     } else {
-        Err(SimError::flag(
-            "--rate",
-            format!("must be in (0, {MAX_RATE}], got {rate}"),
-        ))
+        Err(LogError::Rate(rate))
     }
 }
 
@@ -196,11 +193,11 @@ fn message_data(subscription: u32, time: u64, data: &[u8]) -> Message {
 
 impl LiveView {
     /// Starts the server on `addr` (port 0: any free port, see [`LiveView::addr`]) for a run
-    /// paced at `rate` times real time. Errors: [`SimError::Flag`] for a rate outside
-    /// [`check_rate`]'s bounds, [`SimError::LiveView`] if the server cannot listen on `addr`.
-    pub fn start(addr: SocketAddr, rate: f64) -> Result<LiveView, SimError> {
+    /// paced at `rate` times real time. Errors: [`LogError::Rate`] for a rate outside
+    /// [`check_rate`]'s bounds, [`LogError::LiveView`] if the server cannot listen on `addr`.
+    pub fn start(addr: SocketAddr, rate: f64) -> Result<LiveView, LogError> {
         check_rate(rate)?;
-        let error = |e: std::io::Error| SimError::LiveView {
+        let error = |e: std::io::Error| LogError::LiveView {
             addr,
             reason: e.to_string(),
         };

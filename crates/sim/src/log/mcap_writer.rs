@@ -49,8 +49,8 @@ use super::record::{check_state, LogEvent, StateFields, StateRecord};
 use super::scene::{marker_scene, robot_geometry_scene, terrain_scene};
 use super::schemas::*;
 use super::urdf::robot_urdf;
+use crate::log::LogError;
 use crate::world::terrain::Terrain;
-use crate::SimError;
 
 /// Where a [`RunLogger`] writes: an MCAP file, a live view, or both.
 pub struct LogOutputs<'a> {
@@ -117,14 +117,14 @@ impl RunLogger {
     /// `/robot_description`, the terrain on `/terrain` and the robot geometry on
     /// `/robot_geometry`.
     ///
-    /// Errors: [`SimError::Io`] if the file cannot be created or written, [`SimError::LogRecord`]
+    /// Errors: [`LogError::Io`] if the file cannot be created or written, [`LogError::Record`]
     /// if the model cannot be described (an unnamed body or joint is named from its id; a body
     /// with more than one joint has no URDF form).
     pub fn create(
         outputs: LogOutputs,
         model: &mujoco::Model,
         terrain: &Terrain,
-    ) -> Result<RunLogger, SimError> {
+    ) -> Result<RunLogger, LogError> {
         let urdf = robot_urdf(model)?;
         let mut out = Outputs {
             mcap: outputs.mcap.map(McapFile::create).transpose()?,
@@ -175,12 +175,12 @@ impl RunLogger {
     }
 
     /// Writes the metadata record `name` with `entries` to the MCAP file (the live view has no
-    /// metadata). Errors: [`SimError::Io`] or [`SimError::Mcap`] if writing fails.
+    /// metadata). Errors: [`LogError::Io`] or [`LogError::Mcap`] if writing fails.
     pub fn metadata(
         &mut self,
         name: &str,
         entries: BTreeMap<String, String>,
-    ) -> Result<(), SimError> {
+    ) -> Result<(), LogError> {
         match &mut self.out.mcap {
             Some(file) => file.metadata(name, entries),
             None => Ok(()),
@@ -193,15 +193,15 @@ impl RunLogger {
     /// `/events` ([`LogEvent::Warning`]).
     ///
     /// `data` must belong to the model given to [`RunLogger::create`] and have up-to-date
-    /// kinematics (`xpos`/`xquat`). Errors: [`SimError::LogRecord`] for a negative or non-finite
+    /// kinematics (`xpos`/`xquat`). Errors: [`LogError::Record`] for a negative or non-finite
     /// time, a non-finite number in `state` or in the body poses, a support polygon longer than
-    /// [`super::record::SUPPORT_POLYGON_MAX`]; [`SimError::Io`] if writing fails.
-    pub fn log_cycle(&mut self, data: &mujoco::Data, state: &StateRecord) -> Result<(), SimError> {
+    /// [`super::record::SUPPORT_POLYGON_MAX`]; [`LogError::Io`] if writing fails.
+    pub fn log_cycle(&mut self, data: &mujoco::Data, state: &StateRecord) -> Result<(), LogError> {
         let time = log_time(state.t)?;
         check_state(state)?;
         let (xpos, xquat) = (data.xpos(), data.xquat());
         if xpos.len() != self.body_names.len() {
-            return Err(SimError::LogRecord(format!(
+            return Err(LogError::Record(format!(
                 "data has {} bodies, the logged model {}",
                 xpos.len(),
                 self.body_names.len()
@@ -213,7 +213,7 @@ impl RunLogger {
             .chain(xquat.iter().flatten())
             .any(|v| !v.is_finite())
         {
-            return Err(SimError::LogRecord(
+            return Err(LogError::Record(
                 "non-finite body pose in the simulation state".into(),
             ));
         }
@@ -248,7 +248,7 @@ impl RunLogger {
 
     /// Logs `event` at simulation time `t` on `/events` as a `foxglove.Log` message (levels as
     /// in [`LogEvent`]). Errors as [`RunLogger::log_cycle`].
-    pub fn event(&mut self, t: f64, event: &LogEvent) -> Result<(), SimError> {
+    pub fn event(&mut self, t: f64, event: &LogEvent) -> Result<(), LogError> {
         let time = log_time(t)?;
         let (level, message) = match event {
             LogEvent::Start { settings } => (LOG_INFO, format!("run: {settings}")),
@@ -262,7 +262,7 @@ impl RunLogger {
             ),
             LogEvent::Reset { tau_jump } => {
                 if !tau_jump.is_finite() {
-                    return Err(SimError::LogRecord(format!(
+                    return Err(LogError::Record(format!(
                         "non-finite reset jump {tau_jump}"
                     )));
                 }
@@ -276,7 +276,7 @@ impl RunLogger {
                 what,
                 impulse: force,
             } if force.iter().any(|v| !v.is_finite()) => {
-                return Err(SimError::LogRecord(format!("non-finite {what} {force:?}")));
+                return Err(LogError::Record(format!("non-finite {what} {force:?}")));
             }
             LogEvent::ForceStart { what, force } => (
                 LOG_WARNING,
@@ -313,7 +313,7 @@ impl RunLogger {
 
     /// Finalises the outputs: the file's last chunk, summary, index and footer, flushed to
     /// disk; then the live view is stopped.
-    pub fn finish(mut self) -> Result<(), SimError> {
+    pub fn finish(mut self) -> Result<(), LogError> {
         self.out.close()
     }
 }
@@ -332,7 +332,7 @@ impl Outputs {
         topic: &str,
         (schema_name, schema): (&str, &[u8]),
         latched: bool,
-    ) -> Result<Channel, SimError> {
+    ) -> Result<Channel, LogError> {
         let mcap = match &mut self.mcap {
             Some(file) => file.add_channel(topic, schema_name, schema)?,
             None => 0,
@@ -355,9 +355,9 @@ impl Outputs {
         channel: &mut Channel,
         time: u64,
         msg: &M,
-    ) -> Result<(), SimError> {
+    ) -> Result<(), LogError> {
         self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(|e| SimError::Encode {
+        serde_json::to_writer(&mut self.buf, msg).map_err(|e| LogError::Encode {
             what: "log message",
             reason: e.to_string(),
         })?;
@@ -372,7 +372,7 @@ impl Outputs {
     }
 
     /// Finalises the file, then stops the live view.
-    fn close(&mut self) -> Result<(), SimError> {
+    fn close(&mut self) -> Result<(), LogError> {
         let file = match &mut self.mcap {
             Some(file) => file.close(),
             None => Ok(()),
@@ -385,8 +385,8 @@ impl Outputs {
 }
 
 impl McapFile {
-    fn create(path: &Path) -> Result<McapFile, SimError> {
-        let file = File::create(path).map_err(|source| SimError::Io {
+    fn create(path: &Path) -> Result<McapFile, LogError> {
+        let file = File::create(path).map_err(|source| LogError::Io {
             path: path.to_owned(),
             source,
         })?;
@@ -402,8 +402,8 @@ impl McapFile {
         })
     }
 
-    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, SimError> {
-        self.writer.as_mut().ok_or_else(|| SimError::Mcap {
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, LogError> {
+        self.writer.as_mut().ok_or_else(|| LogError::Mcap {
             path: self.path.clone(),
             reason: "run log already finished".into(),
         })
@@ -415,7 +415,7 @@ impl McapFile {
         topic: &str,
         schema_name: &str,
         schema: &[u8],
-    ) -> Result<u16, SimError> {
+    ) -> Result<u16, LogError> {
         let path = self.path.clone();
         let writer = self.writer()?;
         let schema_id = writer
@@ -426,7 +426,7 @@ impl McapFile {
             .map_err(|e| mcap_error(&path, e))
     }
 
-    fn write(&mut self, channel: &Channel, time: u64, data: &[u8]) -> Result<(), SimError> {
+    fn write(&mut self, channel: &Channel, time: u64, data: &[u8]) -> Result<(), LogError> {
         let path = self.path.clone();
         let header = MessageHeader {
             channel_id: channel.mcap,
@@ -439,7 +439,7 @@ impl McapFile {
             .map_err(|e| mcap_error(&path, e))
     }
 
-    fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<(), SimError> {
+    fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<(), LogError> {
         let path = self.path.clone();
         let record = Metadata {
             name: name.to_owned(),
@@ -450,36 +450,36 @@ impl McapFile {
             .map_err(|e| mcap_error(&path, e))
     }
 
-    fn close(&mut self) -> Result<(), SimError> {
+    fn close(&mut self) -> Result<(), LogError> {
         let Some(mut writer) = self.writer.take() else {
             return Ok(());
         };
         writer.finish().map_err(|e| mcap_error(&self.path, e))?;
-        let file = writer.into_inner().into_inner().map_err(|e| SimError::Io {
+        let file = writer.into_inner().into_inner().map_err(|e| LogError::Io {
             path: self.path.clone(),
             source: e.into_error(),
         })?;
-        file.sync_all().map_err(|source| SimError::Io {
+        file.sync_all().map_err(|source| LogError::Io {
             path: self.path.clone(),
             source,
         })
     }
 }
 
-fn json_bytes(value: &serde_json::Value) -> Result<Vec<u8>, SimError> {
-    serde_json::to_vec(value).map_err(|e| SimError::Encode {
+fn json_bytes(value: &serde_json::Value) -> Result<Vec<u8>, LogError> {
+    serde_json::to_vec(value).map_err(|e| LogError::Encode {
         what: "JSON schema",
         reason: e.to_string(),
     })
 }
 
-fn mcap_error(path: &Path, e: mcap::McapError) -> SimError {
+fn mcap_error(path: &Path, e: mcap::McapError) -> LogError {
     match e {
-        mcap::McapError::Io(source) => SimError::Io {
+        mcap::McapError::Io(source) => LogError::Io {
             path: path.to_owned(),
             source,
         },
-        other => SimError::Mcap {
+        other => LogError::Mcap {
             path: path.to_owned(),
             reason: other.to_string(),
         },
@@ -487,11 +487,11 @@ fn mcap_error(path: &Path, e: mcap::McapError) -> SimError {
 }
 
 /// Simulation time `t` (s) as MCAP log time (ns).
-fn log_time(t: f64) -> Result<u64, SimError> {
+fn log_time(t: f64) -> Result<u64, LogError> {
     let ns = (t * 1e9).round();
     // 1.8e19 ns is beyond u64; 1e19 is a safe bound far past any run.
     if !t.is_finite() || t < 0.0 || ns >= 1e19 {
-        return Err(SimError::LogRecord(format!(
+        return Err(LogError::Record(format!(
             "time must be finite and >= 0, got {t}"
         )));
     }

@@ -6,6 +6,7 @@
 //! the frames (`frames`). On top the observer that fills the record from a walk and feeds the
 //! writer ([`walk_log`]). Each module imports only modules below it.
 
+pub mod error;
 mod foxglove;
 mod frames;
 pub mod live;
@@ -16,3 +17,5 @@ mod schemas;
 pub mod teleop;
 mod urdf;
 pub mod walk_log;
+
+pub use error::LogError;

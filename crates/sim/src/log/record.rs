@@ -6,8 +6,8 @@
 use serde::ser::SerializeMap;
 use serde::{Serialize, Serializer};
 
+use crate::log::LogError;
 use crate::world::side::Feet;
-use crate::SimError;
 
 /// Maximum number of support polygon vertices in a [`StateRecord`].
 pub const SUPPORT_POLYGON_MAX: usize = 8;
@@ -175,9 +175,9 @@ impl Serialize for StateFields<'_> {
 
 /// Checks that `s` can be logged: every logged number finite, a support polygon of at most
 /// [`SUPPORT_POLYGON_MAX`] vertices.
-pub(super) fn check_state(s: &StateRecord) -> Result<(), SimError> {
+pub(super) fn check_state(s: &StateRecord) -> Result<(), LogError> {
     if s.support_polygon_len > SUPPORT_POLYGON_MAX {
-        return Err(SimError::LogRecord(format!(
+        return Err(LogError::Record(format!(
             "support polygon has {} vertices, at most {SUPPORT_POLYGON_MAX}",
             s.support_polygon_len
         )));
@@ -203,7 +203,7 @@ pub(super) fn check_state(s: &StateRecord) -> Result<(), SimError> {
         )
         .chain(arrows);
     match numbers.find(|v| !v.is_finite()) {
-        Some(v) => Err(SimError::LogRecord(format!(
+        Some(v) => Err(LogError::Record(format!(
             "non-finite value {v} in the state record at t = {}",
             s.t
         ))),

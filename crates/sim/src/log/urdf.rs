@@ -3,7 +3,7 @@
 use mujoco::{GeomType, JointType, ObjType};
 
 use super::frames::{body_names, rpy};
-use crate::SimError;
+use crate::log::LogError;
 
 /// A URDF of `model`: one link per body (mass and CoM, visual boxes, cylinders, spheres and
 /// capsules from the geoms), one joint per non-world body. The joint origin is the body frame in
@@ -13,7 +13,7 @@ use crate::SimError;
 /// force range of the joint's actuator (0 if none); the velocity limit is unknown to the model
 /// and written as 0. URDF rotates about the link origin, so a MuJoCo joint anchor (`jnt_pos`)
 /// away from the body origin is not represented; it only matters without `/tf`.
-pub fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
+pub fn robot_urdf(model: &mujoco::Model) -> Result<String, LogError> {
     let names = body_names(model);
     let mut links: Vec<urdf_rs::Link> = names
         .iter()
@@ -115,7 +115,7 @@ pub fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
                     Some(JointType::Hinge) if limited => urdf_rs::JointType::Revolute,
                     Some(JointType::Hinge) => urdf_rs::JointType::Continuous,
                     None => {
-                        return Err(SimError::LogRecord(format!(
+                        return Err(LogError::Record(format!(
                             "joint {} has an unknown type",
                             joint.name
                         )))
@@ -129,7 +129,7 @@ pub fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
                 joint.limit.effort = joint_effort(model, j);
             }
             n => {
-                return Err(SimError::LogRecord(format!(
+                return Err(LogError::Record(format!(
                     "body {child} has {n} joints; a URDF link has one"
                 )))
             }
@@ -143,7 +143,7 @@ pub fn robot_urdf(model: &mujoco::Model) -> Result<String, SimError> {
         joints,
         materials: Vec::new(),
     };
-    urdf_rs::write_to_string(&robot).map_err(|e| SimError::Encode {
+    urdf_rs::write_to_string(&robot).map_err(|e| LogError::Encode {
         what: "URDF",
         reason: e.to_string(),
     })

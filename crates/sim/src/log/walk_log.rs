@@ -30,14 +30,16 @@ use mujoco::Data;
 use crate::config::file;
 use crate::log::mcap_writer::{LogOutputs, RunLogger};
 use crate::log::record::{ForceArrow, LogEvent, StateRecord, SUPPORT_POLYGON_MAX};
+use crate::log::LogError;
 use crate::run::disturbance::ForceEvent;
 use crate::run::outcome::{FallReason, Outcome, OutcomeName};
-use crate::run::walk::{CycleRecord, PreparedWalk, WalkEvent, WalkObserver, WalkResult};
+use crate::run::walk::{
+    CycleRecord, ObserverError, PreparedWalk, WalkEvent, WalkObserver, WalkResult,
+};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
 use crate::world::sensing::{measure, Measurement};
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// Logs a walk through a [`RunLogger`].
 ///
@@ -65,7 +67,7 @@ impl WalkLog {
     /// Opens the outputs for `walk` (see [`RunLogger::create`] for what is written at once and
     /// for the errors) and writes the `run` metadata; the settings go on `/events` at t = 0
     /// with the first cycle.
-    pub fn create(outputs: LogOutputs, walk: &PreparedWalk) -> Result<WalkLog, SimError> {
+    pub fn create(outputs: LogOutputs, walk: &PreparedWalk) -> Result<WalkLog, LogError> {
         let robot = RobotIndex::new(&walk.model)?;
         let mut logger = RunLogger::create(outputs, &walk.model, &walk.terrain)?;
         let size = walk.model.geom_size();
@@ -108,7 +110,10 @@ impl WalkLog {
 
     /// Logs how the run ended (the last `/events` entry and the `outcome` metadata), then
     /// finalises the outputs and reports any error doing so.
-    pub fn finish(mut self, result: Result<&WalkResult, &SimError>) -> Result<(), SimError> {
+    pub fn finish<E: std::fmt::Display>(
+        mut self,
+        result: Result<&WalkResult, &E>,
+    ) -> Result<(), LogError> {
         let mut outcome = BTreeMap::new();
         let mut put = |key: &str, value: String| outcome.insert(key.to_owned(), value);
         let name = OutcomeName::of(result);
@@ -236,14 +241,14 @@ impl WalkLog {
         s
     }
 
-    fn log(&mut self, data: &Data, state: &StateRecord) -> Result<(), SimError> {
+    fn log(&mut self, data: &Data, state: &StateRecord) -> Result<(), LogError> {
         self.log_start()?;
         self.last_t = self.last_t.max(state.t);
         self.logger.log_cycle(data, state)
     }
 
     /// Logs the settings on `/events` at t = 0 unless done already.
-    fn log_start(&mut self) -> Result<(), SimError> {
+    fn log_start(&mut self) -> Result<(), LogError> {
         match self.start.take() {
             Some(start) => self.logger.event(0.0, &start),
             None => Ok(()),
@@ -252,14 +257,14 @@ impl WalkLog {
 }
 
 impl WalkObserver for WalkLog {
-    fn settle(&mut self, data: &Data, t: f64) -> Result<(), SimError> {
+    fn settle(&mut self, data: &Data, t: f64) -> Result<(), ObserverError> {
         let m = measure(data, &self.robot);
         let com = data.subtree_com()[self.robot.waist_body];
         let state = self.state(data, t, &m, com, None);
-        self.log(data, &state)
+        Ok(self.log(data, &state)?)
     }
 
-    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
         let state = self.state(
             data,
             record.t,
@@ -267,10 +272,10 @@ impl WalkObserver for WalkLog {
             record.com,
             Some(record),
         );
-        self.log(data, &state)
+        Ok(self.log(data, &state)?)
     }
 
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError> {
         let event = match *event {
             WalkEvent::PhaseChange { from, to } => LogEvent::Phase { from, to },
             WalkEvent::Reset { tau_jump } => LogEvent::Reset { tau_jump },
@@ -286,12 +291,12 @@ impl WalkObserver for WalkLog {
                 impulse,
             },
         };
-        self.logger.event(t, &event)
+        Ok(self.logger.event(t, &event)?)
     }
 }
 
 /// The `run` metadata of `walk` (see the module documentation).
-fn run_metadata(walk: &PreparedWalk) -> Result<BTreeMap<String, String>, SimError> {
+fn run_metadata(walk: &PreparedWalk) -> Result<BTreeMap<String, String>, LogError> {
     let spec = &walk.spec;
     let model = match &spec.model {
         RobotModel::Embedded => "built-in".to_owned(),

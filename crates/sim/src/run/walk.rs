@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use mujoco::{Data, Model};
 
-use crate::config::{Variant, WalkConfig};
+use crate::config::{ConfigError, Variant, WalkConfig};
 use crate::control::controller::{CycleReport, WalkController};
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::steering::{CommandSource, ScriptSource};
@@ -152,10 +152,10 @@ pub struct PreparedWalk {
 }
 
 /// Checks `spec` (configuration ranges, amplitude) and builds its terrain and scene. A key of
-/// the caller's configuration out of its range is [`SimError::InvalidConfig`] (bad input).
+/// the caller's configuration out of its range is [`ConfigError::Invalid`] (bad input).
 pub fn prepare(spec: &WalkSpec) -> Result<PreparedWalk, SimError> {
     let config = spec.effective_config();
-    config.validate().map_err(|e| SimError::InvalidConfig {
+    config.validate().map_err(|e| ConfigError::Invalid {
         key: e.key,
         reason: e.reason,
     })?;
@@ -206,28 +206,33 @@ pub enum WalkEvent {
     Force(ForceEvent),
 }
 
-/// Receives every cycle and event of a run (logs, plots).
+/// An observer's own error (the run log's `crate::log::LogError`, boxed), carried out of the
+/// run unchanged: the run's [`SimError`] recovers it (`From<ObserverError> for SimError`), so
+/// that an observer above this layer keeps its error type without the run knowing it.
+pub type ObserverError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Receives every cycle and event of a run (logs, plots). Its errors end the run.
 pub trait WalkObserver {
     /// Called every control period while the robot settles before the controller starts, from
     /// t = 0 (simulation time `t`), with `data` as after the physics steps (at t = 0, as after
     /// `forward`). Does nothing unless implemented.
-    fn settle(&mut self, _data: &Data, _t: f64) -> Result<(), SimError> {
+    fn settle(&mut self, _data: &Data, _t: f64) -> Result<(), ObserverError> {
         Ok(())
     }
     /// Called every control cycle, after the controller set its targets.
-    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), SimError>;
+    fn cycle(&mut self, data: &Data, record: &CycleRecord) -> Result<(), ObserverError>;
     /// Called for every event, at the simulation time `t` of its cycle.
-    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), SimError>;
+    fn event(&mut self, t: f64, event: &WalkEvent) -> Result<(), ObserverError>;
 }
 
 /// An observer that ignores everything.
 pub struct NoObserver;
 
 impl WalkObserver for NoObserver {
-    fn cycle(&mut self, _: &Data, _: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, _: &CycleRecord) -> Result<(), ObserverError> {
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
         Ok(())
     }
 }
@@ -327,10 +332,11 @@ fn run_loop(
     let dt = config.preview.dt;
     let substeps = (dt / model.timestep()).round();
     if substeps < 1.0 || (substeps * model.timestep() - dt).abs() > 1e-9 {
-        return Err(SimError::ControlPeriod {
+        return Err(ConfigError::ControlPeriod {
             dt,
             timestep: model.timestep(),
-        });
+        }
+        .into());
     }
     let substeps = substeps as usize;
     let mut data = Data::new(model);
@@ -531,8 +537,10 @@ mod tests {
         let Err(e) = prepare(&spec) else {
             panic!("plan.steps = 0 was accepted");
         };
-        assert!(matches!(e, SimError::InvalidConfig { .. }), "{e:?}");
-        assert_eq!(e.exit_status(), 2);
+        assert!(
+            matches!(e, SimError::Config(ConfigError::Invalid { .. })),
+            "{e:?}"
+        );
         let message = e.to_string();
         assert!(
             message.starts_with("configuration: plan.steps: must be in [1, "),

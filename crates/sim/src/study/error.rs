@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use super::grid::MAX_CONFIGS;
 use super::plan::{RunId, MAX_RUNS};
+use crate::config::ConfigError;
 use crate::SimError;
 
 /// Everything that can go wrong in defining, running, resuming or merging a study.
@@ -177,6 +178,14 @@ pub enum StudyError {
     /// The worker threads could not be started.
     #[error("cannot start the worker threads: {0}")]
     Threads(String),
+}
+
+/// A configuration error met by a study (a `--set` axis, the base configuration) is the
+/// layer's own, carried in [`StudyError::Sim`].
+impl From<ConfigError> for StudyError {
+    fn from(e: ConfigError) -> StudyError {
+        StudyError::Sim(e.into())
+    }
 }
 
 impl StudyError {

@@ -5,8 +5,7 @@ use std::collections::HashMap;
 use std::fmt;
 
 use super::error::StudyError;
-use crate::config::{file, WalkConfig};
-use crate::SimError;
+use crate::config::{file, ConfigError, WalkConfig};
 
 /// Largest number of configurations of a grid.
 pub const MAX_CONFIGS: usize = 10_000;
@@ -42,7 +41,7 @@ pub struct Grid {
 impl Grid {
     /// The grid of `base` and `axes`. Every configuration is validated and no two may be
     /// equal, so a bad value fails before any run; a value that is not a valid setting of its
-    /// key is the configuration's error ([`StudyError::Sim`] with a [`SimError::Override`]).
+    /// key is the configuration's error ([`StudyError::Sim`] with a [`ConfigError::Override`]).
     pub fn new(base: &WalkConfig, axes: &[Axis]) -> Result<Grid, StudyError> {
         let mut keys: Vec<String> = Vec::new();
         let mut configs = vec![(Vec::new(), base.clone())];
@@ -61,7 +60,7 @@ impl Grid {
             for (given, config) in &configs {
                 for value in &axis.values {
                     let changed = file::apply_override(config, &axis.key, value)?;
-                    changed.validate().map_err(|e| SimError::Override {
+                    changed.validate().map_err(|e| ConfigError::Override {
                         key: format!("{}={value}", axis.key),
                         reason: format!("{}: {}", e.key, e.reason),
                     })?;
