@@ -1,9 +1,12 @@
 //! The `sim` crate: the closed-loop humanoid simulator around `zmp-core`, and the offline tools.
 //!
 //! Layers, each using only those above it in this list:
-//! - [`error`], [`config`]: the error type and the walk configuration (every gain of the walk,
-//!   from a TOML file or the built-in defaults); [`fsutil`]: output files that never appear
-//!   half-written; [`input`]: an input file that cannot be read (under everything);
+//! - [`error`]: [`SimError`], the top of the errors, composing each layer's own
+//!   ([`config::ConfigError`], [`world::error::WorldError`], [`control::ControlError`],
+//!   [`log::LogError`], [`input::InputError`]); only the `sim` binary maps it to exit statuses;
+//! - [`config`]: the walk configuration (every gain of the walk, from a TOML file or the
+//!   built-in defaults); [`fsutil`]: output files that never appear half-written; [`input`]: an
+//!   input file that cannot be read (under everything);
 //! - [`world`]: terrain, the MuJoCo scene, the robot's model index, leg kinematics, link
 //!   centres of mass, sensing;
 //! - [`control`]: footstep plan, swing, compliance and the controller cycle (eq. 29 and the

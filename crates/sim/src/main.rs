@@ -122,7 +122,7 @@ fn control_status(e: &ControlError) -> u8 {
 /// out of range) are bad input; a record or a write the log refuses is not.
 fn log_status(e: &LogError) -> u8 {
     match e {
-        LogError::Io { .. } | LogError::LiveView { .. } | LogError::Rate(_) => BAD_INPUT,
+        LogError::Io { .. } | LogError::LiveView { .. } | LogError::Rate { .. } => BAD_INPUT,
         LogError::Config(e) => config_status(e),
         LogError::World(e) => world_status(e),
         LogError::Mcap { .. } | LogError::Record(_) | LogError::Encode { .. } => RUN_FAILED,
@@ -265,7 +265,14 @@ mod tests {
                 ControlError::World(WorldError::RobotModel(String::new())).into(),
                 BAD_INPUT,
             ),
-            (LogError::Rate(0.0).into(), BAD_INPUT),
+            (
+                LogError::Rate {
+                    rate: 0.0,
+                    max: 100.0,
+                }
+                .into(),
+                BAD_INPUT,
+            ),
             (
                 LogError::Io {
                     path: path.clone(),

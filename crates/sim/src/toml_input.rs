@@ -1,5 +1,6 @@
 //! Reading the TOML input files (scenarios, walk configurations): a size-bounded read, and
-//! errors that name `[section].key` with the line, so that a user finds the mistake at once.
+//! errors that name `[section].key` with the line, so that a user finds the mistake at once
+//! ([`InputError`], which the layers reading the files carry in their own errors).
 
 use std::io::Read;
 use std::ops::Range;

@@ -30,6 +30,8 @@
 //!
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
+//! The layer's errors are [`ConfigError`] (in [`error`](mod@error)): where an invalid key was
+//! given, or that the control period does not fit a model's timestep.
 
 pub mod commands;
 pub mod disturbance;

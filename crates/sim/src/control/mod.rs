@@ -1,7 +1,7 @@
 //! The walking controller of docs/method.md#closed-loop: the footstep plan on virtual time, swing and
 //! touchdown, foot compliance, and the cycle that combines them with eq. (29) and the pattern
 //! generator. It reads the world through [`crate::world`] and is configured by
-//! [`crate::config::WalkConfig`].
+//! [`crate::config::WalkConfig`]. Its errors are [`ControlError`] (in [`error`]).
 
 pub mod compliance;
 pub mod controller;

@@ -6,7 +6,6 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-use super::live::MAX_RATE;
 use crate::config::ConfigError;
 use crate::world::error::WorldError;
 
@@ -26,10 +25,10 @@ pub enum LogError {
     /// The live view's server cannot listen on its address (`--live`).
     #[error("--live {addr}: {reason}")]
     LiveView { addr: SocketAddr, reason: String },
-    /// The live view's pace (`--rate`, times real time) is not finite or not in
-    /// `(0, MAX_RATE]`.
-    #[error("--rate: must be in (0, {MAX_RATE}], got {0}")]
-    Rate(f64),
+    /// The live view's pace (`--rate`, times real time) is not finite or not in `(0, max]`
+    /// (`crate::log::live::MAX_RATE`).
+    #[error("--rate: must be in (0, {max}], got {rate}")]
+    Rate { rate: f64, max: f64 },
     /// A record given to the run log is invalid (non-finite, out of range).
     #[error("run log: {0}")]
     Record(String),

@@ -94,7 +94,10 @@ pub fn check_rate(rate: f64) -> Result<(), LogError> {
     if rate.is_finite() && rate > 0.0 && rate <= MAX_RATE {
         Ok(())
     } else {
-        Err(LogError::Rate(rate))
+        Err(LogError::Rate {
+            rate,
+            max: MAX_RATE,
+        })
     }
 }
 

@@ -4,7 +4,8 @@
 //! [`teleop`]); the writer's parts are the message types (`foxglove`) and
 //! their JSON schemas (`schemas`), the scene entities (`scene`), the URDF export (`urdf`) and
 //! the frames (`frames`). On top the observer that fills the record from a walk and feeds the
-//! writer ([`walk_log`]). Each module imports only modules below it.
+//! writer ([`walk_log`]). Each module imports only modules below it. The layer's errors are
+//! [`LogError`] (in [`error`], beside the record at the bottom).
 
 pub mod error;
 mod foxglove;
