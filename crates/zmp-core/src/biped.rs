@@ -354,8 +354,24 @@ impl BipedPattern {
 
     /// One control cycle with the auxiliary ZMP `paux = [x, y]`. Allocation-free.
     pub fn step(&mut self, paux: [f64; 2]) -> BipedCycle {
+        self.step_shifted(paux, [0.0; 2])
+    }
+
+    /// One control cycle with the auxiliary ZMP `paux = [x, y]` and the reference ZMP of the
+    /// whole preview horizon shifted by `shift = [x, y]` \[m\] (held constant over the
+    /// horizon): the preview input of eq. (9) becomes
+    /// `sum_j f_j (pref[k+j] + shift) = gp(tau) + (f_1 + ... + f_N + f_tail) shift`, so a
+    /// shift held long enough moves the pattern's CoM and ZMP by `shift` (the gains together
+    /// weigh a standing state exactly, [`PreviewGains::f_tail`]). Eq. (28) is solved with the
+    /// same shift on both sides. `shift = [0, 0]` is [`BipedPattern::step`], bit for bit.
+    /// Allocation-free.
+    pub fn step_shifted(&mut self, paux: [f64; 2], shift: [f64; 2]) -> BipedCycle {
         let dt = self.gains.params().dt;
         let tau = self.tau;
+        // All preview gains together, f_1 + ... + f_N + f_tail.
+        let weight = self.gains.f_prefix().last().copied().unwrap_or(0.0) + self.gains.f_tail();
+        // The preview input added by the shift (not added at all without one).
+        let added = shift.map(|s| (s != 0.0).then_some(weight * s));
         let mut pref = [0.0; 2];
         let mut uref = [0.0; 2];
         let mut uaux = [0.0; 2];
@@ -363,6 +379,9 @@ impl BipedPattern {
         for axis in 0..2 {
             pref[axis] = self.tracks[axis].value(tau);
             uref[axis] = preview_input(&self.gains, &self.tracks[axis], tau);
+            if let Some(a) = added[axis] {
+                uref[axis] += a;
+            }
             uaux[axis] = self.inverse[axis].step(paux[axis]);
             u[axis] = uref[axis] + uaux[axis];
             self.generators[axis].step(u[axis]);
@@ -380,7 +399,11 @@ impl BipedPattern {
             };
             if let Some((axis, cycles)) = request {
                 // eq. (28) per axis, with the feedback's paux going on: gp(tau*) = u - d1 paux.
-                let targets = [0, 1].map(|a| u[a] - self.inverse[a].d1() * paux[a]);
+                // With a shift: gp(tau*) + weight shift = u - d1 paux.
+                let targets = [0, 1].map(|a| {
+                    let target = u[a] - self.inverse[a].d1() * paux[a];
+                    added[a].map_or(target, |s| target - s)
+                });
                 let (r, t) = self.attempt(&policy, axis, cycles, tau, targets);
                 next_tau = t;
                 reset = Some(r);

@@ -115,6 +115,38 @@ fn the_plain_inverse_realises_a_sustained_paux_the_stabilised_one_does_not() {
 }
 
 #[test]
+fn a_shift_of_the_preview_reference_moves_the_pattern_by_it() {
+    // A shift held over the horizon moves the pattern's CoM and ZMP by the shift once the
+    // preview has taken it up (all gains together weigh a standing state exactly), with the
+    // stabilised inverse too; a zero shift is `step` bit for bit, resets included.
+    let reset = Some(ResetPolicy::uaux_threshold(1.0));
+    let mut free = pattern(STABILISED, reset);
+    let mut zero = pattern(STABILISED, reset);
+    let mut shifted = pattern(STABILISED, None);
+    let mut reference = pattern(STABILISED, None);
+    let shift = [-0.069, 0.041];
+    let paux = |k: usize| [0.002 * (k as f64 * 0.05).sin(), 0.001];
+    for k in 0..800 {
+        let f = free.step(paux(k));
+        let z = zero.step_shifted(paux(k), [0.0; 2]);
+        assert_eq!(f, z, "k {k}");
+        let r = reference.step([0.0; 2]);
+        let s = shifted.step_shifted([0.0; 2], shift);
+        if k >= 600 {
+            for axis in 0..2 {
+                let (moved, zmp) = (
+                    s.next[axis].x - r.next[axis].x,
+                    s.next[axis].p - r.next[axis].p,
+                );
+                assert!((moved - shift[axis]).abs() < 1e-4, "k {k} axis {axis}: {moved}");
+                assert!((zmp - shift[axis]).abs() < 1e-4, "k {k} axis {axis}: {zmp}");
+            }
+        }
+    }
+    assert_eq!(free.resets(), zero.resets());
+}
+
+#[test]
 fn the_divergent_component_grows_by_the_unstable_pole() {
     let g = gains();
     let mut inv = InverseSystem::plain(&g);

@@ -291,6 +291,31 @@ impl CompensationMode {
     }
 }
 
+/// Which way the Section II.A term `-f z_h / (M g)` reaches the pattern generator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CompensationPath {
+    /// Added to the `paux` of eq. (29), realised through the inverse system (eq. 22 or 23),
+    /// as the paper's Section II.A writes it. The stabilised inverse of eq. (23) realises
+    /// little of a sustained `paux` (the paper's Fig. 9(a)).
+    Auxiliary,
+    /// Added to the reference ZMP of the whole preview horizon, held constant over it (the
+    /// pattern plans as if the force persisted at its current value):
+    /// [`zmp_core::BipedPattern::step_shifted`]. A sustained force then shifts the pattern's
+    /// CoM against it by `f z_h / (M g)`.
+    Reference,
+}
+
+impl CompensationPath {
+    /// Name used in files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompensationPath::Auxiliary => "auxiliary",
+            CompensationPath::Reference => "reference",
+        }
+    }
+}
+
 /// `[force_compensation]`: Section II.A, an external horizontal force `f` on the CoM is
 /// equivalent to the auxiliary ZMP `paux = -f z_h / (M g)` (`z_h` = `preview.zc`, `g` =
 /// `preview.g`, `M` the robot's mass from the model); with it on, that term is added per axis
@@ -305,6 +330,9 @@ pub struct ForceCompensationConfig {
     pub mode: CompensationMode,
     /// Time constant of the estimator's first-order low-pass filter \[s\], (0, 1].
     pub time_constant: f64,
+    /// `auxiliary` (into `paux`, the paper's form) or `reference` (into the preview
+    /// reference, held constant over the horizon); applied alike to every variant with `paux`.
+    pub path: CompensationPath,
 }
 
 impl Default for ForceCompensationConfig {
@@ -313,6 +341,7 @@ impl Default for ForceCompensationConfig {
             enabled: false,
             mode: CompensationMode::Estimated,
             time_constant: 0.05,
+            path: CompensationPath::Auxiliary,
         }
     }
 }

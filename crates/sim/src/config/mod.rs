@@ -37,7 +37,7 @@ pub mod file;
 pub mod footsteps;
 
 pub use disturbance::{
-    CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
+    CompensationMode, CompensationPath, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
     PushDirection, PushSize, PushTrigger,
 };
 

@@ -22,8 +22,12 @@
 //! where it landed. The controller knows nothing of the terrain beyond those touchdowns.
 //!
 //! External force (switchable, [`crate::config::ForceCompensationConfig`], Section II.A): a
-//! known or estimated horizontal force `f` adds `-f z_h / (M g)` to the `paux` of eq. (29)
-//! ([`crate::control::force_compensation`]).
+//! known or estimated horizontal force `f` adds `-f z_h / (M g)` to the `paux` of eq. (29),
+//! or to the preview reference over the whole horizon
+//! ([`crate::control::force_compensation`]). Either way the centre of pressure the robot
+//! should show is then the pattern's ZMP shifted by `f z_h / (M g)`, i.e. without that term
+//! ([`CycleReport::expected_cop_offset`]): the ankle compliance's desired pressure is that
+//! expected centre of pressure.
 //!
 //! Foot placement feedback (switchable, [`crate::config::PlacementConfig`]): late in the swing
 //! the measured sole position is fed back into the swing foot's horizontal target, so that the
@@ -81,8 +85,14 @@ pub struct CycleReport {
     /// The external force estimated from the robot's own sensors `[fx, fy]` \[N\]
     /// ([`crate::control::force_compensation`]).
     pub force_estimate: [f64; 2],
-    /// The Section II.A term of `paux`, `-f z_h / (M g)` `[x, y]` \[m\] (0 when off).
+    /// The Section II.A term `-f z_h / (M g)` `[x, y]` \[m\] (0 when off or in the open
+    /// loop), on either of its paths: in `paux`, or in the preview reference
+    /// (`reference_shift`).
     pub paux_force: [f64; 2],
+    /// The part of `paux_force` that shifts the preview reference instead of entering `paux`
+    /// (`[force_compensation].path = "reference"`, [`zmp_core::BipedPattern::step_shifted`]);
+    /// 0 otherwise.
+    pub reference_shift: [f64; 2],
     /// Inverse-system output `[x, y]`.
     pub uaux: [f64; 2],
     /// Pattern CoM `[x, y]` commanded for the next cycle.
@@ -100,6 +110,18 @@ pub struct CycleReport {
     /// ([`crate::control::multibody`], from the commanded configurations of the last, this and the next
     /// sample); `None` for the first two cycles.
     pub zmp_model: Option<[f64; 2]>,
+}
+
+impl CycleReport {
+    /// Where the centre of pressure should be relative to `pref`: `paux` without the Section
+    /// II.A term it contains. The pattern realises the commanded ZMP `pref + paux` (plus
+    /// `reference_shift`) for a robot without external force; the force `f` at the CoM
+    /// moves the centre of pressure of that motion by `f z_h / (M g) = -paux_force`
+    /// (docs/external-force.md), so the robot should show `pref + paux - (paux_force -
+    /// reference_shift)`. Exactly `paux` without Section II.A.
+    pub fn expected_cop_offset(&self) -> [f64; 2] {
+        [0, 1].map(|a| self.paux[a] - (self.paux_force[a] - self.reference_shift[a]))
+    }
 }
 
 /// Per-foot touchdown state.
@@ -411,10 +433,11 @@ impl WalkController {
         } else {
             [0.0; 2]
         };
-        let paux_force = if feedback.enabled {
-            force.paux
+        let (paux_force, reference_shift) = if feedback.enabled {
+            let both = [0, 1].map(|a| force.paux[a] + force.reference[a]);
+            (both, force.reference)
         } else {
-            [0.0; 2]
+            ([0.0; 2], [0.0; 2])
         };
         // Section II.B: the commanded ZMP of the next sample, pref(tau + dt) + paux, moved into
         // the support polygon of the loaded feet; part of the auxiliary ZMP, so none in the
@@ -430,13 +453,13 @@ impl WalkController {
             [0.0; 2]
         };
         let paux = [0, 1].map(|a| paux[a] + paux_support[a]);
-        if paux.iter().any(|v| !v.is_finite()) {
+        if paux.iter().chain(&reference_shift).any(|v| !v.is_finite()) {
             return Err(SimError::NonFinite {
                 signal: "auxiliary ZMP",
                 tau,
             });
         }
-        let out = self.pattern.step(paux);
+        let out = self.pattern.step_shifted(paux, reference_shift);
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);
@@ -467,12 +490,19 @@ impl WalkController {
         if gains.enabled {
             let margin = gains.cop_margin;
             // Desired pressure of each foot: the point of its sole (within `cop_margin` of the
-            // centre) nearest the commanded ZMP pref + paux. On a single stance foot that is
-            // the commanded ZMP itself (kept inside the sole); in double support each foot's
-            // pressure goes to its side towards the commanded ZMP between the feet, so that
-            // the stance foot of the next single support already has its reference.
+            // centre) nearest the expected centre of pressure: the commanded ZMP pref + paux
+            // without the Section II.A term (an external force f shifts the centre of
+            // pressure of the pattern's motion by f z_h / (M g), which that term cancels).
+            // On a single stance foot that is the expected centre of pressure itself (kept
+            // inside the sole); in double support each foot's pressure goes to its side
+            // towards it between the feet, so that the stance foot of the next single
+            // support already has its reference.
             // In each sole's own frame: `cop_margin` is along and across the sole.
-            let want = [next_pref.0 + paux[0], next_pref.1 + paux[1]];
+            let in_paux = [0, 1].map(|a| paux_force[a] - reference_shift[a]);
+            let want = [
+                next_pref.0 + (paux[0] - in_paux[0]),
+                next_pref.1 + (paux[1] - in_paux[1]),
+            ];
             let cop_ref = Feet::from_fn(|foot| {
                 let world = [want[0] - footholds[foot][0], want[1] - footholds[foot][1]];
                 let local = to_sole(world, foot_yaw[foot]);
@@ -517,6 +547,7 @@ impl WalkController {
             paux_support,
             force_estimate: force.estimate,
             paux_force,
+            reference_shift,
             uaux: out.uaux,
             com_ref,
             footholds,

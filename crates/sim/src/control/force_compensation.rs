@@ -1,10 +1,42 @@
 //! Section II.A of the paper: an external horizontal force `f` applied on the CoM is
 //! equivalent to the auxiliary ZMP `paux = -f z_h / (M g)`, so the pattern generator can absorb
-//! it. With `[force_compensation]` on, that term is added per axis to the `paux` of eq. (29)
-//! ([`crate::config::ForceCompensationConfig`]); the force is either *known* (a force sensor at
-//! the point of contact, [`Measurement::applied_force`]) or *estimated* from the robot's own
-//! sensors by [`ForceEstimator`], which runs in every walk (its estimate is logged either way).
+//! it. With `[force_compensation]` on, that term is added per axis to the `paux` of eq. (29),
+//! or to the preview reference ([`crate::config::ForceCompensationConfig`], `path`); the force
+//! is either *known* (a force sensor at the point of contact, [`Measurement::applied_force`]) or
+//! *estimated* from the robot's own sensors by [`ForceEstimator`], which runs in every walk
+//! (its estimate is logged either way).
 //!
+//! # The centre of pressure to expect
+//!
+//! The cart-table model with the force `f` at the CoM `x` (height `z_h`): the ground force
+//! acts at the centre of pressure `p`, so horizontally `M x'' = M g (x - p) / z_h + f`, i.e.
+//! `p = x - (z_h / g) x'' + f z_h / (M g)`. The pattern generator realises the cart-table ZMP
+//! `x - (z_h / g) x''` = `pref + paux` (the commanded ZMP) for a robot *without* the force;
+//! with it the centre of pressure of the same motion is `pref + paux + f z_h / (M g)` =
+//! `pref + paux - paux_f` with `paux_f = -f z_h / (M g)`, the II.A term (the paper's Fig.
+//! 2(a): the force moves the centre of pressure forward by `f z_h / (M g)`, the II.A term moves
+//! the pattern's ZMP back by as much). With the term in `paux` the robot should therefore show
+//! its centre of pressure at `pref + (paux - paux_f)`: where the rest of eq. (29) puts it, not
+//! at the commanded ZMP. The ankle compliance's desired pressure and the tracking metrics use
+//! that expected centre of pressure
+//! ([`crate::control::controller::CycleReport::expected_cop_offset`]); aiming the compliance
+//! at `pref + paux` instead drives the centre of pressure `|paux_f|` (6.9 cm at 50 N) against
+//! the force, onto the sole's edge (docs/external-force.md measures both).
+//!
+//! # The two paths
+//!
+//! - `auxiliary` (the paper's form): `paux_f` enters the `paux` of eq. (29) and reaches the
+//!   pattern through the inverse system. The stabilised inverse of eq. (23) realises a sustained
+//!   `paux` only at about -12.5 % (the paper's Fig. 9(a)), so a sustained force barely moves
+//!   the pattern's CoM; the plain one realises it fully but lets the CoM diverge from it
+//!   (Fig. 7) until a reset, and eq. (28) can fold only a change of speed, not a constant
+//!   offset, into virtual time.
+//! - `reference`: `paux_f` shifts the reference ZMP of the whole preview horizon, held
+//!   constant over it, as if the force were known to persist at its current value
+//!   ([`zmp_core::BipedPattern::step_shifted`]): the pattern plans for `pref + paux_f` and
+//!   moves its CoM against the force by `f z_h / (M g)`, so that the centre of pressure stays
+//!   on `pref` (plus the rest of eq. 29). It is applied in the same variants as the auxiliary
+//!   ZMP (none in the open loop).
 //! # The estimator
 //!
 //! Newton's law for the whole robot, horizontally: `M c'' = F + f`, with `c` the whole-body
@@ -38,7 +70,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use zmp_core::PreviewParams;
 
-use crate::config::{CompensationMode, ForceCompensationConfig};
+use crate::config::{CompensationMode, CompensationPath, ForceCompensationConfig};
 use crate::world::kinematics::{leg_fk, LegGeometry};
 use crate::world::link_coms::LinkComs;
 use crate::world::robot::RobotIndex;
@@ -171,8 +203,12 @@ impl ForceEstimator {
 pub struct ForceTerm {
     /// The estimator's force `[fx, fy]` \[N\] (computed in every walk).
     pub estimate: [f64; 2],
-    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` \[m\] (0 when switched off).
+    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` \[m\] (0 when switched off or
+    /// when it goes through the reference).
     pub paux: [f64; 2],
+    /// The same term when it goes through the preview reference instead
+    /// ([`CompensationPath::Reference`]), 0 otherwise.
+    pub reference: [f64; 2],
 }
 
 /// Section II.A in the controller: the estimator and the switch.
@@ -200,11 +236,11 @@ impl ForceCompensation {
         })
     }
 
-    /// One cycle: updates the estimate from `m` and returns it with the `paux` term of the
-    /// known (sensed) or estimated force, `-f z_h / (M g)` per axis.
+    /// One cycle: updates the estimate from `m` and returns it with the term of the known
+    /// (sensed) or estimated force, `-f z_h / (M g)` per axis, on its configured path.
     pub fn update(&mut self, m: &Measurement) -> ForceTerm {
         let estimate = self.estimator.update(m);
-        let paux = if self.config.enabled {
+        let term = if self.config.enabled {
             let f = match self.config.mode {
                 CompensationMode::Known => [m.applied_force[0], m.applied_force[1]],
                 CompensationMode::Estimated => estimate,
@@ -213,6 +249,14 @@ impl ForceCompensation {
         } else {
             [0.0; 2]
         };
-        ForceTerm { estimate, paux }
+        let (paux, reference) = match self.config.path {
+            CompensationPath::Auxiliary => (term, [0.0; 2]),
+            CompensationPath::Reference => ([0.0; 2], term),
+        };
+        ForceTerm {
+            estimate,
+            paux,
+            reference,
+        }
     }
 }

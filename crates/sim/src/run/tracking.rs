@@ -7,7 +7,11 @@
 //! - **ZMP tracking error**: in single support, the horizontal distance between the measured
 //!   centre of pressure and the commanded ZMP `pref + paux`. The commanded ZMP of a sample is
 //!   `pref(tau[k]) + paux[k-1]`: the inverse system realises `paux[k-1]` at sample `k`
-//!   (eq. 19-22). Both are compared in the frame of the plan: the leg kinematics only command
+//!   (eq. 19-22). With Section II.A on, the centre of pressure to compare with is the one
+//!   the controller expects, the commanded ZMP without the II.A term
+//!   ([`CycleReport::expected_cop_offset`]: an external force `f` moves the centre of
+//!   pressure of the pattern's motion by `f z_h / (M g)`, which the term cancels), in every
+//!   variant alike; without it (II.A off, or no feedback) that is `pref + paux` exactly. Both are compared in the frame of the plan: the leg kinematics only command
 //!   the feet relative to the waist, so the real feet drift from the planned footholds; the
 //!   measured centre of pressure is taken relative to the loaded soles and put back on their
 //!   commanded footholds (as the controller does for eq. 29);
@@ -33,10 +37,12 @@
 //!
 //! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
 //! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
-//!   ([`crate::control::multibody`], from the controller's link CoM kinematics) against `pref + paux`:
+//!   ([`crate::control::multibody`], from the controller's link CoM kinematics) against `pref + paux`
+//!   (plus the II.A reference shift, [`CycleReport::reference_shift`], the pattern's ZMP):
 //!   what the cart-table model misses;
-//! - `ss_cop_model_error_median`: the measured centre of pressure against that multibody ZMP:
-//!   what servo tracking, compliance and feedback add;
+//! - `ss_cop_model_error_median`: the measured centre of pressure against that multibody ZMP
+//!   (moved by `f z_h / (M g)` with Section II.A on, as above): what servo tracking,
+//!   compliance and feedback add;
 //! - `com_solve_error_max`: commanded kinematic CoM against the pattern CoM (waist solve);
 //! - `com_servo_error_*`: measured CoM against the commanded kinematic CoM (servo tracking).
 //!
@@ -137,7 +143,8 @@ pub struct SupportSample {
     /// centre, axes of the sole site (x forward along the sole, y to the left), from the site's
     /// measured pose (so a yawed or tilted foot is accounted for).
     pub cop: [f64; 2],
-    /// The commanded ZMP `pref(tau[k]) + paux[k-1]` relative to the centre the previous cycle
+    /// The commanded ZMP `pref(tau[k]) + paux[k-1]` (without the Section II.A term: the
+    /// expected centre of pressure, as for the tracking error) relative to the centre the previous cycle
     /// commanded for this sole (the same sample pairing as the tracking error), in the axes of
     /// that commanded sole (turned by its commanded yaw; the ankle compliance only tilts it).
     pub commanded: [f64; 2],
@@ -148,6 +155,11 @@ pub struct SupportSample {
 struct Commanded {
     /// `pref(tau[k]) + paux[k-1]` is formed from this cycle's `pref` and this `paux`.
     paux: [f64; 2],
+    /// The expected centre of pressure relative to `pref` ([`CycleReport::expected_cop_offset`]).
+    cop_offset: [f64; 2],
+    /// The Section II.A term ([`CycleReport::paux_force`]) and its reference shift.
+    paux_force: [f64; 2],
+    reference_shift: [f64; 2],
     com_ref: [f64; 2],
     com_cmd: [f64; 2],
     footholds: Feet<[f64; 3]>,
@@ -268,7 +280,8 @@ impl Tracking {
         }
         self.last_sample = None;
         if let Some(p) = m.zmp {
-            let e = [0, 1].map(|a| p[a] - report.pref[a] - report.paux[a]);
+            let offset = report.expected_cop_offset();
+            let e = [0, 1].map(|a| p[a] - report.pref[a] - offset[a]);
             self.max_all = self.max_all.max(e[0].hypot(e[1]));
         }
         let solve = [0, 1].map(|a| report.com_cmd[a] - report.com_ref[a]);
@@ -288,7 +301,10 @@ impl Tracking {
             }
             let servo = dist(com_plan, prev.com_cmd);
             self.servo_max = self.servo_max.max(servo);
-            let cmd = [0, 1].map(|a| report.pref[a] + prev.paux[a]);
+            // The expected centre of pressure, and the pattern's ZMP (the same without II.A).
+            let cmd = [0, 1].map(|a| report.pref[a] + prev.cop_offset[a]);
+            let pattern =
+                [0, 1].map(|a| report.pref[a] + (prev.paux[a] + prev.reference_shift[a]));
             support = self.support_sample(data, m, cmd, &prev.footholds, &prev.foot_yaw);
             if let (Some(sample), Some(p)) = (support, m.zmp) {
                 self.ss_cycles += 1;
@@ -297,8 +313,9 @@ impl Tracking {
                     self.errors.push(dist(cop, cmd));
                     self.servo_errors.push(servo);
                     if let Some(z) = report.zmp_model {
-                        self.model_errors.push(dist(z, cmd));
-                        self.cop_model_errors.push(dist(cop, z));
+                        self.model_errors.push(dist(z, pattern));
+                        let moved = [0, 1].map(|a| z[a] - prev.paux_force[a]);
+                        self.cop_model_errors.push(dist(cop, moved));
                     }
                 } else {
                     self.dropped += 1;
@@ -315,6 +332,9 @@ impl Tracking {
         }
         self.prev = Some(Commanded {
             paux: report.paux,
+            cop_offset: report.expected_cop_offset(),
+            paux_force: report.paux_force,
+            reference_shift: report.reference_shift,
             com_ref: report.com_ref,
             com_cmd: report.com_cmd,
             footholds: report.footholds,
