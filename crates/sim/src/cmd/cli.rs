@@ -206,8 +206,8 @@ pub struct MergeArgs {
 
 #[derive(Debug, Args, Clone)]
 pub struct FiguresArgs {
-    /// Output directory for the PNGs (fig05.png ... fig18.png, zmp_tracking.png and
-    /// step_durations.png).
+    /// Output directory for the PNGs (fig05.png ... fig18.png, zmp_tracking.png,
+    /// step_durations.png, fig16_force.png and step_durations_force.png).
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the random plates of the closed-loop walks (Figs. 15-18).

@@ -35,7 +35,14 @@
 //!   step (single plus double support, [`crate::run::tracking`]) of the walk of Figs. 15-17,
 //!   and of the same walk with the support polygon's auxiliary ZMP (Section II.B,
 //!   `[support_polygon]`) switched the other way, against the planned duration: the side
-//!   effect of eq. (28) on the walking speed.
+//!   effect of eq. (28) on the walking speed;
+//! - `fig16_force.png` (Fig. 16 for a sustained force, not in the paper) and
+//!   `step_durations_force.png`: `tau - t` against time and the step durations of a walk of
+//!   `--steps` steps on flat ground, tau variant, under a sustained force of 50 N forward at
+//!   the waist ([`FORCE_FIGURE_FORCE`], `[external_force]`) through the walk, with Section
+//!   II.A off, on with the estimated force through `paux` (the paper's form), and on with it
+//!   through the preview reference (`[force_compensation].path = "reference"`,
+//!   docs/external-force.md).
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
 //! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
@@ -57,7 +64,7 @@ use zmp_core::offline::OfflineRun;
 
 use crate::cmd::cli::FiguresArgs;
 use crate::cmd::signals::{self, Work};
-use crate::config::{Variant, WalkConfig};
+use crate::config::{CompensationMode, CompensationPath, Variant, WalkConfig};
 use crate::control::gait::GaitPlan;
 use crate::fsutil;
 use crate::offline::pattern::{self, run_scenario};
@@ -75,6 +82,9 @@ use crate::SimError;
 
 /// Plate height amplitude of Figs. 15-18 \[m\] (the paper's ±30 mm).
 pub const AMPLITUDE: f64 = 0.03;
+
+/// The sustained force of `fig16_force.png` `[fx, fy]` \[N\]: 50 N forward (the target).
+pub const FORCE_FIGURE_FORCE: [f64; 2] = [50.0, 0.0];
 
 /// Size of the time-series PNGs in pixels.
 const SIZE: (u32, u32) = (1400, 900);
@@ -149,6 +159,8 @@ impl WalkObserver for Recorder {
 pub struct RecordedWalk {
     pub variant: Variant,
     pub seed: u64,
+    /// Plate height amplitude \[m\]: [`AMPLITUDE`], or 0 on flat ground.
+    pub amplitude: f64,
     pub plan: GaitPlan,
     pub record: Recorder,
     pub result: WalkResult,
@@ -229,10 +241,13 @@ impl RecordedWalk {
     }
 
     fn describe(&self) -> String {
+        let ground = if self.amplitude > 0.0 {
+            format!("plates ±{:.0} mm, seed {}", self.amplitude * 1e3, self.seed)
+        } else {
+            "flat ground".to_owned()
+        };
         format!(
-            "plates ±{:.0} mm, seed {}, {}",
-            AMPLITUDE * 1e3,
-            self.seed,
+            "{ground}, {}",
             match self.variant {
                 Variant::Tau => "tau adjust",
                 Variant::NoTimeShift => "reset without tau adjust",
@@ -250,11 +265,25 @@ pub fn record_walk(
     variant: Variant,
     model: &RobotModel,
 ) -> Result<RecordedWalk, SimError> {
+    record_walk_on(seed, AMPLITUDE, config, variant, model)
+}
+
+/// Runs and records one walk of `config` on the plates of `seed` of height amplitude
+/// `amplitude` \[m\], or on flat ground with `amplitude = 0`.
+fn record_walk_on(
+    seed: u64,
+    amplitude: f64,
+    config: &WalkConfig,
+    variant: Variant,
+    model: &RobotModel,
+) -> Result<RecordedWalk, SimError> {
+    let terrain = if amplitude > 0.0 {
+        TerrainSpec::Random { seed, amplitude }
+    } else {
+        TerrainSpec::Flat
+    };
     let spec = WalkSpec {
-        terrain: TerrainSpec::Random {
-            seed,
-            amplitude: AMPLITUDE,
-        },
+        terrain,
         config: config.clone(),
         variant,
         model: model.clone(),
@@ -266,6 +295,7 @@ pub fn record_walk(
     Ok(RecordedWalk {
         variant,
         seed,
+        amplitude,
         plan: GaitPlan::new(config)?,
         record,
         result,
@@ -367,6 +397,74 @@ pub fn virtual_time_figure(walk: &RecordedWalk, title: &str) -> Figure {
         size: SIZE,
         x_margin: 0.0,
     }
+}
+
+/// `fig16_force.png`: `tau - t` against time for the walks `walks` (label, walk), one series
+/// each (see the module documentation).
+pub fn time_shift_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Figure {
+    let series = walks
+        .iter()
+        .zip([PALETTE[4], PALETTE[2], PALETTE[1]])
+        .map(|((label, walk), color)| {
+            Series::new(
+                format!(
+                    "{label}: {}, final shift {:+.3} s, {} resets",
+                    walk.ending(),
+                    walk.result.time_shift,
+                    walk.result.resets
+                ),
+                color,
+                walk.series(|c| c.report.tau)
+                    .into_iter()
+                    .map(|(t, tau)| (t, tau - t))
+                    .collect(),
+            )
+        })
+        .collect();
+    Figure {
+        title: title.into(),
+        x_label: "controller time t [s]".into(),
+        panels: vec![Panel {
+            y_label: "tau - t [s]".into(),
+            series,
+        }],
+        size: (1400, 700),
+        x_margin: 0.0,
+    }
+}
+
+/// The walks of `fig16_force.png` and `step_durations_force.png`: `config` on flat ground,
+/// tau variant, with the sustained force [`FORCE_FIGURE_FORCE`] at the waist through the
+/// walk, and Section II.A off, on through `paux` and on through the preview reference (the
+/// force estimated from the robot's sensors).
+fn force_walks(
+    config: &WalkConfig,
+    model: &RobotModel,
+) -> Result<[(&'static str, RecordedWalk); 3], SimError> {
+    let mut forced = config.clone();
+    forced.external_force.enabled = true;
+    forced.external_force.force = FORCE_FIGURE_FORCE;
+    forced.external_force.profile.clear();
+    forced.external_force.start = 0.0;
+    forced.external_force.duration = 0.0;
+    let with = |path: CompensationPath| {
+        let mut c = forced.clone();
+        c.force_compensation.enabled = true;
+        c.force_compensation.mode = CompensationMode::Estimated;
+        c.force_compensation.path = path;
+        c
+    };
+    let walk = |c: &WalkConfig| record_walk_on(0, 0.0, c, Variant::Tau, model);
+    let mut off = forced.clone();
+    off.force_compensation.enabled = false;
+    Ok([
+        ("II.A off", walk(&off)?),
+        ("II.A estimated, in paux", walk(&with(CompensationPath::Auxiliary))?),
+        (
+            "II.A estimated, in the preview reference",
+            walk(&with(CompensationPath::Reference))?,
+        ),
+    ])
 }
 
 /// Fig. 17: the ground projection, `y` against `x`.
@@ -491,7 +589,7 @@ pub fn step_durations_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Fi
     let steps = p.map_or(0, |p| p.steps());
     let mut series: Vec<Series> = walks
         .iter()
-        .zip([PALETTE[4], PALETTE[2]])
+        .zip([PALETTE[4], PALETTE[2], PALETTE[1]])
         .map(|((label, walk), color)| {
             let d = &walk.result.tracking.step_durations;
             Series::new(
@@ -674,6 +772,28 @@ fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
             ],
             &durations,
         ),
+    )?);
+
+    let forced = force_walks(&config, &model)?;
+    let refs: Vec<(&str, &RecordedWalk)> = forced.iter().map(|(l, w)| (*l, w)).collect();
+    let fig16_force = format!(
+        "Fig. 16 under a sustained force of {:.0} N forward at the waist ({}, {} steps)",
+        FORCE_FIGURE_FORCE[0],
+        forced[0].1.describe(),
+        forced[0].1.plan.steps()
+    );
+    pngs.push(render(
+        "fig16_force.png",
+        &time_shift_figure(&refs, &fig16_force),
+    )?);
+    let force_durations = format!(
+        "Step durations under a sustained force of {:.0} N forward at the waist ({})",
+        FORCE_FIGURE_FORCE[0],
+        forced[0].1.describe()
+    );
+    pngs.push(render(
+        "step_durations_force.png",
+        &step_durations_figure(&refs, &force_durations),
     )?);
 
     let files: Vec<(&str, &[u8])> = pngs
