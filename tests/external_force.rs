@@ -2,7 +2,9 @@
 //! applied force within a stated error after a stated delay, standing and walking; a push is
 //! applied as configured (impulse `M dv`, inward and outward resolved from the supporting foot,
 //! start and end on `/events`, the force on `/state`, an arrow in `/markers` only while it
-//! acts); bad values are refused before any work (exit status 2, one line naming the key).
+//! acts); bad values are refused before any work (exit status 2, one line naming the key); a
+//! sustained force with Section II.A through the preview reference keeps the centre of pressure
+//! off the sole edges (the target).
 //!
 //! The bounds come from the estimator's design (a first-order low-pass filter with the default
 //! time constant T = 50 ms behind a second difference one control period dt = 5 ms late) and
@@ -240,6 +242,10 @@ fn bad_values_are_refused_before_any_work_naming_the_key() {
             vec!["--set", "force_compensation.mode=guess"],
             "force_compensation.mode",
         ),
+        (
+            vec!["--set", "force_compensation.path=sideways"],
+            "force_compensation.path",
+        ),
         (vec!["--config", config], "[push].duration (line 3)"),
         (
             vec!["--push", "forward:0.3@step11:0.5"],
@@ -377,6 +383,7 @@ fn the_forces_change_nothing_when_off_and_are_deterministic() {
         "push.magnitude=1",
         "external_force.force=[20, 0]",
         "force_compensation.mode=known",
+        "force_compensation.path=reference",
     ])
     .0;
     assert_eq!(plain.tracking, off.tracking);
@@ -392,4 +399,26 @@ fn the_forces_change_nothing_when_off_and_are_deterministic() {
     assert_eq!(a.disturbance, b.disturbance);
     let profile = a.disturbance.external_force.unwrap();
     assert!((profile.peak_force - 30f64.hypot(10.0)).abs() < 1e-9);
+}
+
+#[test]
+fn sustained_forces_through_the_preview_reference_keep_the_cop_off_the_sole_edges() {
+    // The target for a sustained force through a 10-step walk (default configuration,
+    // tau variant): it walks with the centre of pressure off the sole edges in at least 95 %
+    // of single support, with Section II.A estimated from the robot's sensors and fed through
+    // the preview reference (measured 2.8 %, 2.6 %, 0.2 %, 0.2 %; docs/external-force.md).
+    for force in ["[50, 0]", "[-50, 0]", "[0, 30]", "[0, -30]"] {
+        let sets = [
+            "external_force.enabled=true".to_owned(),
+            format!("external_force.force={force}"),
+            "force_compensation.enabled=true".to_owned(),
+            "force_compensation.mode=estimated".to_owned(),
+            "force_compensation.path=reference".to_owned(),
+        ];
+        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let report = walk(&sets).0;
+        assert_eq!(report.outcome.name(), "walked", "{force}");
+        let edge = report.tracking.sole_edge_fraction.unwrap();
+        assert!(edge <= 0.05, "{force}: sole edge {edge}");
+    }
 }
