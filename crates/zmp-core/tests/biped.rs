@@ -138,7 +138,10 @@ fn a_shift_of_the_preview_reference_moves_the_pattern_by_it() {
                     s.next[axis].x - r.next[axis].x,
                     s.next[axis].p - r.next[axis].p,
                 );
-                assert!((moved - shift[axis]).abs() < 1e-4, "k {k} axis {axis}: {moved}");
+                assert!(
+                    (moved - shift[axis]).abs() < 1e-4,
+                    "k {k} axis {axis}: {moved}"
+                );
                 assert!((zmp - shift[axis]).abs() < 1e-4, "k {k} axis {axis}: {zmp}");
             }
         }

@@ -459,7 +459,10 @@ fn force_walks(
     off.force_compensation.enabled = false;
     Ok([
         ("II.A off", walk(&off)?),
-        ("II.A estimated, in paux", walk(&with(CompensationPath::Auxiliary))?),
+        (
+            "II.A estimated, in paux",
+            walk(&with(CompensationPath::Auxiliary))?,
+        ),
         (
             "II.A estimated, in the preview reference",
             walk(&with(CompensationPath::Reference))?,

@@ -37,8 +37,8 @@ pub mod file;
 pub mod footsteps;
 
 pub use disturbance::{
-    CompensationMode, CompensationPath, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
-    PushDirection, PushSize, PushTrigger,
+    CompensationMode, CompensationPath, ExternalForceConfig, ForceCompensationConfig, ForcePoint,
+    PushConfig, PushDirection, PushSize, PushTrigger,
 };
 
 use serde::{Deserialize, Deserializer, Serialize};

@@ -303,8 +303,7 @@ impl Tracking {
             self.servo_max = self.servo_max.max(servo);
             // The expected centre of pressure, and the pattern's ZMP (the same without II.A).
             let cmd = [0, 1].map(|a| report.pref[a] + prev.cop_offset[a]);
-            let pattern =
-                [0, 1].map(|a| report.pref[a] + (prev.paux[a] + prev.reference_shift[a]));
+            let pattern = [0, 1].map(|a| report.pref[a] + (prev.paux[a] + prev.reference_shift[a]));
             support = self.support_sample(data, m, cmd, &prev.footholds, &prev.foot_yaw);
             if let (Some(sample), Some(p)) = (support, m.zmp) {
                 self.ss_cycles += 1;
