@@ -133,16 +133,13 @@ fn a_shift_of_the_preview_reference_moves_the_pattern_by_it() {
         let r = reference.step([0.0; 2]);
         let s = shifted.step_shifted([0.0; 2], shift);
         if k >= 600 {
-            for axis in 0..2 {
+            for (axis, want) in shift.iter().enumerate() {
                 let (moved, zmp) = (
                     s.next[axis].x - r.next[axis].x,
                     s.next[axis].p - r.next[axis].p,
                 );
-                assert!(
-                    (moved - shift[axis]).abs() < 1e-4,
-                    "k {k} axis {axis}: {moved}"
-                );
-                assert!((zmp - shift[axis]).abs() < 1e-4, "k {k} axis {axis}: {zmp}");
+                assert!((moved - want).abs() < 1e-4, "k {k} axis {axis}: {moved}");
+                assert!((zmp - want).abs() < 1e-4, "k {k} axis {axis}: {zmp}");
             }
         }
     }
