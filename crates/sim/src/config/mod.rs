@@ -42,8 +42,8 @@ pub mod footsteps;
 pub use error::ConfigError;
 
 pub use disturbance::{
-    CompensationMode, ExternalForceConfig, ForceCompensationConfig, ForcePoint, PushConfig,
-    PushDirection, PushSize, PushTrigger,
+    CompensationMode, CompensationPath, ExternalForceConfig, ForceCompensationConfig, ForcePoint,
+    PushConfig, PushDirection, PushSize, PushTrigger,
 };
 
 use serde::{Deserialize, Deserializer, Serialize};
