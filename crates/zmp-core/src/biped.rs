@@ -22,6 +22,14 @@
 //!   continuous when `paux` goes on (and is eq. 28 itself when `paux` stops, as offline).
 //! - `tau*` is searched in `[tau - tau_backward, tau + tau_window]` ([`AuxConfig`]); with
 //!   `tau_backward = 0` virtual time never runs backwards.
+//!
+//! Beyond eq. (28): the rate of virtual time ([`BipedPattern::step_at_rate`]). The caller may
+//! let `tau` advance by `rate dt` instead of `dt` (`rate` in `[0, 1]`, 0 holds it): the walk
+//! waits, e.g. for a foot that lands late (Section II.B: "the walk waits for the foot", done
+//! directly on `tau`). The pattern state does not jump: the generator is stepped as always,
+//! with the preview input of eq. (25) at the held `tau`. A reset during a held cycle searches
+//! eq. (28) only up to `tau + rate dt` forward (virtual time never runs ahead of the rate;
+//! backwards as configured).
 
 use crate::error::ZmpError;
 use crate::generator::AxisGenerator;
@@ -230,6 +238,8 @@ pub struct BipedPattern {
     pending: Option<(usize, usize)>,
     resets: usize,
     tau_failures: usize,
+    /// How far virtual time advances this cycle without a reset, `rate dt` \[s\].
+    advance: f64,
 }
 
 /// Checks that a parameter is finite and positive (or, with `zero_ok`, non-negative).
@@ -309,6 +319,7 @@ impl BipedPattern {
             pending: None,
             resets: 0,
             tau_failures: 0,
+            advance: 0.0,
         })
     }
 
@@ -352,9 +363,26 @@ impl BipedPattern {
         self.tau_failures
     }
 
-    /// One control cycle with the auxiliary ZMP `paux = [x, y]`. Allocation-free.
+    /// One control cycle with the auxiliary ZMP `paux = [x, y]`; virtual time advances by
+    /// `dt` (or as eq. 28 shifts it). Allocation-free.
     pub fn step(&mut self, paux: [f64; 2]) -> BipedCycle {
+        self.step_at_rate(paux, 1.0)
+    }
+
+    /// One control cycle in which virtual time advances by `rate dt` instead of `dt` (`rate`
+    /// is clamped to `[0, 1]`, a non-finite one counts as 1; 0 holds `tau`). The pattern is
+    /// stepped as in [`BipedPattern::step`], with the preview input of eq. (25) at this
+    /// cycle's `tau`, so its state does not jump. A reset in this cycle searches `tau*` of
+    /// eq. (28) in `[tau - tau_backward, tau + min(tau_window, rate dt)]` and aims at
+    /// `tau + rate dt` (a `tau` not shifted goes on there). Allocation-free.
+    pub fn step_at_rate(&mut self, paux: [f64; 2], rate: f64) -> BipedCycle {
         let dt = self.gains.params().dt;
+        let rate = if rate.is_finite() {
+            rate.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.advance = rate * dt;
         let tau = self.tau;
         let mut pref = [0.0; 2];
         let mut uref = [0.0; 2];
@@ -367,7 +395,7 @@ impl BipedPattern {
             u[axis] = uref[axis] + uaux[axis];
             self.generators[axis].step(u[axis]);
         }
-        let mut next_tau = tau + dt;
+        let mut next_tau = tau + self.advance;
         let mut reset = None;
         if let Some(policy) = self.config.reset {
             for n in &mut self.since_reset {
@@ -434,12 +462,18 @@ impl BipedPattern {
         targets: [f64; 2],
     ) -> (Reset, f64) {
         let dt = self.gains.params().dt;
-        let aim = tau + dt;
+        let aim = tau + self.advance;
         if !policy.time_shift {
             return self.reset_at(policy, axis, aim, ResetKind::InPlace, targets);
         }
+        // A held virtual time (rate < 1) is not run ahead of its rate by eq. (28).
+        let window = if self.advance < dt {
+            self.config.tau_window.min(self.advance)
+        } else {
+            self.config.tau_window
+        };
         let search = TauSearch {
-            window: self.config.tau_window,
+            window,
             backward: self.config.tau_backward,
         };
         let tol = policy.tolerance;
@@ -510,7 +544,7 @@ impl BipedPattern {
         kind: ResetKind,
         targets: [f64; 2],
     ) -> (Reset, f64) {
-        let aim = self.tau + self.gains.params().dt;
+        let aim = self.tau + self.advance;
         let mut axes = [false; 2];
         let mut other_axis_shift = 0.0;
         match policy.coupling {

@@ -461,3 +461,39 @@ fn bad_policies_are_rejected_by_name() {
         }
     }
 }
+
+/// The rate of virtual time (`step_at_rate`, beyond eq. 28): at rate 1 a cycle is `step`'s,
+/// bit for bit; at rate 0 `tau` is held, the pattern runs on with the preview input of the
+/// held `tau` (its state does not jump), and a reset while held does not move `tau` ahead.
+#[test]
+fn a_held_virtual_time_waits_and_the_pattern_does_not_jump() {
+    let reset = Some(policy(ResetTrigger::Uaux(1.0)));
+    let mut a = pattern(STABILISED, reset);
+    let mut b = pattern(STABILISED, reset);
+    let paux = |k: usize| [0.02 * (k as f64 * 0.05).sin(), 0.01];
+    for k in 0..300 {
+        assert_eq!(a.step(paux(k)), b.step_at_rate(paux(k), 1.0));
+    }
+    let (tau, start) = (b.tau(), b.state());
+    for k in 300..340 {
+        // The pattern does not jump: the held cycle steps the pattern exactly as a cycle at
+        // full rate would (only the next cycle's tau differs).
+        let full = b.clone().step_at_rate(paux(k), 1.0);
+        let c = b.step_at_rate(paux(k), 0.0);
+        if c.reset.is_none() {
+            assert_eq!(c.next, full.next);
+        }
+        // The preview input is eq. (25) at the tau of the cycle, never ahead of the held one.
+        assert!(c.tau <= tau);
+        assert_eq!(c.uref[0], preview_input(&gains(), &b.tracks()[0], c.tau));
+        if let Some(r) = c.reset.filter(|r| r.done()) {
+            assert!(r.tau_jump <= 0.0, "{r:?}");
+        }
+    }
+    assert_ne!(b.state()[0].x, start[0].x);
+    // Half rate: tau advances by dt / 2 in a cycle without a reset.
+    let t0 = b.tau();
+    if b.step_at_rate([0.0; 2], 0.5).reset.is_none() {
+        assert!((b.tau() - (t0 + 0.5 * DT)).abs() < 1e-12);
+    }
+}
