@@ -103,6 +103,7 @@ impl ConfigFlags {
                 "support_polygon" => {
                     effective.feedback.enabled && effective.support_polygon.enabled
                 }
+                "late_foot" => effective.feedback.enabled && effective.late_foot.enabled,
                 "tau_adjust" => effective.tau_adjust.enabled,
                 "zmp_filter" => effective.zmp_filter.enabled,
                 "touchdown" => effective.touchdown.enabled,
@@ -116,7 +117,7 @@ impl ConfigFlags {
             // `inverse` turns the feedback's paux into uaux: off with the feedback; the support
             // polygon's correction is part of paux, so off with the feedback too.
             let switch = if section == "inverse"
-                || (section == "support_polygon" && !effective.feedback.enabled)
+                || (matches!(section, "support_polygon" | "late_foot") && !effective.feedback.enabled)
             {
                 "feedback"
             } else {

@@ -12,6 +12,9 @@
 //!   search window for `tau*`, and how fast the feet rejoin the plan after a jump;
 //! - `[support_polygon]`: Section II.B, the auxiliary ZMP that moves the commanded ZMP into
 //!   the support polygon the feet really make (part of `paux`: off with `[feedback]`);
+//! - `[late_foot]`: the walk waits for a foot that lands late, done directly on virtual time
+//!   (beyond eq. 28): `tau` slows (or holds) while the landing foot carries no load (off with
+//!   `[feedback]` too);
 //! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
@@ -64,6 +67,7 @@ pub struct WalkConfig {
     pub inverse: InverseConfig,
     pub tau_adjust: TauAdjustConfig,
     pub support_polygon: SupportPolygonConfig,
+    pub late_foot: LateFootConfig,
     pub zmp_filter: ZmpFilterConfig,
     pub swing: SwingConfig,
     pub touchdown: TouchdownConfig,
@@ -335,6 +339,46 @@ impl Default for SupportPolygonConfig {
             margin: 0.02,
             load: 60.0,
             time_constant: 0.02,
+        }
+    }
+}
+
+/// `[late_foot]`: the walk waits for a foot that lands late, done directly on virtual time, a
+/// mechanism beyond eq. (28): the change of walking speed that the paper obtains as a side
+/// effect of the auxiliary ZMP (abstract, Section VI), imposed where the ground "cannot
+/// realize the reference ZMP" (Section II.B) ([`crate::control::support_polygon::LateFoot`],
+/// [`zmp_core::BipedPattern::step_at_rate`]).
+///
+/// Each cycle: once the plan is past a foot's planned touchdown (the double support after its
+/// swing, and the single support that follows), it wants load on that foot; while the foot
+/// carries at most `load` by its force sensor and has not carried more since the touchdown,
+/// virtual time advances by `rate dt` instead of `dt` (0 holds it), for at most `max_hold`
+/// of real time per landing. The pattern runs on at the held `tau` (no jump), the touchdown
+/// handling searches down in real time, and eq. (28) does not move `tau` ahead while it is
+/// held. It applies to every variant with the auxiliary ZMP (tau, no-time-shift, no-tau: the
+/// hold is not eq. 28's shift; the open loop has neither). Off by default
+/// (`docs/support-polygon.md#holding-virtual-time-while-the-foot-is-late`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LateFootConfig {
+    pub enabled: bool,
+    /// Rate of virtual time while the landing foot is late, `tau` advancing by `rate dt` per
+    /// cycle \[-\], [0, 1] (0: held).
+    pub rate: f64,
+    /// Vertical force above which the landing foot counts as loaded \[N\], (0, 2000].
+    pub load: f64,
+    /// Longest slowing per landing, in real time \[s\], [0, 1]; then `tau` runs at `dt` again
+    /// (a foot that never finds ground does not stop the walk).
+    pub max_hold: f64,
+}
+
+impl Default for LateFootConfig {
+    fn default() -> Self {
+        LateFootConfig {
+            enabled: false,
+            rate: 0.0,
+            load: 60.0,
+            max_hold: 0.3,
         }
     }
 }
@@ -792,6 +836,10 @@ impl WalkConfig {
             1.0,
             false,
         )?;
+        let l = &self.late_foot;
+        in_range("late_foot.rate", l.rate, 0.0, 1.0, false)?;
+        in_range("late_foot.load", l.load, 0.0, 2000.0, true)?;
+        in_range("late_foot.max_hold", l.max_hold, 0.0, 1.0, false)?;
         let f = &self.zmp_filter;
         in_range("zmp_filter.time_constant", f.time_constant, 0.0, 1.0, true)?;
         in_range("swing.clearance", self.swing.clearance, 0.0, 0.3, false)?;

@@ -44,7 +44,7 @@ use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::steering::Steering;
-use crate::control::support_polygon::SupportPolygon;
+use crate::control::support_polygon::{LateFoot, SupportPolygon};
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
 use crate::world::link_coms::LinkComs;
@@ -78,6 +78,9 @@ pub struct CycleReport {
     /// The part of `paux` that moves the commanded ZMP into the measured support polygon
     /// (Section II.B, [`crate::control::support_polygon`]); 0 without it.
     pub paux_support: [f64; 2],
+    /// Rate of virtual time this cycle: `tau` advanced by `time_rate dt` before any shift of
+    /// eq. (28); below 1 only while `[late_foot]` waits for a late foot.
+    pub time_rate: f64,
     /// The external force estimated from the robot's own sensors `[fx, fy]` \[N\]
     /// ([`crate::control::force_compensation`]).
     pub force_estimate: [f64; 2],
@@ -154,6 +157,8 @@ pub struct WalkController {
     model_zmp: MultibodyZmp,
     /// The auxiliary ZMP of the measured support polygon (Section II.B).
     support: SupportPolygon,
+    /// The wait for a late foot on virtual time (`[late_foot]`).
+    late_foot: LateFoot,
     /// Section II.A: the force estimator and the `paux` term.
     force: ForceCompensation,
     /// The online footstep planner of a steered walk ([`crate::control::steering`]).
@@ -227,6 +232,7 @@ impl WalkController {
             ik_clamps: 0,
             model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
             support: SupportPolygon::new(model, &robot)?,
+            late_foot: LateFoot::default(),
             force,
             config,
             robot,
@@ -416,13 +422,23 @@ impl WalkController {
         } else {
             [0.0; 2]
         };
-        // Section II.B: the commanded ZMP of the next sample, pref(tau + dt) + paux, moved into
-        // the support polygon of the loaded feet; part of the auxiliary ZMP, so none in the
-        // open loop.
+        // The walk waits for a late foot: virtual time advances by rate dt (beyond eq. 28);
+        // with the auxiliary ZMP, so not in the open loop.
+        let late = &self.config.late_foot;
+        let time_rate = if feedback.enabled && late.enabled {
+            let dt = self.config.preview.dt;
+            let phase = self.plan.phase(tau);
+            self.late_foot.rate(late, dt, &self.plan, phase, m)
+        } else {
+            1.0
+        };
+        // Section II.B: the commanded ZMP of the next sample, pref(tau + rate dt) + paux, moved
+        // into the support polygon of the loaded feet; part of the auxiliary ZMP, so none in
+        // the open loop.
         let polygon = &self.config.support_polygon;
         let paux_support = if feedback.enabled && polygon.enabled {
             let dt = self.config.preview.dt;
-            let ahead = self.plan.reference_zmp(tau + dt);
+            let ahead = self.plan.reference_zmp(tau + time_rate * dt);
             let want = [ahead.0 + paux[0], ahead.1 + paux[1]];
             self.support
                 .update(polygon, dt, m, &self.last_footholds, want)
@@ -436,7 +452,7 @@ impl WalkController {
                 tau,
             });
         }
-        let out = self.pattern.step(paux);
+        let out = self.pattern.step_at_rate(paux, time_rate);
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);
@@ -515,6 +531,7 @@ impl WalkController {
             pref,
             paux,
             paux_support,
+            time_rate,
             force_estimate: force.estimate,
             paux_force,
             uaux: out.uaux,

@@ -19,10 +19,15 @@
 //! A foot that lands late (a lower plate) leaves the support on the other sole while the plan
 //! moves `pref` towards it: the correction holds the commanded ZMP on the loaded sole. A foot
 //! that lands early and takes the load lets the commanded ZMP onto it.
+//!
+//! [`LateFoot`] (`[late_foot]`, beyond eq. 28) makes the walk wait for that foot directly on
+//! virtual time: while the plan wants load on a landing foot that carries none, `tau`
+//! advances slower (or not at all), so that `pref` does not run on onto the unloaded foot.
 
 use mujoco::Model;
 
-use crate::config::SupportPolygonConfig;
+use crate::config::{LateFootConfig, SupportPolygonConfig};
+use crate::control::gait::{GaitPlan, Phase};
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
@@ -98,6 +103,59 @@ impl SupportPolygon {
             self.correction = [0.0; 2];
         }
         self.correction
+    }
+}
+
+/// Which landing the walk waits for, and for how long it has waited
+/// ([`crate::config::LateFootConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LateFoot {
+    /// The swing (1-based) whose foot the plan last wanted loaded; 0 before the first.
+    landing: usize,
+    /// That foot has carried more than `load` since the plan wanted it loaded.
+    loaded: bool,
+    /// Real time virtual time has been slowed for that landing \[s\].
+    held: f64,
+}
+
+impl LateFoot {
+    /// The rate of virtual time for this cycle, from the support `phase` of its virtual time
+    /// and the measurement `m`: `config.rate` while the plan is past the planned touchdown of
+    /// a swing (the double support after it, or the single support on that foot) and that
+    /// foot has not yet carried more than `config.load`, for at most `config.max_hold` of
+    /// real time per landing; 1 otherwise. Allocation-free.
+    pub fn rate(
+        &mut self,
+        config: &LateFootConfig,
+        dt: f64,
+        plan: &GaitPlan,
+        phase: Phase,
+        m: &Measurement,
+    ) -> f64 {
+        let landing = match phase {
+            Phase::Double { step } => step,
+            Phase::Single { step, .. } => step - 1,
+        };
+        let wanted = match phase {
+            _ if landing == 0 || landing > plan.steps() => None,
+            Phase::Single { swing, .. } if plan.swing_foot(landing) == swing => None,
+            _ => Some(plan.swing_foot(landing)),
+        };
+        let Some(foot) = wanted else {
+            return 1.0;
+        };
+        if landing != self.landing {
+            *self = LateFoot {
+                landing,
+                ..LateFoot::default()
+            };
+        }
+        self.loaded |= m.foot_fz[foot] > config.load;
+        if self.loaded || self.held + 0.5 * dt > config.max_hold {
+            return 1.0;
+        }
+        self.held += dt;
+        config.rate
     }
 }
 
