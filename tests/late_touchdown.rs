@@ -6,15 +6,17 @@
 //!   nothing for several cycles;
 //! - with the support polygon's auxiliary ZMP (`[support_polygon]`) the commanded ZMP of every
 //!   such cycle stays within the loaded (right) sole; without it, it leaves the sole;
-//! - the paper's consequence, that virtual time then falls behind real time (the walk waits
-//!   for the foot), is checked by an ignored test: with today's inverse system and reset it
-//!   does not happen (`docs/support-polygon.md`).
+//! - the consequence asked of Section II.B, that virtual time then falls behind real time (the
+//!   walk waits for the foot): with the polygon alone it does not happen with today's inverse
+//!   system and reset (an ignored test, `docs/support-polygon.md`); with `[late_foot]`, which
+//!   slows virtual time directly while the foot is late (beyond eq. 28), it does, and the
+//!   touchdown handling keeps searching down for the ground meanwhile.
 #![forbid(unsafe_code)]
 
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
-use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
+use sim::config::{LateFootConfig, SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkSpec};
 use sim::world::scene::RobotModel;
@@ -37,13 +39,16 @@ impl WalkObserver for Cycles {
 }
 
 fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
-    let config = WalkConfig {
+    walk(WalkConfig {
         support_polygon: SupportPolygonConfig {
             enabled: polygon,
             ..Default::default()
         },
         ..Default::default()
-    };
+    })
+}
+
+fn walk(config: WalkConfig) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
     let walk = prepare(&WalkSpec {
         terrain: TerrainSpec::Plate {
             index: 2,
@@ -143,4 +148,61 @@ fn virtual_time_falls_behind_while_the_foot_is_late() {
         least < before - 0.02,
         "tau - t went from {before:.3} s to at least {least:.3} s"
     );
+}
+
+/// The configuration the `[late_foot]` test names: the default one with the support polygon
+/// and `[late_foot]` switched on, virtual time slowed to `RATE` while the foot is late.
+fn waiting_config(rate: f64) -> WalkConfig {
+    WalkConfig {
+        support_polygon: SupportPolygonConfig {
+            enabled: true,
+            ..Default::default()
+        },
+        late_foot: LateFootConfig {
+            enabled: true,
+            rate,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+/// `[late_foot]` rate of the test.
+const RATE: f64 = 0.0;
+
+/// With `[late_foot]` (`waiting_config`), the same assertion as the ignored test above: while
+/// the foot is late, virtual time falls behind real time by at least 20 ms. Meanwhile the
+/// touchdown handling searches down for the ground in real time (the late foot's commanded
+/// height falls at `[touchdown].search_speed` although `tau` is held), and the commanded ZMP
+/// stays within the loaded sole.
+#[test]
+fn with_late_foot_virtual_time_falls_behind_while_the_foot_is_late() {
+    let (cycles, outcome, config) = walk(waiting_config(RATE));
+    assert_eq!(outcome, Outcome::Walked);
+    let late = late_cycles(&cycles, &config);
+    assert!(
+        late.len() >= 10,
+        "the foot is late for {} cycles",
+        late.len()
+    );
+    let t0 = cycles[0].t;
+    let shift = |k: usize| cycles[k].report.tau - (cycles[k].t - t0);
+    let before = shift(late[0]);
+    let least = late.iter().map(|&k| shift(k)).fold(f64::INFINITY, f64::min);
+    assert!(
+        least < before - 0.02,
+        "tau - t went from {before:.3} s to at least {least:.3} s"
+    );
+    // The search for the ground goes on in real time.
+    let (first, last) = (late[0], late[late.len() - 1]);
+    let z = |k: usize| cycles[k].report.footholds.left[2];
+    let elapsed = cycles[last].t - cycles[first].t;
+    let drop = z(first) - z(last);
+    let expected = (config.touchdown.search_speed * elapsed).min(config.touchdown.search_depth);
+    assert!(
+        drop > 0.9 * expected - 1e-3,
+        "the late foot went down {drop:.4} m in {elapsed:.3} s"
+    );
+    let outside = outside_right_sole(&cycles, &late);
+    assert!(outside < 1e-3, "commanded ZMP {outside} m outside the sole");
 }

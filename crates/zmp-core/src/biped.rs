@@ -23,13 +23,14 @@
 //! - `tau*` is searched in `[tau - tau_backward, tau + tau_window]` ([`AuxConfig`]); with
 //!   `tau_backward = 0` virtual time never runs backwards.
 //!
-//! Beyond eq. (28): the rate of virtual time ([`BipedPattern::step_at_rate`]). The caller may
+//! Beyond eq. (28): the rate of virtual time ([`BipedPattern::step_with`]). The caller may
 //! let `tau` advance by `rate dt` instead of `dt` (`rate` in `[0, 1]`, 0 holds it): the walk
-//! waits, e.g. for a foot that lands late (Section II.B: "the walk waits for the foot", done
-//! directly on `tau`). The pattern state does not jump: the generator is stepped as always,
-//! with the preview input of eq. (25) at the held `tau`. A reset during a held cycle searches
-//! eq. (28) only up to `tau + rate dt` forward (virtual time never runs ahead of the rate;
-//! backwards as configured).
+//! waits, e.g. for a foot that lands late, directly on `tau`. The pattern state does not
+//! jump: the generator is stepped as always, with the preview input of eq. (25) at the held
+//! `tau`. A reset during a held cycle searches eq. (28) only up to `tau + rate dt` forward
+//! (virtual time never runs ahead of the rate; backwards as configured). The caller may also
+//! request a reset (eq. 24 with eq. 28, by the configured policy, as if the sagittal trigger
+//! had fired), e.g. when the wait ends, so that `tau` catches up with the pattern's state.
 
 use crate::error::ZmpError;
 use crate::generator::AxisGenerator;
@@ -221,6 +222,25 @@ impl Reset {
     }
 }
 
+/// What the caller asks of virtual time in one cycle ([`BipedPattern::step_with`]), beyond
+/// eq. (28).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeInput {
+    /// `tau` advances by `rate dt` (before any shift of eq. 28), in `[0, 1]`; 1 is real time.
+    pub rate: f64,
+    /// Request a reset this cycle (by the reset policy, as if the sagittal trigger fired).
+    pub reset: bool,
+}
+
+impl Default for TimeInput {
+    fn default() -> Self {
+        TimeInput {
+            rate: 1.0,
+            reset: false,
+        }
+    }
+}
+
 /// The two-axis walking pattern generator.
 #[derive(Debug, Clone)]
 pub struct BipedPattern {
@@ -366,19 +386,21 @@ impl BipedPattern {
     /// One control cycle with the auxiliary ZMP `paux = [x, y]`; virtual time advances by
     /// `dt` (or as eq. 28 shifts it). Allocation-free.
     pub fn step(&mut self, paux: [f64; 2]) -> BipedCycle {
-        self.step_at_rate(paux, 1.0)
+        self.step_with(paux, TimeInput::default())
     }
 
-    /// One control cycle in which virtual time advances by `rate dt` instead of `dt` (`rate`
-    /// is clamped to `[0, 1]`, a non-finite one counts as 1; 0 holds `tau`). The pattern is
-    /// stepped as in [`BipedPattern::step`], with the preview input of eq. (25) at this
-    /// cycle's `tau`, so its state does not jump. A reset in this cycle searches `tau*` of
-    /// eq. (28) in `[tau - tau_backward, tau + min(tau_window, rate dt)]` and aims at
-    /// `tau + rate dt` (a `tau` not shifted goes on there). Allocation-free.
-    pub fn step_at_rate(&mut self, paux: [f64; 2], rate: f64) -> BipedCycle {
+    /// One control cycle with the caller's say on virtual time ([`TimeInput`]): `tau`
+    /// advances by `rate dt` instead of `dt` (`rate` is clamped to `[0, 1]`, a non-finite one
+    /// counts as 1; 0 holds `tau`). The pattern is stepped as in [`BipedPattern::step`], with
+    /// the preview input of eq. (25) at this cycle's `tau`, so its state does not jump. A
+    /// reset in this cycle searches `tau*` of eq. (28) in `[tau - tau_backward, tau +
+    /// min(tau_window, rate dt)]` (the full window at rate 1) and aims at `tau + rate dt` (a
+    /// `tau` not shifted goes on there). With `input.reset` a reset is requested as if the
+    /// sagittal trigger had fired (nothing without a reset policy). Allocation-free.
+    pub fn step_with(&mut self, paux: [f64; 2], input: TimeInput) -> BipedCycle {
         let dt = self.gains.params().dt;
-        let rate = if rate.is_finite() {
-            rate.clamp(0.0, 1.0)
+        let rate = if input.rate.is_finite() {
+            input.rate.clamp(0.0, 1.0)
         } else {
             1.0
         };
@@ -401,7 +423,7 @@ impl BipedPattern {
             for n in &mut self.since_reset {
                 *n += 1;
             }
-            let fired = self.trigger(&policy, uaux, paux);
+            let fired = self.trigger(&policy, uaux, paux).or(input.reset.then_some(0));
             let request = match self.pending {
                 Some((axis, cycles)) => Some((axis, cycles + 1)),
                 None => fired.map(|axis| (axis, 0)),

@@ -70,7 +70,7 @@ pub mod virtual_time;
 
 pub use biped::{
     AuxConfig, BipedCycle, BipedPattern, Coupling, InverseKind, NoRoot, Reset, ResetKind,
-    ResetPolicy, ResetTrigger,
+    ResetPolicy, ResetTrigger, TimeInput,
 };
 pub use cart::CartState;
 pub use error::ZmpError;

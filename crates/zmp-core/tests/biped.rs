@@ -6,7 +6,8 @@ mod common;
 
 use zmp_core::{
     preview_input, AuxConfig, BipedPattern, Coupling, InverseKind, InverseSystem, NoRoot,
-    PreviewGains, PreviewParams, ReferenceTrack, ResetKind, ResetPolicy, ResetTrigger, ZmpError,
+    PreviewGains, PreviewParams, ReferenceTrack, ResetKind, ResetPolicy, ResetTrigger, TimeInput,
+    ZmpError,
 };
 
 const DT: f64 = 0.005;
@@ -462,24 +463,25 @@ fn bad_policies_are_rejected_by_name() {
     }
 }
 
-/// The rate of virtual time (`step_at_rate`, beyond eq. 28): at rate 1 a cycle is `step`'s,
+/// The rate of virtual time (`step_with`, beyond eq. 28): at rate 1 a cycle is `step`'s,
 /// bit for bit; at rate 0 `tau` is held, the pattern runs on with the preview input of the
 /// held `tau` (its state does not jump), and a reset while held does not move `tau` ahead.
 #[test]
 fn a_held_virtual_time_waits_and_the_pattern_does_not_jump() {
+    let at = |rate| TimeInput { rate, reset: false };
     let reset = Some(policy(ResetTrigger::Uaux(1.0)));
     let mut a = pattern(STABILISED, reset);
     let mut b = pattern(STABILISED, reset);
     let paux = |k: usize| [0.02 * (k as f64 * 0.05).sin(), 0.01];
     for k in 0..300 {
-        assert_eq!(a.step(paux(k)), b.step_at_rate(paux(k), 1.0));
+        assert_eq!(a.step(paux(k)), b.step_with(paux(k), at(1.0)));
     }
     let (tau, start) = (b.tau(), b.state());
     for k in 300..340 {
         // The pattern does not jump: the held cycle steps the pattern exactly as a cycle at
         // full rate would (only the next cycle's tau differs).
-        let full = b.clone().step_at_rate(paux(k), 1.0);
-        let c = b.step_at_rate(paux(k), 0.0);
+        let full = b.clone().step_with(paux(k), at(1.0));
+        let c = b.step_with(paux(k), at(0.0));
         if c.reset.is_none() {
             assert_eq!(c.next, full.next);
         }
@@ -493,7 +495,29 @@ fn a_held_virtual_time_waits_and_the_pattern_does_not_jump() {
     assert_ne!(b.state()[0].x, start[0].x);
     // Half rate: tau advances by dt / 2 in a cycle without a reset.
     let t0 = b.tau();
-    if b.step_at_rate([0.0; 2], 0.5).reset.is_none() {
+    if b.step_with([0.0; 2], at(0.5)).reset.is_none() {
         assert!((b.tau() - (t0 + 0.5 * DT)).abs() < 1e-12);
     }
+}
+
+/// A requested reset (`TimeInput::reset`) is eq. (24) with eq. (28) by the policy, as if the
+/// sagittal trigger had fired; without a reset policy nothing happens.
+#[test]
+fn a_requested_reset_follows_the_policy() {
+    let paux = [0.01, 0.0];
+    let ask = TimeInput {
+        rate: 1.0,
+        reset: true,
+    };
+    let mut p = pattern(STABILISED, Some(policy(ResetTrigger::Uaux(1000.0))));
+    for _ in 0..200 {
+        assert!(p.step(paux).reset.is_none());
+    }
+    let r = p.step_with(paux, ask).reset.expect("a reset was requested");
+    assert_eq!(r.axis, 0);
+    if r.done() {
+        assert_eq!(p.resets(), 1);
+    }
+    let mut none = pattern(STABILISED, None);
+    assert!(none.step_with(paux, ask).reset.is_none());
 }

@@ -370,6 +370,9 @@ pub struct LateFootConfig {
     /// Longest slowing per landing, in real time \[s\], [0, 1]; then `tau` runs at `dt` again
     /// (a foot that never finds ground does not stop the walk).
     pub max_hold: f64,
+    /// Request a reset (eq. 24, 28, by `[tau_adjust]`; none without resets) in the first cycle
+    /// after the wait, so that eq. (28) may move `tau` to where the pattern's state is.
+    pub catch_up: bool,
 }
 
 impl Default for LateFootConfig {
@@ -379,6 +382,7 @@ impl Default for LateFootConfig {
             rate: 0.0,
             load: 60.0,
             max_hold: 0.3,
+            catch_up: false,
         }
     }
 }

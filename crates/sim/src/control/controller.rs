@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
+use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack, TimeInput};
 
 use crate::config::commands::VelocityCommand;
 use crate::config::{PlacementConfig, WalkConfig};
@@ -425,13 +425,14 @@ impl WalkController {
         // The walk waits for a late foot: virtual time advances by rate dt (beyond eq. 28);
         // with the auxiliary ZMP, so not in the open loop.
         let late = &self.config.late_foot;
-        let time_rate = if feedback.enabled && late.enabled {
+        let time = if feedback.enabled && late.enabled {
             let dt = self.config.preview.dt;
             let phase = self.plan.phase(tau);
-            self.late_foot.rate(late, dt, &self.plan, phase, m)
+            self.late_foot.time(late, dt, &self.plan, phase, m)
         } else {
-            1.0
+            TimeInput::default()
         };
+        let time_rate = time.rate;
         // Section II.B: the commanded ZMP of the next sample, pref(tau + rate dt) + paux, moved
         // into the support polygon of the loaded feet; part of the auxiliary ZMP, so none in
         // the open loop.
@@ -452,7 +453,7 @@ impl WalkController {
                 tau,
             });
         }
-        let out = self.pattern.step_at_rate(paux, time_rate);
+        let out = self.pattern.step_with(paux, time);
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);

@@ -22,12 +22,14 @@
 //!
 //! [`LateFoot`] (`[late_foot]`, beyond eq. 28) makes the walk wait for that foot directly on
 //! virtual time: while the plan wants load on a landing foot that carries none, `tau`
-//! advances slower (or not at all), so that `pref` does not run on onto the unloaded foot.
+//! advances slower (or not at all), so that `pref` does not run on onto the unloaded foot;
+//! optionally a reset with eq. (28) when the wait ends lets `tau` catch up with the pattern.
 
 use mujoco::Model;
 
 use crate::config::{LateFootConfig, SupportPolygonConfig};
 use crate::control::gait::{GaitPlan, Phase};
+use zmp_core::TimeInput;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
@@ -116,15 +118,36 @@ pub struct LateFoot {
     loaded: bool,
     /// Real time virtual time has been slowed for that landing \[s\].
     held: f64,
+    /// Virtual time was slowed in the last cycle.
+    slowed: bool,
 }
 
 impl LateFoot {
-    /// The rate of virtual time for this cycle, from the support `phase` of its virtual time
-    /// and the measurement `m`: `config.rate` while the plan is past the planned touchdown of
-    /// a swing (the double support after it, or the single support on that foot) and that
-    /// foot has not yet carried more than `config.load`, for at most `config.max_hold` of
-    /// real time per landing; 1 otherwise. Allocation-free.
-    pub fn rate(
+    /// What virtual time does this cycle, from the support `phase` of its virtual time and the
+    /// measurement `m`: advance at `config.rate` while the plan is past the planned touchdown
+    /// of a swing (the double support after it, or the single support on that foot) and that
+    /// foot has not yet carried more than `config.load`, for at most `config.max_hold` of real
+    /// time per landing, at 1 otherwise; with `config.catch_up`, a reset (eq. 24, 28) is
+    /// requested in the first cycle after a slowed one, so that eq. (28) may move `tau` to
+    /// where the pattern's state is. Allocation-free.
+    pub fn time(
+        &mut self,
+        config: &LateFootConfig,
+        dt: f64,
+        plan: &GaitPlan,
+        phase: Phase,
+        m: &Measurement,
+    ) -> TimeInput {
+        let was_slowed = self.slowed;
+        let rate = self.rate(config, dt, plan, phase, m);
+        self.slowed = rate < 1.0;
+        TimeInput {
+            rate,
+            reset: config.catch_up && was_slowed && !self.slowed,
+        }
+    }
+
+    fn rate(
         &mut self,
         config: &LateFootConfig,
         dt: f64,
@@ -145,10 +168,9 @@ impl LateFoot {
             return 1.0;
         };
         if landing != self.landing {
-            *self = LateFoot {
-                landing,
-                ..LateFoot::default()
-            };
+            self.landing = landing;
+            self.loaded = false;
+            self.held = 0.0;
         }
         self.loaded |= m.foot_fz[foot] > config.load;
         if self.loaded || self.held + 0.5 * dt > config.max_hold {
