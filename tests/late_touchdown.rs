@@ -168,7 +168,7 @@ fn waiting_config(rate: f64) -> WalkConfig {
 }
 
 /// `[late_foot]` rate of the test.
-const RATE: f64 = 0.0;
+const RATE: f64 = 0.5;
 
 /// With `[late_foot]` (`waiting_config`), the same assertion as the ignored test above: while
 /// the foot is late, virtual time falls behind real time by at least 20 ms. Meanwhile the

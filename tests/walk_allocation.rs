@@ -1,6 +1,7 @@
 //! The closed loop allocates nothing per control cycle: measurement, eq. (29), the two-axis
 //! pattern with resets and tau adjust, foot targets, CoM solve, IK and the physics steps, over a
-//! whole walk on ±30 mm plates with the support polygon's auxiliary ZMP (Section II.B) on; and
+//! whole walk on ±30 mm plates with the support polygon's auxiliary ZMP (Section II.B) and the
+//! wait for a late foot (`[late_foot]`, its catch-up reset included) on; and
 //! a walk on flat ground with external forces (a push and a sustained force profile applied at
 //! their points, the force estimated and fed into `paux`, Section II.A; the forces bring resets
 //! and tau adjust there too); and a walk steered by velocity commands (forward, turning,
@@ -13,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
 use sim::config::commands::{CommandScript, TimedCommand};
-use sim::config::{SupportPolygonConfig, Variant, WalkConfig};
+use sim::config::{LateFootConfig, SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{
     prepare, CycleRecord, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
@@ -48,6 +49,12 @@ fn main() {
     let polygon = WalkConfig {
         support_polygon: SupportPolygonConfig {
             enabled: true,
+            ..Default::default()
+        },
+        late_foot: LateFootConfig {
+            enabled: true,
+            rate: 0.5,
+            catch_up: true,
             ..Default::default()
         },
         ..Default::default()
