@@ -423,7 +423,9 @@ impl BipedPattern {
             for n in &mut self.since_reset {
                 *n += 1;
             }
-            let fired = self.trigger(&policy, uaux, paux).or(input.reset.then_some(0));
+            let fired = self
+                .trigger(&policy, uaux, paux)
+                .or(input.reset.then_some(0));
             let request = match self.pending {
                 Some((axis, cycles)) => Some((axis, cycles + 1)),
                 None => fired.map(|axis| (axis, 0)),

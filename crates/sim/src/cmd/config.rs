@@ -117,7 +117,8 @@ impl ConfigFlags {
             // `inverse` turns the feedback's paux into uaux: off with the feedback; the support
             // polygon's correction is part of paux, so off with the feedback too.
             let switch = if section == "inverse"
-                || (matches!(section, "support_polygon" | "late_foot") && !effective.feedback.enabled)
+                || (matches!(section, "support_polygon" | "late_foot")
+                    && !effective.feedback.enabled)
             {
                 "feedback"
             } else {

@@ -347,7 +347,7 @@ impl Default for SupportPolygonConfig {
 /// mechanism beyond eq. (28): the change of walking speed that the paper obtains as a side
 /// effect of the auxiliary ZMP (abstract, Section VI), imposed where the ground "cannot
 /// realize the reference ZMP" (Section II.B) ([`crate::control::support_polygon::LateFoot`],
-/// [`zmp_core::BipedPattern::step_at_rate`]).
+/// [`zmp_core::BipedPattern::step_with`]).
 ///
 /// Each cycle: once the plan is past a foot's planned touchdown (the double support after its
 /// swing, and the single support that follows), it wants load on that foot; while the foot
@@ -355,7 +355,7 @@ impl Default for SupportPolygonConfig {
 /// virtual time advances by `rate dt` instead of `dt` (0 holds it), for at most `max_hold`
 /// of real time per landing. The pattern runs on at the held `tau` (no jump), the touchdown
 /// handling searches down in real time, and eq. (28) does not move `tau` ahead while it is
-/// held. It applies to every variant with the auxiliary ZMP (tau, no-time-shift, no-tau: the
+/// held; with `catch_up` a reset (eq. 24, 28) is requested when the wait ends. It applies to every variant with the auxiliary ZMP (tau, no-time-shift, no-tau: the
 /// hold is not eq. 28's shift; the open loop has neither). Off by default
 /// (`docs/support-polygon.md#holding-virtual-time-while-the-foot-is-late`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -29,11 +29,11 @@ use mujoco::Model;
 
 use crate::config::{LateFootConfig, SupportPolygonConfig};
 use crate::control::gait::{GaitPlan, Phase};
-use zmp_core::TimeInput;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
 use crate::SimError;
+use zmp_core::TimeInput;
 
 /// The support polygon's auxiliary ZMP, with its filter state.
 #[derive(Debug, Clone, PartialEq)]
