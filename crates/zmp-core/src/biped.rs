@@ -22,6 +22,15 @@
 //!   continuous when `paux` goes on (and is eq. 28 itself when `paux` stops, as offline).
 //! - `tau*` is searched in `[tau - tau_backward, tau + tau_window]` ([`AuxConfig`]); with
 //!   `tau_backward = 0` virtual time never runs backwards.
+//!
+//! Beyond eq. (28): the rate of virtual time ([`BipedPattern::step_with`], [`CycleInput`]). The caller may
+//! let `tau` advance by `rate dt` instead of `dt` (`rate` in `[0, 1]`, 0 holds it): the walk
+//! waits, e.g. for a foot that lands late, directly on `tau`. The pattern state does not
+//! jump: the generator is stepped as always, with the preview input of eq. (25) at the held
+//! `tau`. A reset during a held cycle searches eq. (28) only up to `tau + rate dt` forward
+//! (virtual time never runs ahead of the rate; backwards as configured). The caller may also
+//! request a reset (eq. 24 with eq. 28, by the configured policy, as if the sagittal trigger
+//! had fired), e.g. when the wait ends, so that `tau` catches up with the pattern's state.
 
 use crate::error::ZmpError;
 use crate::generator::AxisGenerator;
@@ -213,6 +222,29 @@ impl Reset {
     }
 }
 
+/// What the caller asks of one cycle ([`BipedPattern::step_with`]) beyond `paux`: the rate of
+/// virtual time and a requested reset (beyond eq. 28), and a shift of the previewed reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleInput {
+    /// `tau` advances by `rate dt` (before any shift of eq. 28), in `[0, 1]`; 1 is real time.
+    pub rate: f64,
+    /// Request a reset this cycle (by the reset policy, as if the sagittal trigger fired).
+    pub reset: bool,
+    /// The reference ZMP of the whole preview horizon shifted by `[x, y]` \[m\] (e.g. Section
+    /// II.A's term for a force held over the horizon); `[0, 0]` shifts nothing.
+    pub reference_shift: [f64; 2],
+}
+
+impl Default for CycleInput {
+    fn default() -> Self {
+        CycleInput {
+            rate: 1.0,
+            reset: false,
+            reference_shift: [0.0; 2],
+        }
+    }
+}
+
 /// The two-axis walking pattern generator.
 #[derive(Debug, Clone)]
 pub struct BipedPattern {
@@ -230,6 +262,8 @@ pub struct BipedPattern {
     pending: Option<(usize, usize)>,
     resets: usize,
     tau_failures: usize,
+    /// How far virtual time advances this cycle without a reset, `rate dt` \[s\].
+    advance: f64,
 }
 
 /// Checks that a parameter is finite and positive (or, with `zero_ok`, non-negative).
@@ -309,6 +343,7 @@ impl BipedPattern {
             pending: None,
             resets: 0,
             tau_failures: 0,
+            advance: 0.0,
         })
     }
 
@@ -352,21 +387,38 @@ impl BipedPattern {
         self.tau_failures
     }
 
-    /// One control cycle with the auxiliary ZMP `paux = [x, y]`. Allocation-free.
+    /// One control cycle with the auxiliary ZMP `paux = [x, y]`; virtual time advances by
+    /// `dt` (or as eq. 28 shifts it). Allocation-free.
     pub fn step(&mut self, paux: [f64; 2]) -> BipedCycle {
-        self.step_shifted(paux, [0.0; 2])
+        self.step_with(paux, CycleInput::default())
     }
 
-    /// One control cycle with the auxiliary ZMP `paux = [x, y]` and the reference ZMP of the
-    /// whole preview horizon shifted by `shift = [x, y]` \[m\] (held constant over the
-    /// horizon): the preview input of eq. (9) becomes
-    /// `sum_j f_j (pref[k+j] + shift) = gp(tau) + (f_1 + ... + f_N + f_tail) shift`, so a
-    /// shift held long enough moves the pattern's CoM and ZMP by `shift` (the gains together
-    /// weigh a standing state exactly, [`PreviewGains::f_tail`]). Eq. (28) is solved with the
-    /// same shift on both sides. `shift = [0, 0]` is [`BipedPattern::step`], bit for bit.
-    /// Allocation-free.
-    pub fn step_shifted(&mut self, paux: [f64; 2], shift: [f64; 2]) -> BipedCycle {
+    /// One control cycle with the caller's say on virtual time and on the reference
+    /// ([`CycleInput`]):
+    /// - `tau` advances by `rate dt` instead of `dt` (`rate` is clamped to `[0, 1]`, a
+    ///   non-finite one counts as 1; 0 holds `tau`). The pattern is stepped as in
+    ///   [`BipedPattern::step`], with the preview input of eq. (25) at this cycle's `tau`, so its
+    ///   state does not jump. A reset in this cycle searches `tau*` of eq. (28) in
+    ///   `[tau - tau_backward, tau + min(tau_window, rate dt)]` (the full window at rate 1) and
+    ///   aims at `tau + rate dt` (a `tau` not shifted goes on there). With `reset` a reset is
+    ///   requested as if the sagittal trigger had fired (nothing without a reset policy).
+    /// - The reference ZMP of the whole preview horizon is shifted by `reference_shift = [x, y]`
+    ///   \[m\] (held constant over the horizon): the preview input of eq. (9) becomes
+    ///   `sum_j f_j (pref[k+j] + shift) = gp(tau) + (f_1 + ... + f_N + f_tail) shift`, so a
+    ///   shift held long enough moves the pattern's CoM and ZMP by `shift` (the gains together
+    ///   weigh a standing state exactly, [`PreviewGains::f_tail`]). Eq. (28) is solved with the
+    ///   same shift on both sides.
+    ///
+    /// `CycleInput::default()` is [`BipedPattern::step`], bit for bit. Allocation-free.
+    pub fn step_with(&mut self, paux: [f64; 2], input: CycleInput) -> BipedCycle {
+        let shift = input.reference_shift;
         let dt = self.gains.params().dt;
+        let rate = if input.rate.is_finite() {
+            input.rate.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.advance = rate * dt;
         let tau = self.tau;
         // All preview gains together, f_1 + ... + f_N + f_tail.
         let weight = self.gains.f_prefix().last().copied().unwrap_or(0.0) + self.gains.f_tail();
@@ -386,13 +438,15 @@ impl BipedPattern {
             u[axis] = uref[axis] + uaux[axis];
             self.generators[axis].step(u[axis]);
         }
-        let mut next_tau = tau + dt;
+        let mut next_tau = tau + self.advance;
         let mut reset = None;
         if let Some(policy) = self.config.reset {
             for n in &mut self.since_reset {
                 *n += 1;
             }
-            let fired = self.trigger(&policy, uaux, paux);
+            let fired = self
+                .trigger(&policy, uaux, paux)
+                .or(input.reset.then_some(0));
             let request = match self.pending {
                 Some((axis, cycles)) => Some((axis, cycles + 1)),
                 None => fired.map(|axis| (axis, 0)),
@@ -457,12 +511,18 @@ impl BipedPattern {
         targets: [f64; 2],
     ) -> (Reset, f64) {
         let dt = self.gains.params().dt;
-        let aim = tau + dt;
+        let aim = tau + self.advance;
         if !policy.time_shift {
             return self.reset_at(policy, axis, aim, ResetKind::InPlace, targets);
         }
+        // A held virtual time (rate < 1) is not run ahead of its rate by eq. (28).
+        let window = if self.advance < dt {
+            self.config.tau_window.min(self.advance)
+        } else {
+            self.config.tau_window
+        };
         let search = TauSearch {
-            window: self.config.tau_window,
+            window,
             backward: self.config.tau_backward,
         };
         let tol = policy.tolerance;
@@ -533,7 +593,7 @@ impl BipedPattern {
         kind: ResetKind,
         targets: [f64; 2],
     ) -> (Reset, f64) {
-        let aim = self.tau + self.gains.params().dt;
+        let aim = self.tau + self.advance;
         let mut axes = [false; 2];
         let mut other_axis_shift = 0.0;
         match policy.coupling {

@@ -69,8 +69,8 @@ pub mod transfer;
 pub mod virtual_time;
 
 pub use biped::{
-    AuxConfig, BipedCycle, BipedPattern, Coupling, InverseKind, NoRoot, Reset, ResetKind,
-    ResetPolicy, ResetTrigger,
+    AuxConfig, BipedCycle, BipedPattern, Coupling, CycleInput, InverseKind, NoRoot, Reset,
+    ResetKind, ResetPolicy, ResetTrigger,
 };
 pub use cart::CartState;
 pub use error::ZmpError;

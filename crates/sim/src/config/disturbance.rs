@@ -301,7 +301,7 @@ pub enum CompensationPath {
     Auxiliary,
     /// Added to the reference ZMP of the whole preview horizon, held constant over it (the
     /// pattern plans as if the force persisted at its current value):
-    /// [`zmp_core::BipedPattern::step_shifted`]. A sustained force then shifts the pattern's
+    /// [`zmp_core::BipedPattern::step_with`] (`CycleInput::reference_shift`). A sustained force then shifts the pattern's
     /// CoM against it by `f z_h / (M g)`.
     Reference,
 }

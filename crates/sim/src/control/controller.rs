@@ -39,7 +39,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use mujoco::{Data, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use zmp_core::{AuxConfig, BipedPattern, PreviewGains, ReferenceTrack};
+use zmp_core::{AuxConfig, BipedPattern, CycleInput, PreviewGains, ReferenceTrack};
 
 use crate::config::commands::VelocityCommand;
 use crate::config::{PlacementConfig, WalkConfig};
@@ -48,7 +48,7 @@ use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
 use crate::control::steering::Steering;
-use crate::control::support_polygon::SupportPolygon;
+use crate::control::support_polygon::{LateFoot, SupportPolygon};
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::control::ControlError;
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
@@ -82,6 +82,9 @@ pub struct CycleReport {
     /// The part of `paux` that moves the commanded ZMP into the measured support polygon
     /// (Section II.B, [`crate::control::support_polygon`]); 0 without it.
     pub paux_support: [f64; 2],
+    /// Rate of virtual time this cycle: `tau` advanced by `time_rate dt` before any shift of
+    /// eq. (28); below 1 only while `[late_foot]` waits for a late foot.
+    pub time_rate: f64,
     /// The external force estimated from the robot's own sensors `[fx, fy]` \[N\]
     /// ([`crate::control::force_compensation`]).
     pub force_estimate: [f64; 2],
@@ -90,7 +93,7 @@ pub struct CycleReport {
     /// (`reference_shift`).
     pub paux_force: [f64; 2],
     /// The part of `paux_force` that shifts the preview reference instead of entering `paux`
-    /// (`[force_compensation].path = "reference"`, [`zmp_core::BipedPattern::step_shifted`]);
+    /// (`[force_compensation].path = "reference"`, [`zmp_core::BipedPattern::step_with`]);
     /// 0 otherwise.
     pub reference_shift: [f64; 2],
     /// Inverse-system output `[x, y]`.
@@ -176,6 +179,8 @@ pub struct WalkController {
     model_zmp: MultibodyZmp,
     /// The auxiliary ZMP of the measured support polygon (Section II.B).
     support: SupportPolygon,
+    /// The wait for a late foot on virtual time (`[late_foot]`).
+    late_foot: LateFoot,
     /// Section II.A: the force estimator and the `paux` term.
     force: ForceCompensation,
     /// The online footstep planner of a steered walk ([`crate::control::steering`]).
@@ -249,6 +254,7 @@ impl WalkController {
             ik_clamps: 0,
             model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
             support: SupportPolygon::new(model, &robot)?,
+            late_foot: LateFoot::default(),
             force,
             config,
             robot,
@@ -439,13 +445,24 @@ impl WalkController {
         } else {
             ([0.0; 2], [0.0; 2])
         };
-        // Section II.B: the commanded ZMP of the next sample, pref(tau + dt) + paux, moved into
-        // the support polygon of the loaded feet; part of the auxiliary ZMP, so none in the
-        // open loop.
+        // The walk waits for a late foot: virtual time advances by rate dt (beyond eq. 28);
+        // with the auxiliary ZMP, so not in the open loop.
+        let late = &self.config.late_foot;
+        let time = if feedback.enabled && late.enabled {
+            let dt = self.config.preview.dt;
+            let phase = self.plan.phase(tau);
+            self.late_foot.time(late, dt, &self.plan, phase, m)
+        } else {
+            CycleInput::default()
+        };
+        let time_rate = time.rate;
+        // Section II.B: the commanded ZMP of the next sample, pref(tau + rate dt) + paux, moved
+        // into the support polygon of the loaded feet; part of the auxiliary ZMP, so none in
+        // the open loop.
         let polygon = &self.config.support_polygon;
         let paux_support = if feedback.enabled && polygon.enabled {
             let dt = self.config.preview.dt;
-            let ahead = self.plan.reference_zmp(tau + dt);
+            let ahead = self.plan.reference_zmp(tau + time_rate * dt);
             let want = [ahead.0 + paux[0], ahead.1 + paux[1]];
             self.support
                 .update(polygon, dt, m, &self.last_footholds, want)
@@ -459,7 +476,13 @@ impl WalkController {
                 tau,
             });
         }
-        let out = self.pattern.step_shifted(paux, reference_shift);
+        let out = self.pattern.step_with(
+            paux,
+            CycleInput {
+                reference_shift,
+                ..time
+            },
+        );
         let tau_next = self.pattern.tau();
         let phase = self.plan.phase(tau_next);
         let mut footholds = self.foot_targets(phase, m);
@@ -545,6 +568,7 @@ impl WalkController {
             pref,
             paux,
             paux_support,
+            time_rate,
             force_estimate: force.estimate,
             paux_force,
             reference_shift,

@@ -33,7 +33,7 @@
 //!   offset, into virtual time.
 //! - `reference`: `paux_f` shifts the reference ZMP of the whole preview horizon, held
 //!   constant over it, as if the force were known to persist at its current value
-//!   ([`zmp_core::BipedPattern::step_shifted`]): the pattern plans for `pref + paux_f` and
+//!   ([`zmp_core::BipedPattern::step_with`] with `CycleInput::reference_shift`): the pattern plans for `pref + paux_f` and
 //!   moves its CoM against the force by `f z_h / (M g)`, so that the centre of pressure stays
 //!   on `pref` (plus the rest of eq. 29). It is applied in the same variants as the auxiliary
 //!   ZMP (none in the open loop).

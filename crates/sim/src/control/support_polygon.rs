@@ -19,14 +19,21 @@
 //! A foot that lands late (a lower plate) leaves the support on the other sole while the plan
 //! moves `pref` towards it: the correction holds the commanded ZMP on the loaded sole. A foot
 //! that lands early and takes the load lets the commanded ZMP onto it.
+//!
+//! [`LateFoot`] (`[late_foot]`, beyond eq. 28) makes the walk wait for that foot directly on
+//! virtual time: while the plan wants load on a landing foot that carries none, `tau`
+//! advances slower (or not at all), so that `pref` does not run on onto the unloaded foot;
+//! optionally a reset with eq. (28) when the wait ends lets `tau` catch up with the pattern.
 
 use mujoco::Model;
 
-use crate::config::SupportPolygonConfig;
+use crate::config::{LateFootConfig, SupportPolygonConfig};
+use crate::control::gait::{GaitPlan, Phase};
 use crate::control::ControlError;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
+use zmp_core::CycleInput;
 
 /// The support polygon's auxiliary ZMP, with its filter state.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,6 +105,80 @@ impl SupportPolygon {
             self.correction = [0.0; 2];
         }
         self.correction
+    }
+}
+
+/// Which landing the walk waits for, and for how long it has waited
+/// ([`crate::config::LateFootConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LateFoot {
+    /// The swing (1-based) whose foot the plan last wanted loaded; 0 before the first.
+    landing: usize,
+    /// That foot has carried more than `load` since the plan wanted it loaded.
+    loaded: bool,
+    /// Real time virtual time has been slowed for that landing \[s\].
+    held: f64,
+    /// Virtual time was slowed in the last cycle.
+    slowed: bool,
+}
+
+impl LateFoot {
+    /// What virtual time does this cycle, from the support `phase` of its virtual time and the
+    /// measurement `m`: advance at `config.rate` while the plan is past the planned touchdown
+    /// of a swing (the double support after it, or the single support on that foot) and that
+    /// foot has not yet carried more than `config.load`, for at most `config.max_hold` of real
+    /// time per landing, at 1 otherwise; with `config.catch_up`, a reset (eq. 24, 28) is
+    /// requested in the first cycle after a slowed one, so that eq. (28) may move `tau` to
+    /// where the pattern's state is. Allocation-free.
+    pub fn time(
+        &mut self,
+        config: &LateFootConfig,
+        dt: f64,
+        plan: &GaitPlan,
+        phase: Phase,
+        m: &Measurement,
+    ) -> CycleInput {
+        let was_slowed = self.slowed;
+        let rate = self.rate(config, dt, plan, phase, m);
+        self.slowed = rate < 1.0;
+        CycleInput {
+            rate,
+            reset: config.catch_up && was_slowed && !self.slowed,
+            ..CycleInput::default()
+        }
+    }
+
+    fn rate(
+        &mut self,
+        config: &LateFootConfig,
+        dt: f64,
+        plan: &GaitPlan,
+        phase: Phase,
+        m: &Measurement,
+    ) -> f64 {
+        let landing = match phase {
+            Phase::Double { step } => step,
+            Phase::Single { step, .. } => step - 1,
+        };
+        let wanted = match phase {
+            _ if landing == 0 || landing > plan.steps() => None,
+            Phase::Single { swing, .. } if plan.swing_foot(landing) == swing => None,
+            _ => Some(plan.swing_foot(landing)),
+        };
+        let Some(foot) = wanted else {
+            return 1.0;
+        };
+        if landing != self.landing {
+            self.landing = landing;
+            self.loaded = false;
+            self.held = 0.0;
+        }
+        self.loaded |= m.foot_fz[foot] > config.load;
+        if self.loaded || self.held + 0.5 * dt > config.max_hold {
+            return 1.0;
+        }
+        self.held += dt;
+        config.rate
     }
 }
 
