@@ -456,14 +456,18 @@ impl WalkController {
             CycleInput::default()
         };
         let time_rate = time.rate;
-        // Section II.B: the commanded ZMP of the next sample, pref(tau + rate dt) + paux, moved
-        // into the support polygon of the loaded feet; part of the auxiliary ZMP, so none in
-        // the open loop.
+        // Section II.B: the centre of pressure expected at the next sample, pref(tau + rate dt)
+        // + paux less the II.A term in paux (a compensated force moves the CoP back by as much,
+        // see `CycleReport::expected_cop_offset`), moved into the support polygon of the loaded
+        // feet; part of the auxiliary ZMP, so none in the open loop.
         let polygon = &self.config.support_polygon;
         let paux_support = if feedback.enabled && polygon.enabled {
             let dt = self.config.preview.dt;
             let ahead = self.plan.reference_zmp(tau + time_rate * dt);
-            let want = [ahead.0 + paux[0], ahead.1 + paux[1]];
+            let want = [
+                ahead.0 + paux[0] - force.paux[0],
+                ahead.1 + paux[1] - force.paux[1],
+            ];
             self.support
                 .update(polygon, dt, m, &self.last_footholds, want)
         } else {
