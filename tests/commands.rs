@@ -13,7 +13,9 @@ use mujoco::Data;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim::cmd::cli::Cli;
+use sim::config::commands::VelocityCommand;
 use sim::control::gait::Phase;
+use sim::control::steering::CommandSource;
 use sim::run::outcome::Outcome;
 use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver, WalkResult};
 use sim::world::side::Side;
@@ -38,6 +40,8 @@ struct Steps {
     lift_offs: Vec<(usize, f64)>,
     /// Measured sole centres at the last cycle.
     last: Option<[[f64; 2]; 2]>,
+    /// `(time, total)` of each clamped-commands event.
+    clamps: Vec<(f64, usize)>,
 }
 
 impl WalkObserver for Steps {
@@ -66,7 +70,10 @@ impl WalkObserver for Steps {
         self.last = Some([m.sole_xy.right, m.sole_xy.left]);
         Ok(())
     }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, e: &WalkEvent) -> Result<(), SimError> {
+        if let WalkEvent::CommandsClamped { total } = e {
+            self.clamps.push((t, *total));
+        }
         Ok(())
     }
 }
@@ -161,6 +168,84 @@ fn a_timeout_stops_the_walk_within_two_steps_with_the_feet_side_by_side() {
     assert!((r[0] - l[0]).abs() < 0.02 && (l[1] - r[1] - 0.16).abs() < 0.02);
     let last = s.landings.last().unwrap();
     assert_eq!(last.step, result.steps_completed);
+}
+
+#[test]
+fn a_command_after_a_timeout_starts_the_walk_again() {
+    let dir = tempfile::tempdir().unwrap();
+    // Forward, silent from 5 s (the timeout stops the walk at 5.5 s), forward again at 9 s;
+    // the stream ends at 14 s.
+    let text = "timeout = 0.5\nend = 14.0\n[[commands]]\nt = 0.0\nvx = 0.25\n\
+                [[commands]]\nt = 5.0\nsilent = true\n[[commands]]\nt = 9.0\nvx = 0.25\n";
+    let (result, s) = walk(dir.path(), text, 40, &[]);
+    eprintln!(
+        "lift-offs {:?}; single-support ZMP error median {:?} p95 {:?}",
+        s.lift_offs, result.tracking.ss_zmp_error_median, result.tracking.ss_zmp_error_p95
+    );
+    assert_eq!(result.outcome, Outcome::Walked);
+    // Stopped within two steps of the timeout, standing until the restart.
+    let stopped: Vec<&(usize, f64)> = s
+        .lift_offs
+        .iter()
+        .filter(|(_, t)| *t > 5.5 && *t <= 9.0)
+        .collect();
+    assert!(stopped.len() <= 2, "{stopped:?}");
+    assert!(stopped.iter().all(|(_, t)| *t < 7.5), "{stopped:?}");
+    // The first step again [plan].start (1 s) after the command, as a walk starts.
+    let again = s.lift_offs.iter().find(|(_, t)| *t > 9.0).unwrap();
+    assert!((again.1 - 10.0).abs() < 0.1, "{again:?}");
+    // Walking forward again at the command's 0.2 m per step; stopped at the stream's end.
+    let after: Vec<&Landing> = s.landings.iter().filter(|l| l.t > 10.0).collect();
+    assert!(after.len() >= 4, "{}", after.len());
+    let advance = after[after.len() - 2].at[0] - after[0].at[0];
+    let per_step = advance / (after.len() - 2) as f64;
+    assert!((per_step - 0.2).abs() < 0.03, "{per_step}");
+    assert!(result.sim_time < 14.5 + 4.0 + 3.0, "{}", result.sim_time);
+    assert_eq!(result.steps_planned, result.steps_completed);
+    assert_eq!(result.commands_clamped, Some(0));
+}
+
+/// Too fast a command, every cycle.
+struct TooFast;
+
+impl CommandSource for TooFast {
+    fn poll(&mut self, _: f64) -> Option<VelocityCommand> {
+        Some(VelocityCommand {
+            vx: 1.0,
+            vy: 0.0,
+            yaw_rate: f64::NAN,
+        })
+    }
+}
+
+#[test]
+fn clamped_commands_are_counted_and_reported_at_most_once_a_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.toml");
+    std::fs::write(&path, "timeout = 0.5\nend = 0.0\ncommands = []\n").unwrap();
+    let cli =
+        Cli::try_parse_from(["sim", "--commands", path.to_str().unwrap(), "--steps", "6"]).unwrap();
+    let spec = sim::cmd::walk::spec(&cli.walk).unwrap();
+    let mut record = Steps::default();
+    let result = prepare(&spec)
+        .unwrap()
+        .run_steered(&mut record, &AtomicBool::new(false), &mut TooFast)
+        .unwrap();
+    assert_eq!(result.outcome, Outcome::Walked);
+    assert_eq!(result.steps_planned, 6);
+    let clamped = result.commands_clamped.unwrap();
+    let cycles = record.lift_offs.len();
+    eprintln!("{clamped} commands clamped, events {:?}", record.clamps);
+    assert!(cycles > 0 && clamped > 1000, "{clamped}");
+    let gaps = record.clamps.windows(2).map(|w| w[1].0 - w[0].0);
+    assert!(gaps.clone().all(|g| g >= 1.0 - 1e-9), "{:?}", record.clamps);
+    assert!(record.clamps.len() >= 5, "{:?}", record.clamps);
+    // Clamped to 0.375 m/s: strides of 0.3 m (the step period is 0.8 s).
+    assert!(
+        (stride(&record, 3) - 0.3).abs() < 0.01,
+        "{}",
+        stride(&record, 3)
+    );
 }
 
 /// A random but valid command script: a new command every 2 to 4 s, uniform in the limits.

@@ -99,6 +99,7 @@ fn command(t: f64, vx: f64, vy: f64, yaw_rate: f64) -> TimedCommand {
         vx,
         vy,
         yaw_rate,
+        silent: false,
     }
 }
 

@@ -368,6 +368,44 @@ impl FootstepPlan {
         }
     }
 
+    /// Appends a step that lifts off at `lift_off` or, if the plan ends later, when it ends:
+    /// after a pause, a walk that stopped starts again (online re-planning). Over the pause the
+    /// feet stand: the reference ZMP of the step before it goes to the midpoint of its feet,
+    /// as at the end of a plan, holds there and moves to the new stance foot over the new
+    /// step's `double_support` before its lift-off, as at the start of a plan. A pause is
+    /// not part of [`FootstepData`]. Allocates like [`FootstepPlan::push`].
+    pub fn push_after(&mut self, step: Footstep, lift_off: f64) {
+        let end = self.end_time();
+        if lift_off <= end {
+            self.push(step);
+            return;
+        }
+        let index = self.steps.len();
+        let mut stance = *self.stance.last().unwrap_or(&self.initial);
+        stance[step.foot.index()] = step.pose();
+        self.stance.push(stance);
+        self.steps.push(step);
+        self.runs.push(TimingRun {
+            first: index,
+            count: 1,
+            single: step.single_support,
+            double: step.double_support,
+            t0: lift_off,
+        });
+    }
+
+    /// Whether the plan pauses after step `done` (1-based; see [`FootstepPlan::push_after`]):
+    /// the next step lifts off later than the end of this step's double support.
+    fn paused_after(&self, done: usize) -> bool {
+        if done == 0 || done >= self.steps.len() {
+            return false;
+        }
+        let run = self.run_of(done);
+        let end = self.lift_off(done) + run.period();
+        let next = self.run_of(done + 1);
+        next.first == done && next.t0 > end
+    }
+
     /// Removes every step after the first `keep` (none if there are fewer).
     pub fn truncate(&mut self, keep: usize) {
         let keep = keep.max(1);
@@ -519,9 +557,17 @@ impl FootstepPlan {
             StepPhase::Double { done } => {
                 let run = self.run_of(done);
                 let ds_start = self.lift_off(done) + run.single;
+                let paused = self.paused_after(done);
+                if paused && tau >= ds_start + run.double {
+                    // Standing in a pause: at the midpoint, then to the next stance foot.
+                    let next = self.lift_off(done + 1);
+                    let ramp = self.steps[done].double_support;
+                    let s = ((tau - (next - ramp)) / ramp).clamp(0.0, 1.0);
+                    return lerp(self.mid(done), self.stance_of(done + 1), s);
+                }
                 let s = ((tau - ds_start) / run.double).clamp(0.0, 1.0);
-                let to = if done >= n {
-                    self.mid(n)
+                let to = if done >= n || paused {
+                    self.mid(done)
                 } else {
                     self.stance_of(done + 1)
                 };
@@ -809,5 +855,45 @@ mod tests {
             &limits
         )
         .is_none());
+    }
+
+    #[test]
+    fn a_pause_stands_at_the_midpoint_and_starts_again_like_a_plan() {
+        // Two steps and the closing one end at 1 + 3 x 0.8 = 3.4 s; the next lifts off at 5 s.
+        let mut plan = FootstepPlan::straight(3, 0.3, 0.16, 0.7, 0.1, 1.0).unwrap();
+        let end = plan.end_time();
+        let next = Footstep {
+            foot: Foot::Right,
+            x: 0.9,
+            y: -0.08,
+            yaw: 0.0,
+            single_support: 0.7,
+            double_support: 0.1,
+        };
+        plan.push_after(next, 5.0);
+        assert!((plan.lift_off(4) - 5.0).abs() < 1e-12);
+        assert_eq!(plan.phase(4.0), StepPhase::Double { done: 3 });
+        // At the midpoint of the feet from the end to 4.9 s, then to the left foot at 5 s.
+        for tau in [end, 4.0, 4.9] {
+            let p = plan.reference_zmp(tau);
+            assert!(
+                (p.0 - 0.6).abs() < 1e-12 && p.1.abs() < 1e-12,
+                "{tau}: {p:?}"
+            );
+        }
+        let p = plan.reference_zmp(4.95);
+        assert!((p.1 - 0.04).abs() < 1e-9, "{p:?}");
+        assert_eq!(plan.reference_zmp(5.3), (0.6, 0.08));
+        // Continuous (8 mm per 5 ms at most) across the pause.
+        let mut prev = plan.reference_zmp(0.0);
+        for k in 1..1400 {
+            let now = plan.reference_zmp(k as f64 * 0.005);
+            assert!((now.0 - prev.0).abs() <= 0.0151 && (now.1 - prev.1).abs() <= 0.0081);
+            prev = now;
+        }
+        // A lift-off before the end is no pause.
+        let mut plain = FootstepPlan::straight(3, 0.3, 0.16, 0.7, 0.1, 1.0).unwrap();
+        plain.push_after(next, 1.0);
+        assert!((plain.lift_off(4) - end).abs() < 1e-12);
     }
 }

@@ -45,7 +45,12 @@ pub struct Summary {
     pub fall_time: Option<f64>,
     pub fall_reason: Option<FallReason>,
     pub steps_completed: usize,
+    /// The steps of the plan: the configuration's, or those a steered walk planned and
+    /// walked (committed steps not walked included when it stopped early).
     pub steps: usize,
+    /// Velocity commands clamped to their limits (steered walks only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commands_clamped: Option<usize>,
     pub sim_time: f64,
     pub time_shift: f64,
     pub resets: usize,
@@ -92,7 +97,8 @@ impl Summary {
             fall_time,
             fall_reason,
             steps_completed: result.steps_completed,
-            steps: config.steps(),
+            steps: result.steps_planned,
+            commands_clamped: result.commands_clamped,
             sim_time: result.sim_time,
             time_shift: result.time_shift,
             resets: result.resets,

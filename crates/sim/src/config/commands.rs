@@ -72,6 +72,10 @@ pub struct TimedCommand {
     pub vy: f64,
     #[serde(default)]
     pub yaw_rate: f64,
+    /// No command from `t` until the next one: the stream falls silent (after `timeout` the
+    /// walk stops in place; the next command starts it again). Its velocities must be 0.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub silent: bool,
 }
 
 impl TimedCommand {
@@ -124,6 +128,12 @@ impl CommandScript {
             c.command()
                 .check()
                 .map_err(|(key, reason)| (format!("commands[{i}].{key}"), reason))?;
+            if c.silent && c.command() != VelocityCommand::default() {
+                return Err((
+                    format!("commands[{i}].silent"),
+                    "a silent command has no velocities (vx, vy, yaw_rate 0)".into(),
+                ));
+            }
         }
         Ok(())
     }

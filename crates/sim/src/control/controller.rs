@@ -332,7 +332,7 @@ impl WalkController {
         };
         let dt = self.config.preview.dt;
         let until = tau + self.config.preview.horizon as f64 * dt + steering.period();
-        let keep = steering.replan(self.plan.footsteps_mut(), committed, want, until);
+        let keep = steering.replan(self.plan.footsteps_mut(), committed, want, tau, until);
         // The first sample that may change: the double support after the last kept step
         // (it led to the end of the old plan, or to the first new step).
         let change = if keep == 0 {
@@ -351,6 +351,13 @@ impl WalkController {
     /// Commands clamped to their limits so far (steered walks).
     pub fn commands_clamped(&self) -> usize {
         self.steering.as_ref().map_or(0, Steering::clamped)
+    }
+
+    /// Whether a steered walk stopped on its timeout and a command may start it again.
+    pub fn may_restart(&self) -> bool {
+        self.steering
+            .as_ref()
+            .is_some_and(|s| s.may_restart(self.plan.footsteps()))
     }
 
     /// The footstep plan.

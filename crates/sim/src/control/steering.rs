@@ -19,6 +19,11 @@
 //! - **Timeout**: when no command has arrived for the source's timeout, the first uncommitted
 //!   step brings the swing foot beside the stance foot and the plan ends there: the robot
 //!   stops in place within two steps.
+//! - **Restart**: a command after a timeout plans steps again. If the plan has ended (or
+//!   ends) before `[plan].start` from now, the first new step lifts off `[plan].start` after
+//!   the command, as a walk starts: the reference ZMP holds the midpoint of the feet and moves
+//!   to the new stance foot in the double support before it
+//!   ([`FootstepPlan::push_after`]); otherwise the new steps follow the committed ones.
 //!
 //! Sources ([`CommandSource`], polled once per control cycle): a file of timed commands
 //! ([`CommandScript`], `sim --commands FILE`) or any other, such as a live one.
@@ -31,6 +36,13 @@ use crate::config::commands::{CommandScript, VelocityCommand};
 /// the controller started: `Some` when a command arrived (or is in force) this cycle.
 pub trait CommandSource {
     fn poll(&mut self, t: f64) -> Option<VelocityCommand>;
+
+    /// Whether the walk, stopped by the timeout, waits standing for more commands at time `t`
+    /// (else it ends `[fall].stand_after` after its plan, unless a command restarts it
+    /// before). Default: it does not wait.
+    fn waits(&self, _t: f64) -> bool {
+        false
+    }
 }
 
 /// The commands of a [`CommandScript`] as a source.
@@ -51,7 +63,15 @@ impl CommandSource for ScriptSource<'_> {
         while self.next < c.len() && c[self.next].t <= t {
             self.next += 1;
         }
-        (t < self.script.end && self.next > 0).then(|| c[self.next - 1].command())
+        let current = self.next.checked_sub(1).map(|i| &c[i]);
+        current
+            .filter(|c| t < self.script.end && !c.silent)
+            .map(|c| c.command())
+    }
+
+    /// A script's walk waits for its commands until the script's `end`.
+    fn waits(&self, t: f64) -> bool {
+        t < self.script.end
     }
 }
 
@@ -72,6 +92,8 @@ pub struct Steering {
     single: f64,
     double: f64,
     max_steps: usize,
+    /// How long before its first lift-off a restarted walk is planned \[s\] (`[plan].start`).
+    lead: f64,
     limits: FootstepLimits,
 }
 
@@ -90,6 +112,7 @@ impl Steering {
             single: plan.single_support,
             double: plan.double_support,
             max_steps,
+            lead: plan.start,
             limits: FootstepLimits::default(),
         }
     }
@@ -102,6 +125,12 @@ impl Steering {
     /// Commands clamped to the limits so far.
     pub fn clamped(&self) -> usize {
         self.clamped
+    }
+
+    /// Whether the walk stopped on a timeout and a command may start it again (it has steps
+    /// left), with the plan `plan`.
+    pub fn may_restart(&self, plan: &FootstepPlan) -> bool {
+        matches!(self.planned, Some((_, true))) && plan.len() < self.max_steps
     }
 
     /// Notes what the source gave at time `t`.
@@ -121,20 +150,25 @@ impl Steering {
             None => (VelocityCommand::default(), true),
         };
         let want = (command, timed_out);
-        let stopped = matches!(self.planned, Some((_, true)));
+        if matches!(self.planned, Some((_, true))) {
+            // Stopped: only a command (no timeout) starts the walk again.
+            return (!timed_out).then_some(want);
+        }
         let fresh = self.committed.is_none_or(|c| committed > c);
-        (!stopped && (fresh || self.planned != Some(want))).then_some(want)
+        (fresh || self.planned != Some(want)).then_some(want)
     }
 
     /// Re-plans `plan` beyond its first `committed` steps (all of them on the first call,
     /// whatever `committed`) for `command`, or stops it (`timed_out`), so that it reaches past
-    /// `until`. Allocation-free within the capacity reserved for `max_steps`. Returns the number
-    /// of steps kept.
+    /// `until`; `now` is the virtual time (a restart lifts off `[plan].start` after it).
+    /// Allocation-free within the capacity reserved for `max_steps`. Returns the number of
+    /// steps kept.
     pub fn replan(
         &mut self,
         plan: &mut FootstepPlan,
         committed: usize,
         (command, timed_out): (VelocityCommand, bool),
+        now: f64,
         until: f64,
     ) -> usize {
         let keep = if self.committed.is_none() {
@@ -142,6 +176,7 @@ impl Steering {
         } else {
             committed.min(plan.len())
         };
+        let restart = matches!(self.planned, Some((_, true))) && !timed_out;
         self.committed = Some(committed);
         self.planned = Some((command, timed_out));
         if keep == 0 {
@@ -155,6 +190,10 @@ impl Steering {
             return keep;
         }
         if !timed_out {
+            if restart && plan.len() + 1 < self.max_steps {
+                let (pose, foot) = last(plan);
+                plan.push_after(self.step(pose, foot, command), now + self.lead);
+            }
             while plan.end_time() <= until && plan.len() + 1 < self.max_steps {
                 let (pose, foot) = last(plan);
                 plan.push(self.step(pose, foot, command));
@@ -264,7 +303,7 @@ mod tests {
         let (mut s, mut plan) = planner();
         s.hear(0.0, Some(walk(0.25)));
         let want = s.due(0.0, 0).unwrap();
-        s.replan(&mut plan, 0, want, 5.0);
+        s.replan(&mut plan, 0, want, 0.0, 5.0);
         assert!(plan.end_time() > 5.0);
         let (first, second) = (plan.steps()[0], plan.steps()[1]);
         assert_eq!(first.foot, Foot::Right);
@@ -277,7 +316,7 @@ mod tests {
         // Step 2 swinging: steps 1..3 are committed; a stop command moves step 4 on.
         s.hear(2.0, Some(walk(0.0)));
         let want = s.due(2.0, 3).unwrap();
-        assert_eq!(s.replan(&mut plan, 3, want, 7.0), 3);
+        assert_eq!(s.replan(&mut plan, 3, want, 2.0, 7.0), 3);
         assert_eq!(&plan.steps()[..3], &kept[..]);
         assert!((plan.steps()[3].x - kept[2].x).abs() < 1e-12);
         // Nothing new: nothing to do.
@@ -289,14 +328,27 @@ mod tests {
         let (mut s, mut plan) = planner();
         s.hear(0.0, Some(walk(0.3)));
         let want = s.due(0.0, 0).unwrap();
-        s.replan(&mut plan, 0, want, 5.0);
+        s.replan(&mut plan, 0, want, 0.0, 5.0);
         let want = s.due(2.0, 3).unwrap();
         assert!(want.1, "timed out");
-        s.replan(&mut plan, 3, want, 7.0);
+        s.replan(&mut plan, 3, want, 2.0, 7.0);
         assert_eq!(plan.len(), 4);
         let [r, l] = [Foot::Right, Foot::Left].map(|f| plan.foothold(f, 4));
         assert!((r.x - l.x).abs() < 1e-12 && ((l.y - r.y) - 0.16).abs() < 1e-12);
         assert!(s.due(3.0, 4).is_none(), "stays stopped");
+        assert!(s.may_restart(&plan));
+        // A command at 6 s, the plan ended at 4.2 s: the walk starts again 1 s later.
+        s.hear(6.0, Some(walk(0.2)));
+        let want = s.due(6.0, 5).unwrap();
+        assert!(!want.1);
+        assert_eq!(s.replan(&mut plan, 5, want, 6.0, 9.0), 4);
+        assert!(
+            (plan.lift_off(5) - 7.0).abs() < 1e-12,
+            "{}",
+            plan.lift_off(5)
+        );
+        assert!(plan.end_time() > 9.0);
+        assert!(s.due(6.1, 5).is_none());
     }
 
     #[test]
@@ -309,7 +361,7 @@ mod tests {
             let t = committed as f64 * 0.8;
             s.hear(t, Some(walk(0.3)));
             if let Some(want) = s.due(t, committed) {
-                s.replan(&mut plan, committed, want, t + 2.4);
+                s.replan(&mut plan, committed, want, t, t + 2.4);
             }
             assert!(plan.len() <= 8, "{committed}: {}", plan.len());
         }
@@ -328,7 +380,7 @@ mod tests {
         };
         s.hear(0.0, Some(c));
         let want = s.due(0.0, 0).unwrap();
-        s.replan(&mut plan, 0, want, 60.0);
+        s.replan(&mut plan, 0, want, 0.0, 60.0);
         assert!(plan.len() > 60);
         assert!(plan.validate(&FootstepLimits::default()).is_ok());
         let turned = plan.foothold(Foot::Left, plan.len()).yaw;

@@ -11,8 +11,12 @@
 //! - `outcome`, at the end: `outcome` ([`OutcomeName`]: `walked`, `fell`, `interrupted`,
 //!   `diverged` or `error`) and, for a
 //!   run that ended, `steps_completed`, `sim_time_s`, `time_shift_s`, `resets`,
-//!   `ss_zmp_error_median_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall; `error`
-//!   (the message) for a run that failed.
+//!   `ss_zmp_error_median_m`, `ik_clamps`, with `fall_time_s` and `fall_reason` for a fall,
+//!   `steps_planned` and `commands_clamped` for a steered walk (its `run` metadata's `steps`
+//!   is the largest number); `error` (the message) for a run that failed.
+//!
+//! `/events` also warns when a steered walk's velocity commands are clamped to their limits
+//! (the count so far, at most once a second).
 //!
 //! `/events` starts with the settings in words and ends with the outcome in words.
 //!
@@ -57,8 +61,6 @@ pub struct WalkLog {
     control_start: Option<f64>,
     /// Latest simulation time logged.
     last_t: f64,
-    /// Planned steps.
-    steps: usize,
 }
 
 impl WalkLog {
@@ -83,7 +85,6 @@ impl WalkLog {
             last_zmp: None,
             control_start: None,
             last_t: 0.0,
-            steps: walk.config.steps(),
         })
     }
 
@@ -123,7 +124,11 @@ impl WalkLog {
                     put("ss_zmp_error_median_m", e.to_string());
                 }
                 put("ik_clamps", r.ik_clamps.to_string());
-                let steps = format!("{} of {} steps", r.steps_completed, self.steps);
+                if let Some(n) = r.commands_clamped {
+                    put("steps_planned", r.steps_planned.to_string());
+                    put("commands_clamped", n.to_string());
+                }
+                let steps = format!("{} of {} steps", r.steps_completed, r.steps_planned);
                 let summary = match r.outcome {
                     Outcome::Walked => format!(
                         "{steps}, sim time {:.3} s, time shift {:+.3} s, {} resets",
@@ -284,6 +289,9 @@ impl WalkObserver for WalkLog {
             WalkEvent::Force(ForceEvent::End { source, impulse }) => LogEvent::ForceEnd {
                 what: source.name(),
                 impulse,
+            },
+            WalkEvent::CommandsClamped { total } => LogEvent::Warning {
+                message: format!("velocity commands clamped to their limits: {total} so far"),
             },
         };
         self.logger.event(t, &event)

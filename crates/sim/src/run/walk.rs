@@ -199,12 +199,27 @@ pub struct CycleRecord {
 /// Something that happened during a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WalkEvent {
-    PhaseChange { from: u8, to: u8 },
-    Reset { tau_jump: f64 },
-    Fall { reason: FallReason },
+    PhaseChange {
+        from: u8,
+        to: u8,
+    },
+    Reset {
+        tau_jump: f64,
+    },
+    Fall {
+        reason: FallReason,
+    },
     // An external force starts or stops acting (see `ForceEvent`).
     Force(ForceEvent),
+    /// Velocity commands of a steered walk were clamped to their limits: `total` so far (at
+    /// most one event per [`CLAMP_EVENT_PERIOD`] while the count grows).
+    CommandsClamped {
+        total: usize,
+    },
 }
+
+/// Shortest time between two [`WalkEvent::CommandsClamped`] \[s\] (simulation time).
+pub const CLAMP_EVENT_PERIOD: f64 = 1.0;
 
 /// Receives every cycle and event of a run (logs, plots).
 pub trait WalkObserver {
@@ -237,6 +252,11 @@ impl WalkObserver for NoObserver {
 pub struct WalkResult {
     pub outcome: Outcome,
     pub steps_completed: usize,
+    /// The steps of the plan at the end: the configuration's, or those a steered walk planned
+    /// (the walked ones and any committed after them).
+    pub steps_planned: usize,
+    /// Velocity commands clamped to their limits (steered walks; `None` otherwise).
+    pub commands_clamped: Option<usize>,
     /// Simulation time at the end \[s\].
     pub sim_time: f64,
     /// Final virtual time minus controller time \[s\].
@@ -346,9 +366,13 @@ fn run_loop(
     let mut disturbance = Disturbance::new(config, model, &robot, &plan, max_cycles);
     let mut physics_steps = 0u64;
     // The result of a run that ends before the walk starts.
+    let steered = source.is_some();
+    let planned = plan.steps();
     let unstarted = |outcome, sim_time, physics_steps, tracking: Tracking| WalkResult {
         outcome,
         steps_completed: 0,
+        steps_planned: planned,
+        commands_clamped: steered.then_some(0),
         sim_time,
         time_shift: 0.0,
         resets: 0,
@@ -395,6 +419,8 @@ fn run_loop(
     }
     let mut last_phase: Option<Phase> = None;
     let mut standing = SupportWatch::new(model, &robot);
+    // The clamped commands last reported, and when.
+    let mut clamps_noted = (0, f64::NEG_INFINITY);
     let outcome = loop {
         if stop.load(Ordering::Relaxed) {
             break Outcome::Interrupted;
@@ -404,6 +430,11 @@ fn run_loop(
         if let Some(source) = source.as_deref_mut() {
             let since = t - t0;
             controller.steer(since, source.poll(since));
+            let total = controller.commands_clamped();
+            if total > clamps_noted.0 && t - clamps_noted.1 >= CLAMP_EVENT_PERIOD {
+                clamps_noted = (total, t);
+                observer.event(t, &WalkEvent::CommandsClamped { total })?;
+            }
         }
         let report = controller.cycle(&m)?;
         let com = data.subtree_com()[robot.waist_body];
@@ -446,7 +477,12 @@ fn run_loop(
             observer.event(t, &WalkEvent::Fall { reason })?;
             break Outcome::Fell { time: t, reason };
         }
-        if report.tau_next >= controller.plan().end_time() + config.fall.stand_after {
+        // A steered walk stopped by its timeout waits standing while its source may still
+        // start it again.
+        let waiting = source
+            .as_deref()
+            .is_some_and(|s| s.waits(t - t0) && controller.may_restart());
+        if !waiting && report.tau_next >= controller.plan().end_time() + config.fall.stand_after {
             // Past the plan's end every step is done: the phase is the final double support.
             break Outcome::Walked;
         }
@@ -500,6 +536,8 @@ fn run_loop(
     Ok(WalkResult {
         outcome,
         steps_completed,
+        steps_planned: controller.plan().steps(),
+        commands_clamped: steered.then(|| controller.commands_clamped()),
         sim_time,
         time_shift: controller.pattern().tau() - (sim_time - t0),
         resets: controller.pattern().resets(),

@@ -112,6 +112,8 @@ mod tests {
         WalkResult {
             outcome,
             steps_completed: 2,
+            steps_planned: 2,
+            commands_clamped: None,
             sim_time: 3.0,
             time_shift: -0.25,
             resets: 4,
