@@ -133,6 +133,59 @@ impl ReferenceTrack {
         }
     }
 
+    /// [`ReferenceTrack::rewrite_from`], returning the first sample whose value changed (a
+    /// sample past the old end compared with the value held there, and the samples cut off
+    /// with the one held after the new end), `None` if none did. Allocation-free within the
+    /// capacity, like [`ReferenceTrack::rewrite_from`].
+    pub fn rewrite_changed(
+        &mut self,
+        from: usize,
+        count: usize,
+        mut f: impl FnMut(f64) -> f64,
+    ) -> Option<usize> {
+        let from = from.clamp(1, self.samples.len());
+        let count = count.min(self.samples.capacity()).max(from);
+        let old_len = self.samples.len();
+        let held = self.samples[old_len - 1];
+        let mut first = None;
+        for k in from..count {
+            let v = f(k as f64 * self.dt);
+            let v = if v.is_finite() {
+                v
+            } else {
+                self.samples[k - 1]
+            };
+            let old = self.samples.get(k).copied().unwrap_or(held);
+            if v.to_bits() != old.to_bits() && first.is_none() {
+                first = Some(k);
+            }
+            match self.samples.get_mut(k) {
+                Some(s) => *s = v,
+                None => self.samples.push(v),
+            }
+        }
+        if count < old_len {
+            let last = self.samples[count - 1];
+            if first.is_none()
+                && self.samples[count..]
+                    .iter()
+                    .any(|s| s.to_bits() != last.to_bits())
+            {
+                first = Some(count);
+            }
+            self.samples.truncate(count);
+        }
+        first
+    }
+
+    /// Sets sample `k` to `v`; nothing for `k` past the last sample or a non-finite `v`.
+    /// Allocation-free.
+    pub fn set_sample(&mut self, k: usize, v: f64) {
+        if let (Some(s), true) = (self.samples.get_mut(k), v.is_finite()) {
+            *s = v;
+        }
+    }
+
     /// The value held after the last sample.
     pub fn final_value(&self) -> f64 {
         self.samples[self.samples.len() - 1]

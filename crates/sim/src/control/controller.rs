@@ -43,6 +43,7 @@ use crate::control::compliance::{to_sole, FootCompliance};
 use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
 use crate::control::multibody::MultibodyZmp;
+use crate::control::online_correction::{OnlineCorrection, ShadowStart, CATCH_UP};
 use crate::control::steering::Steering;
 use crate::control::support_polygon::SupportPolygon;
 use crate::control::swing::{swing_height, swing_horizontal};
@@ -158,6 +159,11 @@ pub struct WalkController {
     force: ForceCompensation,
     /// The online footstep planner of a steered walk ([`crate::control::steering`]).
     steering: Option<Steering>,
+    /// The multibody correction of a steered walk, online
+    /// ([`crate::control::online_correction`]).
+    online: Option<OnlineCorrection>,
+    /// The shadow of `online` has not run yet: its first run goes the whole lead at once.
+    shadow_unstarted: bool,
 }
 
 impl WalkController {
@@ -183,7 +189,12 @@ impl WalkController {
         let track_x = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).0)?;
         let track_y = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).1)?;
         let com = data.subtree_com()[robot.waist_body];
-        let pattern = BipedPattern::new(gains, [track_x, track_y], [com[0], com[1]], config.aux())?;
+        let pattern = BipedPattern::new(
+            gains.clone(),
+            [track_x, track_y],
+            [com[0], com[1]],
+            config.aux(),
+        )?;
         let waist = data.xpos()[robot.waist_body];
         let soles = robot.sole_site.map(|s| data.site_xpos()[s]);
         let waist_height = waist[2] - 0.5 * (soles.right[2] + soles.left[2]);
@@ -205,6 +216,22 @@ impl WalkController {
             data.qpos(),
         )?;
         let correction = config.multibody_correction;
+        // A steered walk's plan changes as it walks: its correction is computed online.
+        let online = (correction.enabled && steering.is_some()).then(|| {
+            OnlineCorrection::new(
+                gains.clone(),
+                pattern.tracks().clone(),
+                [com[0], com[1]],
+                (model, robot.waist_body),
+                ShadowStart {
+                    links: &links,
+                    targets,
+                    waist_offset: [waist[0] - com[0], waist[1] - com[1]],
+                    waist_height,
+                },
+                config.swing.clearance,
+            )
+        });
         let mut controller = WalkController {
             waist_offset: [waist[0] - com[0], waist[1] - com[1]],
             waist_height,
@@ -235,8 +262,9 @@ impl WalkController {
             pattern,
             links,
             steering,
+            online,
+            shadow_unstarted: true,
         };
-        // A steered walk's plan changes as it walks: no correction computed before it.
         if correction.enabled
             && controller.steering.is_none()
             && !controller.correct_reference(correction.iterations, [com[0], com[1]], stop)?
@@ -313,39 +341,89 @@ impl WalkController {
     /// time `t` since the start (`None`: nothing arrived) and, when the commitment grew, the
     /// command changed or the stream timed out, re-plans the uncommitted footsteps and
     /// rewrites the reference ZMP from the first sample they change on (eq. 25 previews it
-    /// from the next cycle; the pattern state does not jump). Call it before
-    /// [`WalkController::cycle`]; nothing happens on a walk that is not steered.
+    /// from the next cycle; the pattern state does not jump); with `[multibody_correction]`,
+    /// runs the online correction's shadow ([`crate::control::online_correction`]). Call it
+    /// before [`WalkController::cycle`]; nothing happens on a walk that is not steered.
     /// Allocation-free.
-    pub fn steer(&mut self, t: f64, command: Option<VelocityCommand>) {
+    pub fn steer(&mut self, t: f64, command: Option<VelocityCommand>) -> Result<(), SimError> {
         let Some(steering) = self.steering.as_mut() else {
-            return;
+            return Ok(());
         };
         steering.hear(t, command);
         let tau = self.pattern.tau();
+        let dt = self.config.preview.dt;
+        let now = (tau / dt).floor().max(0.0) as usize;
         // Committed: the swing in progress and the next one; in double support the next one.
         let committed = match self.plan.phase(tau) {
             Phase::Single { step, .. } => step + 1,
             Phase::Double { step } => step + 1,
         };
-        let Some(want) = steering.due(t, committed) else {
-            return;
-        };
-        let dt = self.config.preview.dt;
-        let until = tau + self.config.preview.horizon as f64 * dt + steering.period();
-        let keep = steering.replan(self.plan.footsteps_mut(), committed, want, tau, until);
-        // The first sample that may change: the double support after the last kept step
-        // (it led to the end of the old plan, or to the first new step).
-        let change = if keep == 0 {
-            0.0
-        } else {
-            self.plan.lift_off(keep) + self.plan.durations(keep).0
-        };
-        let from = (change / dt).floor().max(0.0) as usize;
-        let count = ((self.plan.end_time() + REFERENCE_TAIL) / dt).ceil() as usize + 1;
-        let plan = &self.plan;
-        let [x, y] = self.pattern.tracks_mut();
-        x.rewrite_from(from, count, |t| plan.reference_zmp(t).0);
-        y.rewrite_from(from, count, |t| plan.reference_zmp(t).1);
+        if let Some(want) = steering.due(t, committed) {
+            // The plan reaches one horizon beyond the shadow's preview.
+            let lead = self.online.as_ref().map_or(0, OnlineCorrection::lead);
+            let ahead = (self.config.preview.horizon + lead) as f64 * dt;
+            let until = tau + ahead + steering.period();
+            let replanned = steering.replan(self.plan.footsteps_mut(), committed, want, tau, until);
+            let keep = replanned.keep;
+            // The first sample that may change: the double support after the last kept step
+            // (it led to the end of the old plan, or to the first new step); never one the
+            // pattern has reached.
+            let change = if keep == 0 {
+                0.0
+            } else {
+                self.plan.lift_off(keep) + self.plan.durations(keep).0
+            };
+            let from = ((change / dt).floor().max(0.0) as usize).max(now + 1);
+            let count = ((self.plan.end_time() + REFERENCE_TAIL) / dt).ceil() as usize + 1;
+            let plan = &self.plan;
+            let [x, y] = self.pattern.tracks_mut();
+            match self.online.as_mut() {
+                None => {
+                    x.rewrite_from(from, count, |t| plan.reference_zmp(t).0);
+                    y.rewrite_from(from, count, |t| plan.reference_zmp(t).1);
+                }
+                Some(online) => {
+                    // The uncorrected reference; the samples that changed are uncorrected
+                    // until the shadow has run them again.
+                    let [rx, ry] = online.raw_mut();
+                    let first = [
+                        rx.rewrite_changed(from, count, |t| plan.reference_zmp(t).0),
+                        ry.rewrite_changed(from, count, |t| plan.reference_zmp(t).1),
+                    ];
+                    let changed = first.into_iter().flatten().min();
+                    if let Some(first) = changed {
+                        x.rewrite_from(first, count, |t| plan.reference_zmp(t).0);
+                        y.rewrite_from(first, count, |t| plan.reference_zmp(t).1);
+                    }
+                    // The soles change from the lift-off of the first step that changed.
+                    let feet = replanned
+                        .first_changed
+                        .map(|i| ((plan.lift_off(i) / dt).floor().max(0.0) as usize).max(now + 1));
+                    if let Some(first) = [changed, feet].into_iter().flatten().min() {
+                        online.replanned(first);
+                    }
+                }
+            }
+        }
+        if let Some(online) = self.online.as_mut() {
+            let body = WholeBody {
+                legs: &self.legs,
+                robot: &self.robot,
+                iterations: self.config.whole_body.com_iterations,
+                masses: &self.model_zmp,
+            };
+            // The first run (standing before the first step) goes the whole lead at once.
+            let runs = if self.shadow_unstarted {
+                online.lead().div_ceil(CATCH_UP)
+            } else {
+                1
+            };
+            self.shadow_unstarted = false;
+            for _ in 0..runs {
+                online.advance(self.pattern.tracks_mut(), &self.plan, &body, now)?;
+            }
+        }
+        Ok(())
     }
 
     /// Commands clamped to their limits so far (steered walks).
@@ -627,8 +705,8 @@ impl WalkController {
 
     /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
     /// waist height `waist_z`, and the leg joint targets for the sole targets (centres
-    /// `footholds`, yaws `yaw`, tilted by `tilts` about their own axes). The waist faces the
-    /// mean yaw of the soles. Returns the whole-body CoM `[x, y]` of the final configuration,
+    /// `footholds`, yaws `yaw`, tilted by `tilts` about their own axes): see
+    /// [`WholeBody::solve`]. Returns the whole-body CoM `[x, y]` of the final configuration,
     /// whose link CoMs stay in `links`.
     fn solve_whole_body(
         &mut self,
@@ -638,13 +716,59 @@ impl WalkController {
         yaw: Feet<f64>,
         tilts: &Feet<[f64; 2]>,
     ) -> Result<[f64; 2], SimError> {
+        let body = WholeBody {
+            legs: &self.legs,
+            robot: &self.robot,
+            iterations: self.config.whole_body.com_iterations,
+            masses: &self.model_zmp,
+        };
+        let (achieved, clamped) = body.solve(
+            &mut self.links,
+            &mut self.targets,
+            &mut self.waist_offset,
+            (com_ref, waist_z),
+            footholds,
+            yaw,
+            tilts,
+        )?;
+        self.ik_clamps += usize::from(clamped);
+        Ok(achieved)
+    }
+}
+
+/// The whole-body CoM solve of a robot: its legs, joint limits, CoM iterations
+/// (`[whole_body].com_iterations`) and link masses.
+pub(crate) struct WholeBody<'a> {
+    pub legs: &'a LegGeometry,
+    pub robot: &'a RobotIndex,
+    pub iterations: usize,
+    /// For the whole-body CoM of the link CoMs ([`MultibodyZmp::com`]).
+    pub masses: &'a MultibodyZmp,
+}
+
+impl WholeBody<'_> {
+    /// Finds the waist position that puts the whole-body CoM on `com_ref` (horizontally) at
+    /// waist height `waist_z`, starting from the waist offset `waist_offset` from the CoM (left
+    /// as found), and the leg joint targets (into `targets`) for the sole targets (centres
+    /// `footholds`, yaws `yaw`, tilted by `tilts` about their own axes). The waist faces the
+    /// mean yaw of the soles. Returns the whole-body CoM `[x, y]` of the final configuration,
+    /// whose link CoMs stay in `links`, and whether its IK was clamped.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &self,
+        links: &mut LinkComs,
+        targets: &mut [f64; 30],
+        waist_offset: &mut [f64; 2],
+        (com_ref, waist_z): ([f64; 2], f64),
+        footholds: &Feet<[f64; 3]>,
+        yaw: Feet<f64>,
+        tilts: &Feet<[f64; 2]>,
+    ) -> Result<([f64; 2], bool), SimError> {
         let heading = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5 * (yaw.right + yaw.left));
-        let iterations = self.config.whole_body.com_iterations;
-        let mut waist = [
-            com_ref[0] + self.waist_offset[0],
-            com_ref[1] + self.waist_offset[1],
-        ];
+        let iterations = self.iterations;
+        let mut waist = [com_ref[0] + waist_offset[0], com_ref[1] + waist_offset[1]];
         let mut achieved = com_ref;
+        let mut clamped_last = false;
         for iteration in 0..=iterations {
             let pose =
                 Isometry3::from_parts(Translation3::new(waist[0], waist[1], waist_z), heading);
@@ -659,28 +783,22 @@ impl WalkController {
                         * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
                 );
                 let limits = self.robot.leg_limits(side);
-                let ik = leg_ik_limited(&self.legs, side, &pose, &sole, &limits)?;
+                let ik = leg_ik_limited(self.legs, side, &pose, &sole, &limits)?;
                 clamped |= ik.clamped;
-                self.targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
+                targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
-            let com = self.commanded_com(&pose);
+            // Whole-body CoM with the waist at `pose` and the current joint targets.
+            let com = self.masses.com(links.update(&pose, targets));
             achieved = [com[0], com[1]];
             if iteration == iterations {
-                self.ik_clamps += usize::from(clamped);
+                clamped_last = clamped;
                 break;
             }
             waist[0] += com_ref[0] - com[0];
             waist[1] += com_ref[1] - com[1];
         }
-        self.waist_offset = [waist[0] - com_ref[0], waist[1] - com_ref[1]];
-        Ok(achieved)
-    }
-
-    /// Whole-body CoM of the robot with the waist at `pose` and the current joint targets
-    /// (the link CoMs stay in `links`).
-    fn commanded_com(&mut self, pose: &Isometry3<f64>) -> [f64; 3] {
-        let xipos = self.links.update(pose, &self.targets);
-        self.model_zmp.com(xipos)
+        *waist_offset = [waist[0] - com_ref[0], waist[1] - com_ref[1]];
+        Ok((achieved, clamped_last))
     }
 }
 
@@ -725,7 +843,11 @@ fn planned_yaw(plan: &GaitPlan, phase: Phase, side: Side) -> f64 {
 
 /// Sole-centre targets and yaws of the plan at virtual time `tau` on flat ground (what
 /// [`WalkController::foot_targets`] commands when every touchdown happens as planned).
-fn planned_soles(plan: &GaitPlan, tau: f64, clearance: f64) -> (Feet<[f64; 3]>, Feet<f64>) {
+pub(crate) fn planned_soles(
+    plan: &GaitPlan,
+    tau: f64,
+    clearance: f64,
+) -> (Feet<[f64; 3]>, Feet<f64>) {
     let phase = plan.phase(tau);
     let done = phase.steps_done();
     let yaw = Feet::from_fn(|side| planned_yaw(plan, phase, side));

@@ -8,6 +8,7 @@ pub mod controller;
 pub mod force_compensation;
 pub mod gait;
 pub mod multibody;
+pub mod online_correction;
 pub mod steering;
 pub mod support_polygon;
 pub mod swing;

@@ -95,6 +95,18 @@ pub struct Steering {
     /// How long before its first lift-off a restarted walk is planned \[s\] (`[plan].start`).
     lead: f64,
     limits: FootstepLimits,
+    /// The uncommitted steps before the last re-plan (room for `max_steps` reserved).
+    previous: Vec<Footstep>,
+}
+
+/// What a re-plan did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Replanned {
+    /// Steps kept.
+    pub keep: usize,
+    /// The first step (1-based) that differs from the plan before, or was added or removed;
+    /// `None` if the plan is the same.
+    pub first_changed: Option<usize>,
 }
 
 impl Steering {
@@ -114,6 +126,7 @@ impl Steering {
             max_steps,
             lead: plan.start,
             limits: FootstepLimits::default(),
+            previous: Vec::with_capacity(max_steps + 2),
         }
     }
 
@@ -162,8 +175,42 @@ impl Steering {
     /// whatever `committed`) for `command`, or stops it (`timed_out`), so that it reaches past
     /// `until`; `now` is the virtual time (a restart lifts off `[plan].start` after it).
     /// Allocation-free within the capacity reserved for `max_steps`. Returns the number of
-    /// steps kept.
+    /// steps kept and the first that changed.
     pub fn replan(
+        &mut self,
+        plan: &mut FootstepPlan,
+        committed: usize,
+        want: (VelocityCommand, bool),
+        now: f64,
+        until: f64,
+    ) -> Replanned {
+        let from = if self.committed.is_none() {
+            0
+        } else {
+            committed.min(plan.len())
+        };
+        self.previous.clear();
+        let room = self.previous.capacity();
+        let old = &plan.steps()[from..];
+        self.previous.extend_from_slice(&old[..old.len().min(room)]);
+        let keep = self.replan_steps(plan, committed, want, now, until);
+        let new = &plan.steps()[from..];
+        let same = new.iter().zip(&self.previous).position(|(a, b)| a != b);
+        let first_changed = match same {
+            Some(i) => Some(from + i + 1),
+            None if new.len() != self.previous.len() => {
+                Some(from + new.len().min(self.previous.len()) + 1)
+            }
+            None => None,
+        };
+        Replanned {
+            keep,
+            first_changed,
+        }
+    }
+
+    /// [`Steering::replan`]'s work; returns the number of steps kept.
+    fn replan_steps(
         &mut self,
         plan: &mut FootstepPlan,
         committed: usize,
@@ -316,7 +363,7 @@ mod tests {
         // Step 2 swinging: steps 1..3 are committed; a stop command moves step 4 on.
         s.hear(2.0, Some(walk(0.0)));
         let want = s.due(2.0, 3).unwrap();
-        assert_eq!(s.replan(&mut plan, 3, want, 2.0, 7.0), 3);
+        assert_eq!(s.replan(&mut plan, 3, want, 2.0, 7.0).keep, 3);
         assert_eq!(&plan.steps()[..3], &kept[..]);
         assert!((plan.steps()[3].x - kept[2].x).abs() < 1e-12);
         // Nothing new: nothing to do.
@@ -341,7 +388,8 @@ mod tests {
         s.hear(6.0, Some(walk(0.2)));
         let want = s.due(6.0, 5).unwrap();
         assert!(!want.1);
-        assert_eq!(s.replan(&mut plan, 5, want, 6.0, 9.0), 4);
+        let r = s.replan(&mut plan, 5, want, 6.0, 9.0);
+        assert_eq!((r.keep, r.first_changed), (4, Some(5)));
         assert!(
             (plan.lift_off(5) - 7.0).abs() < 1e-12,
             "{}",

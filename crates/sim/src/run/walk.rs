@@ -429,7 +429,7 @@ fn run_loop(
         let m = measure(&data, &robot);
         if let Some(source) = source.as_deref_mut() {
             let since = t - t0;
-            controller.steer(since, source.poll(since));
+            controller.steer(since, source.poll(since))?;
             let total = controller.commands_clamped();
             if total > clamps_noted.0 && t - clamps_noted.1 >= CLAMP_EVENT_PERIOD {
                 clamps_noted = (total, t);
