@@ -9,7 +9,10 @@
 //! [`crate::control::force_compensation`]). All three sections are off by default: a walk
 //! without them is the walk of the other sections alone.
 //!
-//! Units: N, N s, m/s, s; forces in world axes (`x` the walking direction, `y` to the left).
+//! Units: N, N s, m/s, s. A push's direction is in the robot's heading frame when it starts
+//! (the mean planned yaw of the feet, [`crate::run::disturbance::direction_xy`]: on a straight
+//! walk the world's axes, `x` the walking direction, `y` to the left); a sustained force is in
+//! world axes.
 
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -46,7 +49,9 @@ impl ForcePoint {
     }
 }
 
-/// Direction of a push. `inward` and `outward` are lateral and taken relative to the foot that
+/// Direction of a push, in the robot's heading frame when it starts (`forward` along the mean
+/// planned yaw of the feet; the world's `+x` on a straight walk). `inward` and `outward` are
+/// lateral and taken relative to the foot that
 /// carries the robot at the push: in single support of step `k` its stance foot; in the double
 /// support that ends step `k` the foot that has just landed (it carries the next single
 /// support); with a time trigger the stance foot of the step under way (the first stance foot

@@ -532,9 +532,24 @@ pub fn wrench_at_com(point: [f64; 3], com: [f64; 3], force: [f64; 3]) -> [f64; 6
     [f.x, f.y, f.z, torque.x, torque.y, torque.z]
 }
 
-/// The unit direction `[x, y]` of a push starting in `phase` of `plan`: inward and outward
-/// relative to the foot that carries the robot (see [`PushDirection`]).
+/// The unit direction `[x, y]` in the world of a push starting in `phase` of `plan`: in the
+/// robot's heading frame, whose `x` is the mean planned yaw of the two feet where they stand
+/// then (after the steps done; 0 on a straight walk, where the frame is the world's), and
+/// inward and outward relative to the foot that carries the robot (see [`PushDirection`]).
 pub fn direction_xy(direction: PushDirection, phase: Phase, plan: &GaitPlan) -> [f64; 2] {
+    let done = phase.steps_done();
+    let heading =
+        0.5 * (plan.foothold(Side::Right, done).yaw + plan.foothold(Side::Left, done).yaw);
+    let local = heading_direction(direction, phase, plan);
+    if heading == 0.0 {
+        return local;
+    }
+    let (s, c) = heading.sin_cos();
+    [c * local[0] - s * local[1], s * local[0] + c * local[1]]
+}
+
+/// The unit direction `[x, y]` of a push in the robot's heading frame.
+fn heading_direction(direction: PushDirection, phase: Phase, plan: &GaitPlan) -> [f64; 2] {
     let supporting = match phase {
         Phase::Single { swing, .. } => swing.other(),
         // Before the first step: the first stance foot (the right foot swings first).
@@ -607,5 +622,44 @@ mod tests {
             direction_xy(PushDirection::Backward, before, &plan),
             [-1.0, 0.0]
         );
+    }
+
+    #[test]
+    fn a_push_is_in_the_heading_of_a_turned_robot() {
+        let mut config = WalkConfig::default();
+        // Both feet turned by 90 degrees: forward is +y, the left foot's outward -x.
+        let turned = |foot, x| zmp_core::Footstep {
+            foot,
+            x,
+            y: 0.0,
+            yaw: std::f64::consts::FRAC_PI_2,
+            single_support: 0.7,
+            double_support: 0.1,
+        };
+        let initial = [-0.1, 0.1].map(|y| zmp_core::FootPose {
+            x: 0.0,
+            y,
+            yaw: 0.0,
+        });
+        let steps = zmp_core::FootstepPlan::new(
+            1.0,
+            initial,
+            vec![
+                turned(zmp_core::Foot::Right, 0.1),
+                turned(zmp_core::Foot::Left, -0.1),
+            ],
+        )
+        .unwrap();
+        config.footsteps = Some(steps);
+        let plan = GaitPlan::new(&config).unwrap();
+        let after = Phase::Double { step: 2 };
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() + (a[1] - b[1]).abs() < 1e-12;
+        let forward = direction_xy(PushDirection::Forward, after, &plan);
+        assert!(close(forward, [0.0, 1.0]), "{forward:?}");
+        let left = direction_xy(PushDirection::Left, after, &plan);
+        assert!(close(left, [-1.0, 0.0]), "{left:?}");
+        // The left foot has just landed: outward is its side, -x.
+        let outward = direction_xy(PushDirection::Outward, after, &plan);
+        assert!(close(outward, [-1.0, 0.0]), "{outward:?}");
     }
 }
