@@ -18,7 +18,10 @@
 //!
 //! After the group, a paired run alternates bare and closed-loop walks and prints the median of
 //! the per-pair speed ratios, which drifting machine speed distorts least; then the same for the
-//! walk with the external force.
+//! walk with the external force, and for a steered walk (velocity commands, with the online
+//! multibody correction, [`steered_walk`]) and the same walk without the correction (its
+//! cost). The steered walk's single supports make its physics cheaper than bare stepping of
+//! the robot standing on both feet: its ratio can pass 1.
 //!
 //! `cargo bench -p sim --bench closed_loop`; the ratio closed_loop / bare is the speed
 //! requirement (at least 85 %), closed_loop / replay the share of the controller alone (bare
@@ -251,6 +254,25 @@ fn paired_ratio(label: &str, s: PreparedWalk) {
     );
 }
 
+/// A 6-step walk steered by velocity commands (forward and turning left, then forward and
+/// turning right from 3 s: re-plans, the online multibody correction and its catching up,
+/// docs/footsteps.md#velocity-commands), with the extra flags `extra`.
+fn steered_walk(extra: &[&str]) -> PreparedWalk {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("commands.toml");
+    std::fs::write(
+        &path,
+        "timeout = 0.5\nend = 60.0\n[[commands]]\nt = 0.0\nvx = 0.2\nyaw_rate = 0.3\n\
+         [[commands]]\nt = 3.0\nvx = 0.25\nyaw_rate = -0.2\n",
+    )
+    .unwrap();
+    let mut args = vec!["sim", "--terrain", "flat", "--steps", "6", "--commands"];
+    args.extend(path.to_str());
+    args.extend_from_slice(extra);
+    let cli = Cli::try_parse_from(args).unwrap();
+    prepare(&sim::cmd::walk::spec(&cli.walk).unwrap()).unwrap()
+}
+
 criterion_group!(benches, closed_loop);
 
 fn main() {
@@ -259,6 +281,12 @@ fn main() {
     paired_ratio(
         "walk with a 30 N force applied and estimated",
         walk_with(&FORCE),
+    );
+    paired_ratio("steered walk (velocity commands)", steered_walk(&[]));
+    // The cost of the online multibody correction: the same walk without it.
+    paired_ratio(
+        "steered walk without the multibody correction",
+        steered_walk(&["--set", "multibody_correction.enabled=false"]),
     );
     Criterion::default().configure_from_args().final_summary();
 }
