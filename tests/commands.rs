@@ -284,5 +284,39 @@ fn a_200_step_random_command_script_walks_in_every_variant() {
         );
         assert_eq!(result.outcome, Outcome::Walked, "{flags:?}");
         assert_eq!(result.steps_completed, 200, "{flags:?}");
+        if flags.is_empty() {
+            // The targets of the single-support tracking, with the online multibody correction.
+            assert_tracking_within_targets(&result);
+        }
     }
+}
+
+/// The single-support ZMP tracking error's targets: median at most 1.5 cm, p95 at most 4 cm.
+fn assert_tracking_within_targets(result: &WalkResult) {
+    let t = &result.tracking;
+    let (median, p95) = (t.ss_zmp_error_median.unwrap(), t.ss_zmp_error_p95.unwrap());
+    assert!(median <= 0.015 && p95 <= 0.04, "median {median}, p95 {p95}");
+}
+
+#[test]
+fn a_commanded_turn_tracks_the_zmp_within_the_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    // Forward at 0.15 m/s turning left at 0.3 rad/s: 24 steps, every single support turns.
+    let text = "timeout = 0.5\nend = 60.0\n[[commands]]\nt = 0.0\nvx = 0.15\nyaw_rate = 0.3\n";
+    let (result, _) = walk(dir.path(), text, 24, &[]);
+    let (without, _) = walk(
+        dir.path(),
+        text,
+        24,
+        &["--set", "multibody_correction.enabled=false"],
+    );
+    for (what, r) in [("online correction", &result), ("no correction", &without)] {
+        eprintln!(
+            "turn, {what}: {} steps, single-support ZMP error median {:?} p95 {:?}",
+            r.steps_completed, r.tracking.ss_zmp_error_median, r.tracking.ss_zmp_error_p95
+        );
+    }
+    assert_eq!(result.outcome, Outcome::Walked);
+    assert_eq!(result.steps_completed, 24);
+    assert_tracking_within_targets(&result);
 }

@@ -14,7 +14,8 @@
 //!   would touch the stance sole ([`zmp_core::reachable`]) is widened by 1 cm at a time (up to
 //!   5 cm), then taken without its turn and side-step.
 //! - **Look-ahead**: steps are planned until the plan ends at least one preview horizon plus
-//!   a step beyond the current virtual time; the reference after the plan's end holds the
+//!   a step beyond the current virtual time (with the online multibody correction, beyond its
+//!   shadow's preview: [`crate::control::online_correction`]); the reference after the plan's end holds the
 //!   midpoint of its final feet. At most `[plan].steps` steps: the last one closes.
 //! - **Timeout**: when no command has arrived for the source's timeout, the first uncommitted
 //!   step brings the swing foot beside the stance foot and the plan ends there: the robot
