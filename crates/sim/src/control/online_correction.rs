@@ -119,7 +119,7 @@ impl OnlineCorrection {
     /// it, it goes back. Its state at `first - N` previewed only unchanged samples (eq. 25
     /// reads `N` ahead): from there its cart states are run again at once (no whole-body
     /// solve), and from two samples before `first` (for the multibody ZMP's second
-    /// differences) the whole samples, by [`OnlineCorrection::advance`].
+    /// differences) the whole samples, as the shadow advances.
     pub fn replanned(&mut self, first: usize) {
         if first >= self.next {
             return;
