@@ -192,6 +192,10 @@ mod tests {
                 "[[commands]]\nt = 0.0\nyaw_rate = 0.5\n",
                 "commands[0].yaw_rate",
             ),
+            (
+                "[[commands]]\nt = 0.0\nvx = 0.2\n[[commands]]\nt = 1.0\nvx = 0.1\nsilent = true\n",
+                "commands[1].silent",
+            ),
         ] {
             std::fs::write(&path, format!("{head}{body}")).unwrap();
             let e = load(&path).unwrap_err().to_string();

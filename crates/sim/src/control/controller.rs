@@ -62,6 +62,10 @@ pub const STOP_POLL_SAMPLES: usize = 200;
 /// holds its last value, the midpoint of the final feet.
 const REFERENCE_TAIL: f64 = 2.0;
 
+/// How long a steered walk's reference has room for pauses in all (stopped by the timeout and
+/// started again) \[s\]: a command after that does not start it again.
+pub const MAX_PAUSES: f64 = 60.0;
+
 /// What one cycle decided, for logs and summaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleReport {
@@ -178,14 +182,21 @@ impl WalkController {
         stop: &AtomicBool,
     ) -> Result<Option<WalkController>, SimError> {
         let mut plan = GaitPlan::new(&config)?;
+        let dt = config.preview.dt;
+        let mut span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
         let steering = config.commands.as_ref().map(|c| {
-            // Room for every step a steered walk may plan: re-planning never allocates.
+            // Room for every step a steered walk may plan and its pauses: re-planning never
+            // allocates.
             plan.footsteps_mut().reserve(config.plan.steps + 2);
-            Steering::new(&config.plan, config.plan.steps, c.timeout)
+            span += MAX_PAUSES;
+            Steering::new(
+                &config.plan,
+                config.plan.steps,
+                c.timeout,
+                span - REFERENCE_TAIL,
+            )
         });
         let gains = PreviewGains::new(&config.preview)?;
-        let dt = config.preview.dt;
-        let span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
         let track_x = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).0)?;
         let track_y = ReferenceTrack::from_fn(dt, span, |t| plan.reference_zmp(t).1)?;
         let com = data.subtree_com()[robot.waist_body];
@@ -435,7 +446,7 @@ impl WalkController {
     pub fn may_restart(&self) -> bool {
         self.steering
             .as_ref()
-            .is_some_and(|s| s.may_restart(self.plan.footsteps()))
+            .is_some_and(|s| s.may_restart(self.plan.footsteps(), self.pattern.tau()))
     }
 
     /// The footstep plan.

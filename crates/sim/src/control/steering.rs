@@ -98,6 +98,8 @@ pub struct Steering {
     limits: FootstepLimits,
     /// The uncommitted steps before the last re-plan (room for `max_steps` reserved).
     previous: Vec<Footstep>,
+    /// The latest end of a plan the reference has room for \[s\] (virtual time).
+    reference_end: f64,
 }
 
 /// What a re-plan did.
@@ -111,9 +113,15 @@ pub struct Replanned {
 }
 
 impl Steering {
-    /// A planner for the step timing and width of `[plan]` (at most `max_steps` steps) and a
-    /// source with this timeout \[s\].
-    pub fn new(plan: &crate::config::PlanConfig, max_steps: usize, timeout: f64) -> Steering {
+    /// A planner for the step timing and width of `[plan]` (at most `max_steps` steps), a
+    /// source with this timeout \[s\] and a reference with room for plans that end by
+    /// `reference_end` \[s\] (a restart that would end later is not made).
+    pub fn new(
+        plan: &crate::config::PlanConfig,
+        max_steps: usize,
+        timeout: f64,
+        reference_end: f64,
+    ) -> Steering {
         Steering {
             timeout,
             heard: None,
@@ -128,6 +136,7 @@ impl Steering {
             lead: plan.start,
             limits: FootstepLimits::default(),
             previous: Vec::with_capacity(max_steps + 2),
+            reference_end,
         }
     }
 
@@ -141,10 +150,12 @@ impl Steering {
         self.clamped
     }
 
-    /// Whether the walk stopped on a timeout and a command may start it again (it has steps
-    /// left), with the plan `plan`.
-    pub fn may_restart(&self, plan: &FootstepPlan) -> bool {
-        matches!(self.planned, Some((_, true))) && plan.len() < self.max_steps
+    /// Whether the walk stopped on a timeout and a command may start it again at virtual time
+    /// `now`, with the plan `plan`: it has steps left and the reference room for them.
+    pub fn may_restart(&self, plan: &FootstepPlan, now: f64) -> bool {
+        let left = self.max_steps.saturating_sub(plan.len());
+        let end = now.max(plan.end_time()) + self.lead + left as f64 * self.period;
+        matches!(self.planned, Some((_, true))) && left > 0 && end <= self.reference_end
     }
 
     /// Notes what the source gave at time `t`.
@@ -165,6 +176,7 @@ impl Steering {
         };
         let want = (command, timed_out);
         if matches!(self.planned, Some((_, true))) {
+            // (A restart the reference has no room for is refused by `replan`.)
             // Stopped: only a command (no timeout) starts the walk again.
             return (!timed_out).then_some(want);
         }
@@ -225,6 +237,10 @@ impl Steering {
             committed.min(plan.len())
         };
         let restart = matches!(self.planned, Some((_, true))) && !timed_out;
+        if restart && !self.may_restart(plan, now) {
+            // Stays stopped.
+            return committed.min(plan.len());
+        }
         self.committed = Some(committed);
         self.planned = Some((command, timed_out));
         if keep == 0 {
@@ -336,7 +352,7 @@ mod tests {
         let p = PlanConfig::default();
         let mut plan = FootstepPlan::straight(20, 0.3, 0.16, 0.7, 0.1, 1.0).unwrap();
         plan.reserve(200);
-        (Steering::new(&p, 200, 0.5), plan)
+        (Steering::new(&p, 200, 0.5, 1e4), plan)
     }
 
     fn walk(vx: f64) -> VelocityCommand {
@@ -384,7 +400,7 @@ mod tests {
         let [r, l] = [Foot::Right, Foot::Left].map(|f| plan.foothold(f, 4));
         assert!((r.x - l.x).abs() < 1e-12 && ((l.y - r.y) - 0.16).abs() < 1e-12);
         assert!(s.due(3.0, 4).is_none(), "stays stopped");
-        assert!(s.may_restart(&plan));
+        assert!(s.may_restart(&plan, 3.0));
         // A command at 6 s, the plan ended at 4.2 s: the walk starts again 1 s later.
         s.hear(6.0, Some(walk(0.2)));
         let want = s.due(6.0, 5).unwrap();
@@ -403,7 +419,7 @@ mod tests {
     #[test]
     fn the_plan_never_exceeds_its_steps_and_closes_at_the_last() {
         let p = PlanConfig::default();
-        let mut s = Steering::new(&p, 8, 0.5);
+        let mut s = Steering::new(&p, 8, 0.5, 1e4);
         let mut plan = FootstepPlan::straight(8, 0.3, 0.16, 0.7, 0.1, 1.0).unwrap();
         s.hear(0.0, Some(walk(0.3)));
         for committed in 1..=9 {
