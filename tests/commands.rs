@@ -17,9 +17,8 @@ use sim::config::commands::VelocityCommand;
 use sim::control::gait::Phase;
 use sim::control::steering::CommandSource;
 use sim::run::outcome::Outcome;
-use sim::run::walk::{prepare, CycleRecord, WalkEvent, WalkObserver, WalkResult};
+use sim::run::walk::{prepare, CycleRecord, ObserverError, WalkEvent, WalkObserver, WalkResult};
 use sim::world::side::Side;
-use sim::SimError;
 
 /// One landing: the step, the swing foot's commanded sole centre at touchdown and the time
 /// (since the controller started).
@@ -45,7 +44,7 @@ struct Steps {
 }
 
 impl WalkObserver for Steps {
-    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), SimError> {
+    fn cycle(&mut self, _: &Data, r: &CycleRecord) -> Result<(), ObserverError> {
         let t0 = *self.t0.get_or_insert(r.t);
         let t = r.t - t0;
         match r.report.phase {
@@ -70,7 +69,7 @@ impl WalkObserver for Steps {
         self.last = Some([m.sole_xy.right, m.sole_xy.left]);
         Ok(())
     }
-    fn event(&mut self, t: f64, e: &WalkEvent) -> Result<(), SimError> {
+    fn event(&mut self, t: f64, e: &WalkEvent) -> Result<(), ObserverError> {
         if let WalkEvent::CommandsClamped { total } = e {
             self.clamps.push((t, *total));
         }

@@ -47,12 +47,12 @@ use crate::control::online_correction::{OnlineCorrection, ShadowStart, CATCH_UP}
 use crate::control::steering::Steering;
 use crate::control::support_polygon::SupportPolygon;
 use crate::control::swing::{swing_height, swing_horizontal};
+use crate::control::ControlError;
 use crate::world::kinematics::{leg_ik_limited, LegGeometry};
 use crate::world::link_coms::LinkComs;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 
 /// How often the multibody correction before a walk polls the stop flag [samples of the plan]:
 /// a few milliseconds of work each.
@@ -180,7 +180,7 @@ impl WalkController {
         data: &Data,
         robot: RobotIndex,
         stop: &AtomicBool,
-    ) -> Result<Option<WalkController>, SimError> {
+    ) -> Result<Option<WalkController>, ControlError> {
         let mut plan = GaitPlan::new(&config)?;
         let dt = config.preview.dt;
         let mut span = plan.end_time() + 10.0 + config.preview.horizon as f64 * dt;
@@ -294,7 +294,7 @@ impl WalkController {
         iterations: usize,
         com: [f64; 2],
         stop: &AtomicBool,
-    ) -> Result<bool, SimError> {
+    ) -> Result<bool, ControlError> {
         let dt = self.config.preview.dt;
         let gains = PreviewGains::new(&self.config.preview)?;
         let original: [Vec<f64>; 2] = [0, 1].map(|a| self.pattern.tracks()[a].samples().to_vec());
@@ -356,7 +356,7 @@ impl WalkController {
     /// runs the online correction's shadow ([`crate::control::online_correction`]). Call it
     /// before [`WalkController::cycle`]; nothing happens on a walk that is not steered.
     /// Allocation-free.
-    pub fn steer(&mut self, t: f64, command: Option<VelocityCommand>) -> Result<(), SimError> {
+    pub fn steer(&mut self, t: f64, command: Option<VelocityCommand>) -> Result<(), ControlError> {
         let Some(steering) = self.steering.as_mut() else {
             return Ok(());
         };
@@ -476,7 +476,7 @@ impl WalkController {
     }
 
     /// One control cycle from the measurement `m`. Allocation-free.
-    pub fn cycle(&mut self, m: &Measurement) -> Result<CycleReport, SimError> {
+    pub fn cycle(&mut self, m: &Measurement) -> Result<CycleReport, ControlError> {
         let tau = self.pattern.tau();
         let pref = self.plan.reference_zmp(tau);
         let pref = [pref.0, pref.1];
@@ -527,7 +527,7 @@ impl WalkController {
         };
         let paux = [0, 1].map(|a| paux[a] + paux_support[a]);
         if paux.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::NonFinite {
+            return Err(ControlError::NonFinite {
                 signal: "auxiliary ZMP",
                 tau,
             });
@@ -726,7 +726,7 @@ impl WalkController {
         footholds: &Feet<[f64; 3]>,
         yaw: Feet<f64>,
         tilts: &Feet<[f64; 2]>,
-    ) -> Result<[f64; 2], SimError> {
+    ) -> Result<[f64; 2], ControlError> {
         let body = WholeBody {
             legs: &self.legs,
             robot: &self.robot,
@@ -774,7 +774,7 @@ impl WholeBody<'_> {
         footholds: &Feet<[f64; 3]>,
         yaw: Feet<f64>,
         tilts: &Feet<[f64; 2]>,
-    ) -> Result<([f64; 2], bool), SimError> {
+    ) -> Result<([f64; 2], bool), ControlError> {
         let heading = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5 * (yaw.right + yaw.left));
         let iterations = self.iterations;
         let mut waist = [com_ref[0] + waist_offset[0], com_ref[1] + waist_offset[1]];

@@ -25,9 +25,9 @@ use zmp_core::{preview_input, AxisGenerator, CartState, PreviewGains, ReferenceT
 use crate::control::controller::{planned_soles, WholeBody};
 use crate::control::gait::GaitPlan;
 use crate::control::multibody::MultibodyZmp;
+use crate::control::ControlError;
 use crate::world::link_coms::LinkComs;
 use crate::world::side::Feet;
-use crate::SimError;
 
 /// Samples the shadow runs ahead of the pattern beyond the preview horizon: 0.2 s at 5 ms,
 /// the margin within which a sample's correction is written before eq. (25) previews it.
@@ -154,7 +154,7 @@ impl OnlineCorrection {
         plan: &GaitPlan,
         body: &WholeBody,
         now: usize,
-    ) -> Result<(), SimError> {
+    ) -> Result<(), ControlError> {
         let dt = self.gains.params().dt;
         for _ in 0..CATCH_UP {
             let k = self.next;
