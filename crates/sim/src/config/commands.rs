@@ -74,6 +74,10 @@ pub struct TimedCommand {
     pub vy: f64,
     #[serde(default)]
     pub yaw_rate: f64,
+    /// No command from `t` until the next one: the stream falls silent (after `timeout` the
+    /// walk stops in place; the next command starts it again). Its velocities must be 0.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub silent: bool,
 }
 
 impl TimedCommand {
@@ -126,6 +130,12 @@ impl CommandScript {
             c.command()
                 .check()
                 .map_err(|(key, reason)| (format!("commands[{i}].{key}"), reason))?;
+            if c.silent && c.command() != VelocityCommand::default() {
+                return Err((
+                    format!("commands[{i}].silent"),
+                    "a silent command has no velocities (vx, vy, yaw_rate 0)".into(),
+                ));
+            }
         }
         Ok(())
     }
@@ -185,6 +195,10 @@ mod tests {
             (
                 "[[commands]]\nt = 0.0\nyaw_rate = 0.5\n",
                 "commands[0].yaw_rate",
+            ),
+            (
+                "[[commands]]\nt = 0.0\nvx = 0.2\n[[commands]]\nt = 1.0\nvx = 0.1\nsilent = true\n",
+                "commands[1].silent",
             ),
         ] {
             std::fs::write(&path, format!("{head}{body}")).unwrap();
