@@ -157,7 +157,7 @@ impl LateFoot {
     ) -> f64 {
         let landing = match phase {
             Phase::Double { step } => step,
-            Phase::Single { step, .. } => step - 1,
+            Phase::Single { step, .. } => step.saturating_sub(1),
         };
         let wanted = match phase {
             _ if landing == 0 || landing > plan.steps() => None,
@@ -388,6 +388,55 @@ mod tests {
             (c[0] - 0.2).abs() < 1e-12 && (c[1] + 0.11).abs() < 1e-12,
             "{c:?}"
         );
+    }
+
+    #[test]
+    fn the_walk_waits_for_a_late_foot_until_it_takes_load() {
+        let walk = crate::config::WalkConfig::default();
+        let plan = GaitPlan::new(&walk).unwrap();
+        let config = LateFootConfig {
+            enabled: true,
+            rate: 0.25,
+            catch_up: true,
+            max_hold: 0.02,
+            ..Default::default()
+        };
+        let foot = plan.swing_foot(1);
+        let fz = |landing: f64| {
+            let mut m = measurement([500.0, 500.0]);
+            m.foot_fz[foot] = landing;
+            m
+        };
+        let double = Phase::Double { step: 1 };
+        let mut late = LateFoot::default();
+        // Standing before the first swing, and in the swing itself: never slowed.
+        let stand = late.time(&config, 0.005, &plan, Phase::Double { step: 0 }, &fz(0.0));
+        assert_eq!(stand, TimeInput::default());
+        // After the planned touchdown, the landing foot unloaded: slowed, then loaded: real time
+        // again with the catch-up reset, and not slowed again for that landing.
+        assert_eq!(
+            late.time(&config, 0.005, &plan, double, &fz(0.0)).rate,
+            0.25
+        );
+        let back = late.time(&config, 0.005, &plan, double, &fz(100.0));
+        assert_eq!(
+            back,
+            TimeInput {
+                rate: 1.0,
+                reset: true
+            }
+        );
+        let again = late.time(&config, 0.005, &plan, double, &fz(0.0));
+        assert_eq!(again, TimeInput::default());
+        // The next landing, never loaded: slowed for at most `max_hold` (4 cycles of 5 ms).
+        let next = Phase::Double { step: 2 };
+        let foot2 = plan.swing_foot(2);
+        let mut m = measurement([500.0, 500.0]);
+        m.foot_fz[foot2] = 0.0;
+        let rates: Vec<f64> = (0..6)
+            .map(|_| late.time(&config, 0.005, &plan, next, &m).rate)
+            .collect();
+        assert_eq!(rates, [0.25, 0.25, 0.25, 0.25, 1.0, 1.0]);
     }
 
     #[test]
