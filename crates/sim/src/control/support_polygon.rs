@@ -29,10 +29,10 @@ use mujoco::Model;
 
 use crate::config::{LateFootConfig, SupportPolygonConfig};
 use crate::control::gait::{GaitPlan, Phase};
+use crate::control::ControlError;
 use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
-use crate::SimError;
 use zmp_core::TimeInput;
 
 /// The support polygon's auxiliary ZMP, with its filter state.
@@ -47,7 +47,7 @@ pub struct SupportPolygon {
 impl SupportPolygon {
     /// The soles of `robot` in `model`. Errors if a sole geom's half-size is not finite and
     /// positive.
-    pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, SimError> {
+    pub fn new(model: &Model, robot: &RobotIndex) -> Result<SupportPolygon, ControlError> {
         let sole_half = crate::world::robot::sole_half_sizes(model, robot)?;
         Ok(SupportPolygon {
             sole_half,
