@@ -141,14 +141,20 @@ fn virtual_time_falls_behind_while_the_foot_is_late() {
     let (cycles, outcome, config) = late_walk(true);
     assert_eq!(outcome, Outcome::Walked);
     let late = late_cycles(&cycles, &config);
-    let t0 = cycles[0].t;
-    let shift = |k: usize| cycles[k].report.tau - (cycles[k].t - t0);
-    let before = shift(late[0]);
-    let least = late.iter().map(|&k| shift(k)).fold(f64::INFINITY, f64::min);
+    let (before, least) = time_shift_while_late(&cycles, &late);
     assert!(
         least < before - 0.02,
         "tau - t went from {before:.3} s to at least {least:.3} s"
     );
+}
+
+/// `tau - t` as the foot's lateness begins (the first of the `late` cycles), and its least value
+/// over those cycles.
+fn time_shift_while_late(cycles: &[CycleRecord], late: &[usize]) -> (f64, f64) {
+    let t0 = cycles[0].t;
+    let shift = |k: usize| cycles[k].report.tau - (cycles[k].t - t0);
+    let least = late.iter().map(|&k| shift(k)).fold(f64::INFINITY, f64::min);
+    (shift(late[0]), least)
 }
 
 /// The configuration the `[late_foot]` test names: the default one with the support polygon
@@ -186,10 +192,7 @@ fn with_late_foot_virtual_time_falls_behind_while_the_foot_is_late() {
         "the foot is late for {} cycles",
         late.len()
     );
-    let t0 = cycles[0].t;
-    let shift = |k: usize| cycles[k].report.tau - (cycles[k].t - t0);
-    let before = shift(late[0]);
-    let least = late.iter().map(|&k| shift(k)).fold(f64::INFINITY, f64::min);
+    let (before, least) = time_shift_while_late(&cycles, &late);
     assert!(
         least < before - 0.02,
         "tau - t went from {before:.3} s to at least {least:.3} s"
