@@ -219,7 +219,7 @@ fn bad_sweep_input_exits_2_with_one_line() {
 }
 
 #[test]
-fn figures_writes_the_thirteen_pngs() {
+fn figures_writes_the_fifteen_pngs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("figures");
     let output = sim(&["figures", "--steps", "2"], Some(&out));
@@ -238,12 +238,14 @@ fn figures_writes_the_thirteen_pngs() {
         "fig18",
         "zmp_tracking",
         "step_durations",
+        "fig16_force",
+        "step_durations_force",
     ] {
         let png = std::fs::read(out.join(format!("{name}.png")))
             .unwrap_or_else(|e| panic!("{name}.png: {e}"));
         assert_eq!(&png[1..4], b"PNG", "{name}");
     }
-    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 13);
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 15);
 }
 
 /// The sweep of the shard, merge, resume and interruption tests: 2 amplitudes x 3 seeds x
