@@ -153,8 +153,7 @@ fn one_line(message: &str) -> String {
 mod tests {
     use std::path::PathBuf;
 
-    use sim::config::{Variant, WalkConfig};
-    use sim::run::walk::{prepare, ObserverError, TerrainSpec, WalkSpec};
+    use sim::run::walk::ObserverError;
     use sim::study::StudyError;
     use sim::world::kinematics::IkError;
     use sim::world::scene::{load_scene, RobotModel};
@@ -166,21 +165,15 @@ mod tests {
         std::io::Error::new(std::io::ErrorKind::PermissionDenied, "denied")
     }
 
-    /// A walk configuration handed to `prepare` by its caller, and a study's base
-    /// configuration, out of their ranges are bad input, not the built-in configuration.
+    /// A walk configuration handed to `prepare` by its caller (which reports it as
+    /// `ConfigError::Invalid`: the test of `run::walk`), and a study's base configuration, out
+    /// of their ranges are bad input, not the built-in configuration.
     #[test]
     fn a_callers_invalid_configuration_is_bad_input() {
-        let mut config = WalkConfig::default();
-        config.plan.steps = 0;
-        let spec = WalkSpec {
-            terrain: TerrainSpec::Flat,
-            config,
-            variant: Variant::Tau,
-            model: RobotModel::Embedded,
-        };
-        let Err(e) = prepare(&spec) else {
-            panic!("plan.steps = 0 was accepted");
-        };
+        let e = SimError::from(ConfigError::Invalid {
+            key: "plan.steps".into(),
+            reason: "must be in [1, 1000], got 0".into(),
+        });
         assert_eq!(exit_status(&e), BAD_INPUT, "{e}");
         let study = SimError::from(StudyError::Invalid {
             field: "base_config",

@@ -621,10 +621,9 @@ impl WalkController {
             // towards it between the feet, so that the stance foot of the next single
             // support already has its reference.
             // In each sole's own frame: `cop_margin` is along and across the sole.
-            let in_paux = [0, 1].map(|a| paux_force[a] - reference_shift[a]);
             let want = [
-                next_pref.0 + (paux[0] - in_paux[0]),
-                next_pref.1 + (paux[1] - in_paux[1]),
+                next_pref.0 + (paux[0] - force.paux[0]),
+                next_pref.1 + (paux[1] - force.paux[1]),
             ];
             let cop_ref = Feet::from_fn(|foot| {
                 let world = [want[0] - footholds[foot][0], want[1] - footholds[foot][1]];
