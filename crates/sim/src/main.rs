@@ -209,6 +209,14 @@ mod tests {
         let path = PathBuf::from("x.mcap");
         let cases: Vec<(SimError, u8)> = vec![
             (SimError::flag("--push", ""), BAD_INPUT),
+            // A model that names a joint the robot lacks (tests/model.rs).
+            (
+                SimError::from(mujoco::MjError::UnknownName {
+                    kind: "joint",
+                    name: "RLEG_JOINT6".into(),
+                }),
+                BAD_INPUT,
+            ),
             (
                 ConfigError::Override {
                     key: "plan.steps=0".into(),
