@@ -56,7 +56,8 @@ pub struct Summary {
     pub resets: usize,
     pub tau_adjust_failures: usize,
     /// docs/method.md#how-a-walk-is-judged: `ss_zmp_error_median`, `ss_zmp_error_p95`, `sole_edge_fraction`,
-    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `max_zmp_error_all_phases`,
+    /// `com_drift_first`, `com_drift_last`, `com_drift_per_step`, `ss_zmp_error_p95_first`,
+    /// `ss_zmp_error_p95_last`, `ss_zmp_error_p95_per_step`, `max_zmp_error_all_phases`,
     /// `landing_error_median`, `landing_error_max`, the step durations (`step_durations`,
     /// `step_duration_min`, `_median`, `_max`, `_std`), `step_time_shifts` and the attribution diagnostics (see
     /// [`crate::run::tracking`]).

@@ -24,6 +24,9 @@
 //!   `i` runs from the lift-off of swing `i` to the lift-off of swing `i + 1` (the last one
 //!   includes the final standing). Reported as the largest of the first and of the last
 //!   [`DRIFT_WINDOW`] steps, and per step;
+//! - **tracking error per step**: the 95th percentile of the single-support ZMP tracking error
+//!   of each step (steps as for the drift), and over all the single-support cycles of the first
+//!   and of the last [`DRIFT_WINDOW`] steps: whether the error grows along a long walk;
 //! - **landing error**: per swing, the horizontal distance between where the foot stands (its
 //!   measured sole centre, world frame) and where the plan puts it, read at the first cycle
 //!   after the swing in which it carries the robot (the next single support, or the final
@@ -84,6 +87,14 @@ pub struct TrackingMetrics {
     pub ss_zmp_error_p95: Option<f64>,
     /// Share of single-support cycles with the centre of pressure within 1 cm of the sole edge.
     pub sole_edge_fraction: Option<f64>,
+    /// 95th percentile of the single-support ZMP tracking error over the single-support cycles
+    /// of the first [`DRIFT_WINDOW`] steps \[m\] (`None` without any).
+    pub ss_zmp_error_p95_first: Option<f64>,
+    /// The same over the last [`DRIFT_WINDOW`] steps \[m\].
+    pub ss_zmp_error_p95_last: Option<f64>,
+    /// 95th percentile of the single-support ZMP tracking error of each step \[m\], steps 1..
+    /// (`None` for a step without single support), steps as for `com_drift_per_step`.
+    pub ss_zmp_error_p95_per_step: Vec<Option<f64>>,
     /// Largest per-step drift |CoM - pattern CoM| over the first [`DRIFT_WINDOW`] steps \[m\].
     pub com_drift_first: Option<f64>,
     /// Largest per-step drift over the last [`DRIFT_WINDOW`] steps \[m\].
@@ -184,6 +195,8 @@ pub struct Tracking {
     /// Half-size `[x, y]` of each sole.
     sole_half: Feet<[f64; 2]>,
     errors: Vec<f64>,
+    /// The step (as for `drift`) of each of `errors`.
+    error_steps: Vec<usize>,
     model_errors: Vec<f64>,
     cop_model_errors: Vec<f64>,
     servo_errors: Vec<f64>,
@@ -230,6 +243,7 @@ impl Tracking {
             sole_site: robot.sole_site,
             sole_half: sole_half_sizes(model, robot)?,
             errors: Vec::with_capacity(max_cycles),
+            error_steps: Vec::with_capacity(max_cycles),
             model_errors: Vec::with_capacity(max_cycles),
             cop_model_errors: Vec::with_capacity(max_cycles),
             servo_errors: Vec::with_capacity(max_cycles),
@@ -310,6 +324,7 @@ impl Tracking {
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
                 if self.errors.len() < self.errors.capacity() {
                     self.errors.push(dist(cop, cmd));
+                    self.error_steps.push(step);
                     self.servo_errors.push(servo);
                     if let Some(z) = report.zmp_model {
                         self.model_errors.push(dist(z, pattern));
@@ -417,8 +432,30 @@ impl Tracking {
         margin < EDGE_MARGIN
     }
 
+    /// The 95th percentile of the single-support tracking error over the first and over the
+    /// last [`DRIFT_WINDOW`] steps, and per step (steps 1..).
+    fn per_step_p95(&self) -> (Option<f64>, Option<f64>, Vec<Option<f64>>) {
+        let steps = self.drift.len() - 1;
+        let mut by_step = vec![Vec::new(); steps + 1];
+        for (&step, &e) in self.error_steps.iter().zip(&self.errors) {
+            if let Some(b) = by_step.get_mut(step) {
+                b.push(e);
+            }
+        }
+        let window = steps.min(DRIFT_WINDOW);
+        let pooled = |from: usize, to: usize| {
+            let mut v: Vec<f64> = by_step[from..to].iter().flatten().copied().collect();
+            quantiles(&mut v).1
+        };
+        let first = pooled(1, 1 + window);
+        let last = pooled(steps + 1 - window, steps + 1);
+        let per_step = by_step.iter_mut().skip(1).map(|b| quantiles(b).1).collect();
+        (first, last, per_step)
+    }
+
     /// The metrics of the run (sorts the samples once).
     pub fn finish(mut self) -> TrackingMetrics {
+        let (p95_first, p95_last, p95_per_step) = self.per_step_p95();
         let (median, p95) = quantiles(&mut self.errors);
         let (model_median, model_p95) = quantiles(&mut self.model_errors);
         let (cop_model_median, _) = quantiles(&mut self.cop_model_errors);
@@ -455,6 +492,9 @@ impl Tracking {
             ss_zmp_error_p95: p95,
             sole_edge_fraction: (self.ss_cycles > 0)
                 .then(|| self.edge_cycles as f64 / self.ss_cycles as f64),
+            ss_zmp_error_p95_first: p95_first,
+            ss_zmp_error_p95_last: p95_last,
+            ss_zmp_error_p95_per_step: p95_per_step,
             com_drift_first: first,
             com_drift_last: last,
             com_drift_per_step: per_step,
