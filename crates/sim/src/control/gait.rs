@@ -17,6 +17,16 @@
 //! the feet before the walk; moving to the first stance foot during the first step's double
 //! support before `start`; on the stance foot in single support; moving linearly to the next
 //! stance foot in double support; after the last step, to the midpoint of the final feet.
+//!
+//! The phase boundaries (lift-offs, touchdowns) lie on the control grid, and so do the control
+//! samples, but virtual time is a sum of `rate dt` increments (and of the shifts of eq. 28),
+//! whose rounding error wanders either side of the grid along a walk (about 1e-13 s after ten
+//! steps, 1e-10 s after two hundred). A sample on a boundary belongs to the phase it closes
+//! ([`BOUNDARY_TOLERANCE`]): the last sample of a swing commands its end (`s = 1`, the foot on
+//! its foothold at ground height) before the touchdown handling takes over, and the first
+//! sample after a lift-off is one sample into the swing. Without that, which of the two
+//! phases a boundary sample fell in changed with the sign of the rounding error, and the
+//! gait of a long walk with it (docs/walk-quality.md#long-walks).
 
 use zmp_core::{Foot, FootPose, FootstepPlan, StepPhase};
 
@@ -24,12 +34,16 @@ use crate::config::ConfigError;
 use crate::config::WalkConfig;
 use crate::world::kinematics::Side;
 
+/// How far after a phase boundary virtual time must be for the next phase to begin \[s\]:
+/// far above the rounding error of virtual time over any walk, far below a control period.
+pub const BOUNDARY_TOLERANCE: f64 = 1e-6;
+
 /// Support phase at some virtual time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Phase {
     /// Both feet on the ground. `step` is the number of swings completed so far.
     Double { step: usize },
-    /// One foot swinging: swing `step` (1-based) of `swing`, with phase `s` in `[0, 1)`.
+    /// One foot swinging: swing `step` (1-based) of `swing`, with phase `s` in `(0, 1]`.
     Single { step: usize, swing: Side, s: f64 },
 }
 
@@ -166,15 +180,20 @@ impl GaitPlan {
         self.steps.foothold(foot(foot_side), done).into()
     }
 
-    /// Support phase at virtual time `tau`.
+    /// Support phase at virtual time `tau`; a `tau` within [`BOUNDARY_TOLERANCE`] after a
+    /// boundary is still in the phase the boundary ends (the module doc), and the swing phase
+    /// `s` is that of `tau` itself, up to 1.
     pub fn phase(&self, tau: f64) -> Phase {
-        match self.steps.phase(tau) {
+        match self.steps.phase(tau - BOUNDARY_TOLERANCE) {
             StepPhase::Double { done } => Phase::Double { step: done },
-            StepPhase::Single { step, foot, s } => Phase::Single {
-                step,
-                swing: side(foot),
-                s,
-            },
+            StepPhase::Single { step, foot, .. } => {
+                let single = self.durations(step).0;
+                Phase::Single {
+                    step,
+                    swing: side(foot),
+                    s: ((tau - self.lift_off(step)) / single).clamp(0.0, 1.0),
+                }
+            }
         }
     }
 
@@ -219,6 +238,17 @@ mod tests {
             other => panic!("expected single support, got {other:?}"),
         }
         assert_eq!(g.phase(1.75), Phase::Double { step: 1 });
+        // A sample on a boundary closes the phase before it, on either side of the rounding.
+        for eps in [0.0, 1e-12, -1e-12] {
+            assert_eq!(g.phase(1.0 + eps), Phase::Double { step: 0 });
+            assert!(
+                matches!(g.phase(1.7 + eps), Phase::Single { step: 1, s, .. } if (s - 1.0).abs() < 1e-9)
+            );
+            assert!(matches!(g.phase(1.705 + eps), Phase::Double { step: 1 }));
+            assert!(
+                matches!(g.phase(1.005 + eps), Phase::Single { step: 1, s, .. } if (s - 0.005 / 0.7).abs() < 1e-9)
+            );
+        }
         assert_eq!(g.end_time(), 9.0);
         assert_eq!(g.phase(9.5), Phase::Double { step: 10 });
     }
