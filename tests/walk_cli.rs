@@ -421,3 +421,33 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
     assert!(with < margin, "with placement feedback: {with} m");
     assert!(without > margin, "without placement feedback: {without} m");
 }
+
+/// A long walk on flat ground keeps the gait of its first steps (docs/walk-quality.md#long-walks):
+/// the single-support error's p95 over the last ten steps is not above that of the first ten
+/// (1 mm of slack, a tenth of the change it guards against), and the walk meets issue 19's flat
+/// target (median <= 1.5 cm, p95 <= 4 cm), with and without feedback. Before a sample on a
+/// phase boundary closed the phase before it (`control::gait`), the rounding of virtual time
+/// changed the gait from step 12 on: 4.8 cm over the last ten of 50 steps against 3.7 cm.
+#[test]
+fn long_flat_walk_keeps_its_gait() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long.json");
+    for flags in [&[][..], &["--no-feedback"][..]] {
+        let mut args = vec!["--steps", "60", "--summary", path.to_str().unwrap()];
+        args.extend_from_slice(flags);
+        let out = sim_in(dir.path(), &args);
+        assert_eq!(out.status.code(), Some(0), "{flags:?}: {}", stderr(&out));
+        let summary = read_json(&path);
+        let get = |key: &str| summary[key].as_f64().unwrap();
+        let (first, last) = (get("ss_zmp_error_p95_first"), get("ss_zmp_error_p95_last"));
+        assert!(
+            last <= first + 1e-3,
+            "{flags:?}: p95 first {first}, last {last}"
+        );
+        let (median, p95) = (get("ss_zmp_error_median"), get("ss_zmp_error_p95"));
+        assert!(
+            median <= 0.015 && p95 <= 0.04,
+            "{flags:?}: median {median}, p95 {p95}"
+        );
+    }
+}
