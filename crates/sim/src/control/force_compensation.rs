@@ -78,8 +78,14 @@ use crate::world::robot::RobotIndex;
 use crate::world::sensing::Measurement;
 use crate::world::side::{Feet, Side};
 
-/// Vertical force \[N\] above which a foot counts as standing still under the robot.
+/// Vertical force \[N\] above which a foot counts as loaded.
 pub const LOADED_FORCE: f64 = 50.0;
+
+/// How long \[s\] a foot must have been loaded without a break before it counts as standing
+/// still under the robot (the reference of the CoM's motion): the impact of a touchdown, and
+/// on uneven ground the foot settling onto its plate, move the foot for a few tens of
+/// milliseconds after it takes load (docs/external-force.md measures the choice).
+pub const SETTLE_TIME: f64 = 0.03;
 
 /// The external horizontal force on the robot, estimated from its own sensors (see the module
 /// documentation). Allocation-free after construction.
@@ -97,10 +103,15 @@ pub struct ForceEstimator {
     /// CoM relative to each sole `[x, y]` at the last cycle (world axes), `None` if that foot
     /// was not loaded.
     last_relative: Feet<Option<[f64; 2]>>,
+    /// Consecutive cycles each foot has carried more than [`LOADED_FORCE`].
+    loaded_cycles: Feet<u32>,
+    /// Cycles of [`SETTLE_TIME`] (at least 1).
+    settle_cycles: u32,
     /// CoM velocity over the last control period, if it was measurable.
     last_velocity: Option<[f64; 2]>,
-    /// Horizontal ground force of the last cycle [N].
-    last_ground: [f64; 2],
+    /// The rising half of the last control period's weighted ground force \[N\]
+    /// ([`Measurement::ground_force_ramps`]).
+    last_rise: [f64; 2],
     estimate: [f64; 2],
 }
 
@@ -135,8 +146,10 @@ impl ForceEstimator {
             dt,
             alpha: dt / (dt + time_constant),
             last_relative: Feet::default(),
+            loaded_cycles: Feet::default(),
+            settle_cycles: ((SETTLE_TIME / dt).round() as u32).max(1),
             last_velocity: None,
-            last_ground: [0.0; 2],
+            last_rise: [0.0; 2],
             estimate: [0.0; 2],
         })
     }
@@ -157,7 +170,7 @@ impl ForceEstimator {
         };
         // Everything relative to the waist origin, in world axes.
         let waist = Isometry3::from_parts(Translation3::identity(), rotation);
-        let xipos = self.links.update(&waist, &m.joint_q);
+        let xipos = self.links.update(&waist, &m.joint_q_synced);
         let mut com = [0.0; 2];
         for (mass, p) in self.body_mass.iter().zip(xipos) {
             com[0] += mass * p[0];
@@ -169,10 +182,15 @@ impl ForceEstimator {
         let mut weight = 0.0;
         for side in Side::BOTH {
             if m.foot_fz[side] <= LOADED_FORCE {
+                self.loaded_cycles[side] = 0;
+                continue;
+            }
+            self.loaded_cycles[side] = self.loaded_cycles[side].saturating_add(1);
+            if self.loaded_cycles[side] < self.settle_cycles {
                 continue;
             }
             let mut leg = [0.0; 6];
-            leg.copy_from_slice(&m.joint_q[RobotIndex::leg_joints(side)]);
+            leg.copy_from_slice(&m.joint_q_synced[RobotIndex::leg_joints(side)]);
             let sole: Vector3<f64> = rotation * leg_fk(&self.legs, side, &leg).translation.vector;
             let now = [com[0] - sole.x, com[1] - sole.y];
             relative[side] = Some(now);
@@ -186,14 +204,19 @@ impl ForceEstimator {
         }
         let velocity = (weight > 0.0).then(|| sum.map(|s| s / (weight * self.dt)));
         if let (Some(v), Some(before)) = (velocity, self.last_velocity) {
+            let [_, fall] = m.ground_force_ramps;
             for a in 0..2 {
-                let raw = self.mass * (v[a] - before[a]) / self.dt - self.last_ground[a];
+                // The second difference, centred on the last cycle's state, sees the physics
+                // steps' ground forces through the triangle of the last period's rising and
+                // this period's falling half.
+                let ground = self.last_rise[a] + fall[a];
+                let raw = self.mass * (v[a] - before[a]) / self.dt - ground;
                 self.estimate[a] += self.alpha * (raw - self.estimate[a]);
             }
         }
         self.last_relative = relative;
         self.last_velocity = velocity;
-        self.last_ground = [0, 1].map(|a| m.foot_force.right[a] + m.foot_force.left[a]);
+        self.last_rise = m.ground_force_ramps[0];
         self.estimate
     }
 }

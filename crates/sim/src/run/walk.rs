@@ -35,7 +35,7 @@ use crate::run::outcome::{fall, FallReason, Outcome, SupportWatch};
 use crate::run::tracking::{SupportSample, Tracking, TrackingMetrics};
 use crate::world::robot::RobotIndex;
 use crate::world::scene::{load_scene, RobotModel};
-use crate::world::sensing::{measure, Measurement};
+use crate::world::sensing::{measure, GroundForceSampler, Measurement};
 use crate::world::terrain::Terrain;
 use crate::SimError;
 
@@ -425,6 +425,8 @@ fn run_loop(
     }
     let mut last_phase: Option<Phase> = None;
     let mut standing = SupportWatch::new(model, &robot);
+    // The foot force sensors at every physics step, for the force estimator.
+    let mut ground_force = GroundForceSampler::new(substeps);
     // The clamped commands last reported, and when.
     let mut clamps_noted = (0, f64::NEG_INFINITY);
     let outcome = loop {
@@ -432,7 +434,10 @@ fn run_loop(
             break Outcome::Interrupted;
         }
         let t = data.time();
-        let m = measure(&data, &robot);
+        let m = Measurement {
+            ground_force_ramps: ground_force.take(),
+            ..measure(&data, &robot)
+        };
         if let Some(source) = source.as_deref_mut() {
             let since = t - t0;
             controller.steer(since, source.poll(since))?;
@@ -522,6 +527,7 @@ fn run_loop(
             if diverged.is_some() {
                 break;
             }
+            ground_force.sample(&data, &robot);
         }
         while let Some((time, event)) = disturbance.next_event() {
             observer.event(time, &event)?;

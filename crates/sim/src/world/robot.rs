@@ -57,6 +57,8 @@ pub struct RobotIndex {
     pub root_qpos: usize,
     /// `qpos` address of each of the 30 joints, in [`JOINT_NAMES`] order.
     pub joint_qpos: [usize; 30],
+    /// `qvel` (degree of freedom) address of each of the 30 joints, in [`JOINT_NAMES`] order.
+    pub joint_dof: [usize; 30],
     /// Actuator id driving each of the 30 joints.
     pub actuator: [usize; 30],
     /// Ankle-roll body of each foot.
@@ -85,12 +87,14 @@ impl RobotIndex {
     pub fn new(model: &Model) -> Result<RobotIndex, WorldError> {
         let id = |kind, name| model.name2id(kind, name).map_err(WorldError::from);
         let mut joint_qpos = [0; 30];
+        let mut joint_dof = [0; 30];
         let mut actuator = [0; 30];
         let mut joint_range = [[0.0; 2]; 30];
         let mut servo_lag = [0.0; 30];
         for (i, name) in JOINT_NAMES.iter().enumerate() {
             let j = id(ObjType::Joint, name)?;
             joint_qpos[i] = to_index(model.jnt_qposadr()[j])?;
+            joint_dof[i] = to_index(model.jnt_dofadr()[j])?;
             joint_range[i] = model.jnt_range()[j];
             actuator[i] = id(ObjType::Actuator, name)?;
             let (gain, bias) = (
@@ -116,6 +120,7 @@ impl RobotIndex {
             mass: model.body_subtreemass()[waist_body],
             root_qpos: to_index(model.jnt_qposadr()[root])?,
             joint_qpos,
+            joint_dof,
             actuator,
             foot_body: Feet {
                 right: id(ObjType::Body, "RLEG_LINK5")?,

@@ -44,6 +44,16 @@ pub struct Measurement {
     pub imu_quat: [f64; 4],
     /// Joint angles (encoders) \[rad\], in [`crate::world::robot::JOINT_NAMES`] order.
     pub joint_q: [f64; 30],
+    /// The same joint angles at the instant of the IMU and the foot force sensors. The
+    /// measurement is read after a physics step: `joint_q` is the integrated state, while the
+    /// IMU, the contacts and the sites are those of the step's forward pass, one physics step
+    /// `h` earlier; these are `joint_q - h q'` (the joint velocities of the integrated state),
+    /// exact for MuJoCo's Euler integrator, which integrates positions with the new velocity.
+    pub joint_q_synced: [f64; 30],
+    /// The horizontal ground force of both feet `[fx, fy]` \[N\] (world axes) of each physics
+    /// step since the last measurement, weighted by the two halves of a triangle
+    /// ([`GroundForceSampler`]): `[rising, falling]`. Zero when no physics step sampled it.
+    pub ground_force_ramps: [[f64; 2]; 2],
     /// Force `[fx, fy, fz]` \[N\] (world axes) measured by a force sensor at the point where an
     /// external force acts on the waist or the chest (as the robot's hands would measure
     /// the force of a cart they push): the force the simulation applies there in its last
@@ -109,6 +119,12 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
     let joint_q = robot
         .joint_qpos
         .map(|adr| qpos.get(adr).copied().unwrap_or(0.0));
+    let qvel = data.qvel();
+    let h = model.timestep();
+    let mut joint_q_synced = joint_q;
+    for (q, dof) in joint_q_synced.iter_mut().zip(robot.joint_dof) {
+        *q -= h * qvel.get(dof).copied().unwrap_or(0.0);
+    }
     let xfrc = data.xfrc_applied();
     let mut applied_force = [0.0; 3];
     for body in [robot.waist_body, robot.chest_body] {
@@ -152,7 +168,74 @@ pub fn measure(data: &Data, robot: &RobotIndex) -> Measurement {
         body_on_ground,
         imu_quat,
         joint_q,
+        joint_q_synced,
+        ground_force_ramps: [[0.0; 2]; 2],
         applied_force,
+    }
+}
+
+/// The horizontal ground force on the soles (both feet, world axes) of the current contacts
+/// \[N\]: after a physics step, those of its forward pass, i.e. the force that acted in it.
+pub fn sole_ground_force(data: &Data, robot: &RobotIndex) -> [f64; 2] {
+    let geom_body = data.model().geom_bodyid();
+    let mut sum = [0.0; 2];
+    for c in data.contacts() {
+        let sign = match (geom_body[c.geom1] == 0, geom_body[c.geom2] == 0) {
+            (true, false) if robot.sole_geom.iter().any(|(_, &g)| g == c.geom2) => 1.0,
+            (false, true) if robot.sole_geom.iter().any(|(_, &g)| g == c.geom1) => -1.0,
+            _ => continue,
+        };
+        let force = c.world_force();
+        sum[0] += sign * force[0];
+        sum[1] += sign * force[1];
+    }
+    sum
+}
+
+/// The foot force sensors sampled at every physics step (1 kHz), summed over a control period
+/// of `n` physics steps with the weights of the two halves of a triangle: the step `i` (0 to
+/// `n - 1`) of the period with `(i + 1) / n^2` (rising) and `(n - 1 - i) / n^2` (falling). The
+/// rising sum of one period plus the falling sum of the next is the ground force weighted by
+/// the triangle `(n - |j|) / n^2` centred on the state between them, the kernel through which
+/// the second difference of the CoM over two control periods sees the forces of the physics
+/// steps (`c(t + dt) - 2 c(t) + c(t - dt)` sums `h^2 F_j / M` with those weights, `dt = n h`):
+/// the force estimator ([`crate::control::force_compensation`]) pairs the two exactly, so an
+/// impact that lasts a few physics steps cancels instead of being sampled once per period.
+/// Allocation-free.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundForceSampler {
+    ramps: [[f64; 2]; 2],
+    step: usize,
+    steps: usize,
+}
+
+impl GroundForceSampler {
+    /// A sampler for a control period of `steps` physics steps (at least 1).
+    pub fn new(steps: usize) -> GroundForceSampler {
+        GroundForceSampler {
+            ramps: [[0.0; 2]; 2],
+            step: 0,
+            steps: steps.max(1),
+        }
+    }
+
+    /// Samples the ground force of the physics step just taken.
+    pub fn sample(&mut self, data: &Data, robot: &RobotIndex) {
+        let n = self.steps as f64;
+        let i = self.step.min(self.steps - 1) as f64;
+        let f = sole_ground_force(data, robot);
+        let (rise, fall) = ((i + 1.0) / (n * n), (n - 1.0 - i) / (n * n));
+        for a in 0..2 {
+            self.ramps[0][a] += rise * f[a];
+            self.ramps[1][a] += fall * f[a];
+        }
+        self.step += 1;
+    }
+
+    /// The sums of the period since the last call, `[rising, falling]`, and a new period.
+    pub fn take(&mut self) -> [[f64; 2]; 2] {
+        self.step = 0;
+        std::mem::replace(&mut self.ramps, [[0.0; 2]; 2])
     }
 }
 
