@@ -1,5 +1,6 @@
 //! External force (docs/external-force.md): the estimator of the controller follows a known
-//! applied force within a stated error after a stated delay, standing and walking; a push is
+//! applied force within a stated error after a stated delay, standing and walking, and stays
+//! near zero without a force on flat ground and on plates; a push is
 //! applied as configured (impulse `M dv`, inward and outward resolved from the supporting foot,
 //! start and end on `/events`, the force on `/state`, an arrow in `/markers` only while it
 //! acts); bad values are refused before any work (exit status 2, one line naming the key); a
@@ -9,14 +10,14 @@
 //! The bounds come from the estimator's design (a first-order low-pass filter with the default
 //! time constant T = 50 ms behind a second difference one control period dt = 5 ms late) and
 //! from the physics of the walk (touchdown impacts sampled at 200 Hz), measured first:
-//! - standing, 40 N step: the estimate reaches 63 % of the step 60 ms after it (T + dt; bound
+//! - standing, 40 N step: the estimate reaches 63 % of the step 55-60 ms after it (T + dt; bound
 //!   [T, T + 4 dt]); from 0.25 s after it the error stays below 1 N (the filter leaves
-//!   40 N x 0.909^48 = 0.4 N; measured 0.13 N from 0.3 s); before it below 1 N (measured 0.27 N);
+//!   40 N x 0.909^48 = 0.4 N; measured 0.10 N from 0.3 s); before it below 1 N (measured 0.02 N);
 //! - walking, 40 N step along x and along y at 2 s of a 10-step walk: over the rest of the plan
 //!   from 0.25 s after the step, the median error is below 2 N (5 % of the step; measured
-//!   0.5 N) and the 95th percentile below 12 N (30 %; measured 7.7 N along x, 6.2 N along y: the
-//!   cycles right after a touchdown, whose impact the 5 ms sampling of the foot forces and the
-//!   second difference of the CoM see differently).
+//!   0.4 N) and the 95th percentile below 12 N (30 %; measured 5.8 N along x, 3.7 N along y:
+//!   the cycles after a touchdown; 7.7 N and 6.2 N before the foot forces were sampled at
+//!   every physics step).
 #![forbid(unsafe_code)]
 
 mod common;
@@ -66,10 +67,15 @@ impl WalkObserver for Forces {
 
 /// Walks flat ground with `overrides` (`--set` form) and records the forces.
 fn walk(overrides: &[&str]) -> (WalkResult, Forces) {
+    walk_on(TerrainSpec::Flat, overrides)
+}
+
+/// [`walk`] on `terrain`.
+fn walk_on(terrain: TerrainSpec, overrides: &[&str]) -> (WalkResult, Forces) {
     let sets: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let config = file::load(None, &sets).unwrap();
     let walk = prepare(&WalkSpec {
-        terrain: TerrainSpec::Flat,
+        terrain,
         config,
         variant: sim::config::Variant::Tau,
         model: Default::default(),
@@ -163,6 +169,34 @@ fn the_estimate_follows_a_step_force_on_the_walking_robot() {
         // The summary's statistics see the same cycles.
         let summary = report.disturbance.estimate_error_median.unwrap();
         assert!(summary < 2.0, "summary median {summary}");
+    }
+}
+
+#[test]
+fn the_estimate_stays_near_zero_without_a_force_on_flat_ground_and_plates() {
+    // No force acts: the estimate is the estimator's error. Flat ground, and plates of
+    // +-30 mm whose touchdowns come early or late: median below 1 N, 95th percentile below
+    // 12 N (the walking bound above; measured flat 0.2 / 2.4 N, plates seeds 0-2 at most
+    // 0.33 / 9.2 N, `disturbance.estimate_error_*` of the summary; before the per-physics-step
+    // ground force and the settling gate the seed-1 plates walk reached a p95 of 30 N, peaks
+    // of 266 N).
+    let mut terrains = vec![TerrainSpec::Flat];
+    terrains.extend((0..3).map(|seed| TerrainSpec::Random {
+        seed,
+        amplitude: 0.03,
+    }));
+    for terrain in terrains {
+        let name = format!("{terrain:?}");
+        let (report, forces) = walk_on(terrain, &[]);
+        assert_eq!(report.outcome.name(), "walked", "{name}");
+        for axis in [0, 1] {
+            let e = errors(&forces, axis, 0.3, 8.0);
+            let (median, p95) = (quantile(&e, 0.5), quantile(&e, 0.95));
+            assert!(median < 1.0, "{name} axis {axis}: median {median}");
+            assert!(p95 < 12.0, "{name} axis {axis}: p95 {p95}");
+        }
+        let summary = report.disturbance.estimate_error_p95.unwrap();
+        assert!(summary < 12.0, "{name}: summary p95 {summary}");
     }
 }
 
