@@ -42,28 +42,39 @@
 //! Newton's law for the whole robot, horizontally: `M c'' = F + f`, with `c` the whole-body
 //! CoM, `F` the horizontal ground force on the feet and `f` the external force. So
 //! `f = M c'' - F`, with
-//! - `F` the sum of the foot force sensors' horizontal forces ([`Measurement::foot_force`]);
+//! - `F` the foot force sensors' horizontal forces, sampled at every physics step and weighted
+//!   as the second difference of `c` sees them ([`Measurement::ground_force_ramps`], below);
 //! - `c` from the robot's kinematics: the waist orientation from the IMU quaternion and the 30
 //!   measured joint angles give every link's CoM relative to the waist
 //!   ([`crate::world::link_coms`]) and each sole's position ([`leg_fk`]), hence the CoM relative
-//!   to each sole. A foot that carries the robot (vertical force above [`LOADED_FORCE`]) stands
-//!   still, so the change of the CoM relative to it is the CoM's motion: the CoM velocity of a
-//!   cycle is the force-weighted mean, over the feet loaded at both its ends, of the change of
-//!   the CoM relative to that foot, divided by the control period `dt`; its acceleration is the
-//!   difference of two successive velocities over `dt`.
+//!   to each sole. A foot that has carried more than [`LOADED_FORCE`] for [`SETTLE_TIME`]
+//!   without a break stands still, so the change of the CoM relative to it is the CoM's
+//!   motion: the CoM velocity of a cycle is the force-weighted mean, over the feet standing at
+//!   both its ends, of the change of the CoM relative to that foot, divided by the control
+//!   period `dt`; its acceleration is the difference of two successive velocities over `dt`.
+//!   A foot that has just taken load (the impact of a touchdown, a foot settling onto an
+//!   uneven plate) still moves, so it is not used before [`SETTLE_TIME`]; without a standing
+//!   foot the estimate is held.
 //!
 //! No world position enters (no simulator ground truth): only the IMU's orientation, the joint
-//! encoders and the foot force sensors. Unlike the LIPM form `M (c'' - (g / z_h) (c - p))`, the
-//! linear momentum balance holds for the multibody robot (its swing leg and upper body) and
-//! needs neither `z_h` nor the centre of pressure.
+//! encoders and velocities, and the foot force sensors. Unlike the LIPM form
+//! `M (c'' - (g / z_h) (c - p))`, the linear momentum balance holds for the multibody robot
+//! (its swing leg and upper body) and needs neither `z_h` nor the centre of pressure.
 //!
-//! Filter and delay: the second difference of the CoM is centred one control period before
-//! the current cycle, so it is paired with the ground force measured one cycle earlier; the
-//! raw force `M c'' - F` then passes a first-order low-pass filter
+//! All signals are of one instant: the IMU and the foot forces of a measurement are those of
+//! the last physics step's forward pass, and the joint angles are taken at that instant too
+//! ([`Measurement::joint_q_synced`]), not after the step's integration.
+//!
+//! Filter and delay: the second difference of the CoM over two control periods of `n` physics
+//! steps sums the physics steps' ground forces with the weights of a triangle centred on the
+//! last cycle's state ([`crate::world::sensing::GroundForceSampler`]); the last period's
+//! rising half and this period's falling half of the sampled forces are that sum, so an
+//! impact lasting a few physics steps cancels. The raw force `M c'' - F`, centred one control
+//! period before the current cycle, then passes a first-order low-pass filter
 //! `f <- f + a (raw - f)`, `a = dt / (dt + T)`, `T` = `[force_compensation].time_constant`
 //! (50 ms by default): after a step of the external force the estimate reaches 63 % of the
 //! step about `T + dt` later, 95 % about `3 T + dt` later (docs/external-force.md has the
-//! measured numbers). While no foot is loaded (a fall) the estimate is held.
+//! measured numbers).
 
 use mujoco::Model;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
