@@ -225,9 +225,9 @@ impl GroundForceSampler {
         let i = self.step.min(self.steps - 1) as f64;
         let f = sole_ground_force(data, robot);
         let (rise, fall) = ((i + 1.0) / (n * n), (n - 1.0 - i) / (n * n));
-        for a in 0..2 {
-            self.ramps[0][a] += rise * f[a];
-            self.ramps[1][a] += fall * f[a];
+        for (a, f) in f.into_iter().enumerate() {
+            self.ramps[0][a] += rise * f;
+            self.ramps[1][a] += fall * f;
         }
         self.step += 1;
     }
