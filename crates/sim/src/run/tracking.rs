@@ -35,6 +35,20 @@
 //!   spread around the planned one. Reported per completed step and as minimum, median,
 //!   maximum and standard deviation.
 //!
+//! - **causes of the large errors** ([`ExcessClasses`], docs/walk-quality.md#causes-of-the-large-errors):
+//!   every single-support cycle whose tracking error exceeds [`EXCESS_ERROR`] is counted in
+//!   the first of these classes that it meets: `late_landing` (the plan has moved the support
+//!   onto a foot that does not carry the robot: in its double support the loaded foot is the
+//!   one the reference ZMP leaves, or in the first half of its single support the loaded foot
+//!   is the swing foot), `early_landing` (the loaded foot is the one the plan moves the
+//!   support onto before the plan is there: in its double support the foot the reference
+//!   ZMP goes to, or in the second half of its single support the swing foot),
+//!   `outside_sole` (the commanded ZMP lies outside the loaded sole's rectangle),
+//!   `after_touchdown` (within [`AFTER_TOUCHDOWN`] of real time after the loaded foot's
+//!   touchdown: the first cycle in which its vertical force exceeded [`TOUCHDOWN_FORCE`]),
+//!   `cop_on_edge` (the centre of pressure within [`EDGE_MARGIN`] of the sole's edge), and
+//!   `other`; the [`WORST_CYCLES`] largest errors of the walk are kept with their cause;
+//!
 //! Diagnostics (the attribution of the tracking error, README "Walk quality"), same samples:
 //! - `ss_model_zmp_error_*`: the multibody ZMP of the *commanded* whole-body motion
 //!   ([`crate::control::multibody`], from the controller's link CoM kinematics) against `pref + paux`
@@ -72,6 +86,84 @@ pub const SINGLE_SUPPORT_FORCE: f64 = 100.0;
 pub const EDGE_MARGIN: f64 = 0.01;
 /// Number of steps at the start and at the end of a walk compared for drift.
 pub const DRIFT_WINDOW: usize = 10;
+/// Single-support tracking error \[m\] above which a cycle is classified by its cause
+/// ([`ExcessClasses`]): a walk's p95 is at most this exactly when at most 5 % of its
+/// single-support cycles exceed it.
+pub const EXCESS_ERROR: f64 = 0.05;
+/// Real time \[s\] after a foot's touchdown within which a large error counts as
+/// `after_touchdown`.
+pub const AFTER_TOUCHDOWN: f64 = 0.2;
+/// Vertical force \[N\] above which a foot counts as landed (the touchdown handling's).
+pub const TOUCHDOWN_FORCE: f64 = 60.0;
+/// Number of the largest single-support errors of a walk kept with their cause.
+pub const WORST_CYCLES: usize = 10;
+
+/// Why a single-support cycle's tracking error exceeds [`EXCESS_ERROR`]: the first class
+/// that applies, in this order (the module doc defines each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExcessCause {
+    LateLanding,
+    EarlyLanding,
+    OutsideSole,
+    AfterTouchdown,
+    CopOnEdge,
+    Other,
+}
+
+/// How many single-support cycles exceed [`EXCESS_ERROR`], and why.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct ExcessClasses {
+    /// [`EXCESS_ERROR`] \[m\].
+    pub threshold: f64,
+    /// Single-support cycles whose error exceeds it.
+    pub cycles: usize,
+    /// `cycles` over all single-support cycles (`None` without single support).
+    pub fraction: Option<f64>,
+    /// Cycles of each [`ExcessCause`] (they add up to `cycles`).
+    pub late_landing: usize,
+    pub early_landing: usize,
+    pub outside_sole: usize,
+    pub after_touchdown: usize,
+    pub cop_on_edge: usize,
+    pub other: usize,
+}
+
+impl ExcessClasses {
+    fn count(&mut self, cause: ExcessCause) {
+        self.cycles += 1;
+        *match cause {
+            ExcessCause::LateLanding => &mut self.late_landing,
+            ExcessCause::EarlyLanding => &mut self.early_landing,
+            ExcessCause::OutsideSole => &mut self.outside_sole,
+            ExcessCause::AfterTouchdown => &mut self.after_touchdown,
+            ExcessCause::CopOnEdge => &mut self.cop_on_edge,
+            ExcessCause::Other => &mut self.other,
+        } += 1;
+    }
+}
+
+/// One of the [`WORST_CYCLES`] largest single-support errors of a walk.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WorstCycle {
+    /// Simulation time at the start of the cycle \[s\] (the MCAP's).
+    pub time: f64,
+    /// Virtual time of the sample \[s\].
+    pub tau: f64,
+    /// The plan's phase at `tau` (0 double support, 1 right foot swinging, 2 left).
+    pub plan_phase: u8,
+    /// The loaded foot: `"right"` or `"left"`.
+    pub foot: &'static str,
+    /// Real time since that foot's touchdown \[s\] (`None` if it has stood since the start).
+    pub since_touchdown: Option<f64>,
+    /// |CoP - commanded ZMP| \[m\].
+    pub error: f64,
+    pub cause: ExcessCause,
+    /// The centre of pressure and the commanded ZMP in the sole's frame \[m\], as in
+    /// [`SupportSample`].
+    pub cop: [f64; 2],
+    pub commanded: [f64; 2],
+}
 
 /// The numbers of docs/method.md#how-a-walk-is-judged for one run (and the attribution diagnostics).
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
@@ -132,6 +224,10 @@ pub struct TrackingMetrics {
     /// `step_durations`, step 1 first, then the end of the plan) \[s\]: with the tau adjust of
     /// eq. (28) the walk changes its speed, and these show by how much.
     pub step_time_shifts: Vec<f64>,
+    /// The single-support cycles whose tracking error exceeds [`EXCESS_ERROR`], by cause.
+    pub ss_excess: ExcessClasses,
+    /// The [`WORST_CYCLES`] largest single-support errors, largest first.
+    pub ss_worst_cycles: Vec<WorstCycle>,
 }
 
 /// One single-support cycle seen from its stance sole.
@@ -148,6 +244,10 @@ pub struct SupportSample {
     /// commanded for this sole (the same sample pairing as the tracking error), in the axes of
     /// that commanded sole (turned by its commanded yaw; the ankle compliance only tilts it).
     pub commanded: [f64; 2],
+    /// |CoP - commanded ZMP| \[m\] (plan frame), the cycle's tracking error.
+    pub error: f64,
+    /// Its cause if it exceeds [`EXCESS_ERROR`].
+    pub cause: Option<ExcessCause>,
 }
 
 /// What the previous cycle commanded for this one.
@@ -214,6 +314,12 @@ pub struct Tracking {
     step_shifts: Vec<f64>,
     /// Number of `step_starts` reached.
     steps_started: usize,
+    /// Whether each foot carried more than [`TOUCHDOWN_FORCE`] in the last cycle.
+    loaded: Feet<bool>,
+    /// Simulation time of each foot's last touchdown (`None` before its first).
+    touchdown: Feet<Option<f64>>,
+    excess: ExcessClasses,
+    worst: [Option<WorstCycle>; WORST_CYCLES],
 }
 
 impl Tracking {
@@ -251,6 +357,16 @@ impl Tracking {
             step_starts: vec![None; steps + 1],
             step_shifts: Vec::with_capacity(steps + 1),
             steps_started: 0,
+            loaded: Feet {
+                right: true,
+                left: true,
+            },
+            touchdown: Feet::default(),
+            excess: ExcessClasses {
+                threshold: EXCESS_ERROR,
+                ..Default::default()
+            },
+            worst: [None; WORST_CYCLES],
         })
     }
 
@@ -288,6 +404,13 @@ impl Tracking {
         self.solve_max = self.solve_max.max(solve[0].hypot(solve[1]));
         self.record_landing(m, report.phase, plan);
         self.record_step_start(report.tau_next, plan);
+        for (side, fz) in m.foot_fz.iter() {
+            let loaded = *fz > TOUCHDOWN_FORCE;
+            if loaded && !self.loaded[side] {
+                self.touchdown[side] = Some(data.time());
+            }
+            self.loaded[side] = loaded;
+        }
         let mut support = None;
         if let Some(prev) = self.prev {
             let offset = plan_offset(m, &prev.footholds);
@@ -305,11 +428,18 @@ impl Tracking {
             let cmd = [0, 1].map(|a| report.pref[a] + prev.cop_offset[a]);
             let pattern = [0, 1].map(|a| report.pref[a] + (prev.paux[a] + prev.reference_shift[a]));
             support = self.support_sample(data, m, cmd, &prev.footholds, &prev.foot_yaw);
-            if let (Some(sample), Some(p)) = (support, m.zmp) {
+            if let (Some(sample), Some(p)) = (support.as_mut(), m.zmp) {
                 self.ss_cycles += 1;
                 let cop = [p[0] + offset[0], p[1] + offset[1]];
+                sample.error = dist(cop, cmd);
+                if sample.error > EXCESS_ERROR {
+                    let cause = self.cause(data, sample, report.tau, plan);
+                    sample.cause = Some(cause);
+                    self.excess.count(cause);
+                    self.keep_worst(data, sample, report.tau, plan);
+                }
                 if self.errors.len() < self.errors.capacity() {
-                    self.errors.push(dist(cop, cmd));
+                    self.errors.push(sample.error);
                     self.servo_errors.push(servo);
                     if let Some(z) = report.zmp_model {
                         self.model_errors.push(dist(z, pattern));
@@ -324,7 +454,7 @@ impl Tracking {
                     model: report.zmp_model,
                     offset,
                 });
-                if self.on_edge(&sample) {
+                if self.on_edge(sample) {
                     self.edge_cycles += 1;
                 }
             }
@@ -407,7 +537,88 @@ impl Tracking {
             side,
             cop: local,
             commanded: to_sole([cmd[0] - hold[0], cmd[1] - hold[1]], yaw[side]),
+            error: 0.0,
+            cause: None,
         })
+    }
+
+    /// The [`ExcessCause`] of a single-support sample of virtual time `tau` (the classes in
+    /// the order of the module doc).
+    fn cause(&self, data: &Data, sample: &SupportSample, tau: f64, plan: &GaitPlan) -> ExcessCause {
+        let loaded = sample.side;
+        match plan.phase(tau) {
+            Phase::Double { step } => {
+                // The foot the reference ZMP moves onto: the first stance foot before the
+                // first swing, else the one that has just landed.
+                let arriving = if step == 0 {
+                    plan.swing_foot(1).other()
+                } else {
+                    plan.swing_foot(step)
+                };
+                return if loaded == arriving {
+                    ExcessCause::EarlyLanding
+                } else {
+                    ExcessCause::LateLanding
+                };
+            }
+            Phase::Single { swing, s, .. } if swing == loaded => {
+                return if s < 0.5 {
+                    ExcessCause::LateLanding
+                } else {
+                    ExcessCause::EarlyLanding
+                };
+            }
+            Phase::Single { .. } => {}
+        }
+        let half = self.sole_half[loaded];
+        let c = sample.commanded;
+        if c[0].abs() > half[0] || c[1].abs() > half[1] {
+            return ExcessCause::OutsideSole;
+        }
+        if self.touchdown[loaded].is_some_and(|t| data.time() - t < AFTER_TOUCHDOWN) {
+            return ExcessCause::AfterTouchdown;
+        }
+        if self.on_edge(sample) {
+            return ExcessCause::CopOnEdge;
+        }
+        ExcessCause::Other
+    }
+
+    /// Keeps `sample` among the [`WORST_CYCLES`] largest errors if it is one of them.
+    fn keep_worst(&mut self, data: &Data, sample: &SupportSample, tau: f64, plan: &GaitPlan) {
+        let Some(cause) = sample.cause else {
+            return;
+        };
+        // The empty slot, else the smallest kept error if this one is larger.
+        let mut slot = 0;
+        for (i, w) in self.worst.iter().enumerate() {
+            match (w, &self.worst[slot]) {
+                (None, _) => {
+                    slot = i;
+                    break;
+                }
+                (Some(a), Some(b)) if a.error < b.error => slot = i,
+                _ => {}
+            }
+        }
+        if self.worst[slot].is_some_and(|w| w.error >= sample.error) {
+            return;
+        }
+        let side = sample.side;
+        self.worst[slot] = Some(WorstCycle {
+            time: data.time(),
+            tau,
+            plan_phase: plan.phase(tau).code(),
+            foot: match side {
+                Side::Right => "right",
+                Side::Left => "left",
+            },
+            since_touchdown: self.touchdown[side].map(|t| data.time() - t),
+            error: sample.error,
+            cause,
+            cop: sample.cop,
+            commanded: sample.commanded,
+        });
     }
 
     /// Whether the sample's centre of pressure is within [`EDGE_MARGIN`] of its sole's edge.
@@ -420,6 +631,10 @@ impl Tracking {
     /// The metrics of the run (sorts the samples once).
     pub fn finish(mut self) -> TrackingMetrics {
         let (median, p95) = quantiles(&mut self.errors);
+        let mut worst: Vec<WorstCycle> = self.worst.iter().flatten().copied().collect();
+        worst.sort_by(|a, b| b.error.total_cmp(&a.error));
+        let mut excess = self.excess.clone();
+        excess.fraction = (self.ss_cycles > 0).then(|| excess.cycles as f64 / self.ss_cycles as f64);
         let (model_median, model_p95) = quantiles(&mut self.model_errors);
         let (cop_model_median, _) = quantiles(&mut self.cop_model_errors);
         let (servo_median, _) = quantiles(&mut self.servo_errors);
@@ -476,6 +691,8 @@ impl Tracking {
             step_duration_std: step_std,
             step_time_shifts: self.step_shifts.clone(),
             step_durations,
+            ss_excess: excess,
+            ss_worst_cycles: worst,
         }
     }
 }
