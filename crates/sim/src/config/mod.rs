@@ -76,6 +76,7 @@ pub struct WalkConfig {
     pub zmp_filter: ZmpFilterConfig,
     pub swing: SwingConfig,
     pub touchdown: TouchdownConfig,
+    pub load_transfer: LoadTransferConfig,
     pub placement: PlacementConfig,
     pub compliance: ComplianceConfig,
     pub multibody_correction: MultibodyCorrectionConfig,
@@ -486,6 +487,38 @@ impl Default for TouchdownConfig {
     }
 }
 
+/// `[load_transfer]`: the vertical force of each foot follows the share the plan gives it
+/// (foot force difference control, docs/walk-quality.md#the-load-transfer). The difference
+/// of the feet's heights `dz` (left minus right, added half to each sole target) follows
+/// `d dz/dt = (df - df_ref) / damping - dz / time_constant`, `df` the measured left minus
+/// right vertical force and `df_ref` the same for the plan's share: the reference ZMP's
+/// position between the feet in double support, all on the stance foot in single support.
+/// A foot that carries less than its share is pressed down, the other lifted. For every
+/// variant alike (it acts on the feet, like `[touchdown]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoadTransferConfig {
+    /// Off by default (docs/walk-quality.md#the-load-transfer).
+    pub enabled: bool,
+    /// Force error per unit rate of `dz` \[N s/m\], (0, 1e7].
+    pub damping: f64,
+    /// Time constant of the return of `dz` to 0 \[s\], (0, 100].
+    pub time_constant: f64,
+    /// Largest `|dz|` \[m\], [0, 0.1].
+    pub limit: f64,
+}
+
+impl Default for LoadTransferConfig {
+    fn default() -> Self {
+        LoadTransferConfig {
+            enabled: false,
+            damping: 10000.0,
+            time_constant: 0.1,
+            limit: 0.03,
+        }
+    }
+}
+
 /// `[compliance]`: ankle damping control (see [`crate::control::compliance`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -856,6 +889,10 @@ impl WalkConfig {
         in_range("touchdown.force", d.force, 0.0, 2000.0, true)?;
         in_range("touchdown.search_speed", d.search_speed, 0.0, 2.0, true)?;
         in_range("touchdown.search_depth", d.search_depth, 0.0, 0.3, false)?;
+        let t = &self.load_transfer;
+        in_range("load_transfer.damping", t.damping, 0.0, 1e7, true)?;
+        in_range("load_transfer.time_constant", t.time_constant, 0.0, 100.0, true)?;
+        in_range("load_transfer.limit", t.limit, 0.0, 0.1, false)?;
         let p = &self.placement;
         in_range("placement.time_constant", p.time_constant, 0.0, 10.0, true)?;
         in_range("placement.from", p.from, 0.0, 1.0, false)?;

@@ -120,26 +120,122 @@ pub struct ExcessClasses {
     pub cycles: usize,
     /// `cycles` over all single-support cycles (`None` without single support).
     pub fraction: Option<f64>,
-    /// Cycles of each [`ExcessCause`] (they add up to `cycles`).
-    pub late_landing: usize,
-    pub early_landing: usize,
-    pub outside_sole: usize,
-    pub after_touchdown: usize,
-    pub cop_on_edge: usize,
-    pub other: usize,
+    /// The cycles of each [`ExcessCause`] (they add up to `cycles`).
+    pub late_landing: ExcessClass,
+    pub early_landing: ExcessClass,
+    pub outside_sole: ExcessClass,
+    pub after_touchdown: ExcessClass,
+    pub cop_on_edge: ExcessClass,
+    pub other: ExcessClass,
 }
 
-impl ExcessClasses {
-    fn count(&mut self, cause: ExcessCause) {
+/// The single-support cycles of one [`ExcessCause`]: how many, and where in the loaded sole
+/// the centre of pressure and the commanded ZMP were on average (the sole's frame of
+/// [`SupportSample`], `y` turned so that it points to the inside, towards the other foot,
+/// on either foot).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ExcessClass {
+    pub cycles: usize,
+    /// `cycles` over all single-support cycles (`None` without single support).
+    pub fraction: Option<f64>,
+    /// Mean tracking error \[m\] (`None` without cycles).
+    pub error_mean: Option<f64>,
+    /// Mean centre of pressure `[x, y inwards]` \[m\].
+    pub cop_mean: Option<[f64; 2]>,
+    /// Mean commanded ZMP `[x, y inwards]` \[m\].
+    pub commanded_mean: Option<[f64; 2]>,
+    /// Mean |multibody ZMP of the commanded motion - the pattern's ZMP| \[m\] (as
+    /// `ss_model_zmp_error_*`): how far the commanded motion itself is from the plan.
+    pub model_error_mean: Option<f64>,
+    /// Mean |measured CoM - commanded kinematic CoM| \[m\] (as `com_servo_error_*`).
+    pub com_servo_error_mean: Option<f64>,
+    /// Mean forward lean of the body (pitch, `Measurement::lean`) \[rad\].
+    pub lean_mean: Option<f64>,
+}
+
+/// Sums of one class while the walk runs.
+#[derive(Debug, Clone, Copy, Default)]
+struct ClassSums {
+    cycles: usize,
+    error: f64,
+    cop: [f64; 2],
+    commanded: [f64; 2],
+    /// Cycles with a multibody ZMP of the commanded motion, and the sum of its errors.
+    model_cycles: usize,
+    model_error: f64,
+    servo: f64,
+    lean: f64,
+}
+
+/// What a large error's cycle adds to its class besides its [`SupportSample`].
+#[derive(Debug, Clone, Copy)]
+struct ExcessContext {
+    model_error: Option<f64>,
+    servo: f64,
+    lean: f64,
+}
+
+impl ClassSums {
+    fn add(&mut self, sample: &SupportSample, context: ExcessContext) {
+        // The inside of the right sole is its +y, of the left its -y.
+        let inward = match sample.side {
+            Side::Right => 1.0,
+            Side::Left => -1.0,
+        };
         self.cycles += 1;
-        *match cause {
-            ExcessCause::LateLanding => &mut self.late_landing,
-            ExcessCause::EarlyLanding => &mut self.early_landing,
-            ExcessCause::OutsideSole => &mut self.outside_sole,
-            ExcessCause::AfterTouchdown => &mut self.after_touchdown,
-            ExcessCause::CopOnEdge => &mut self.cop_on_edge,
-            ExcessCause::Other => &mut self.other,
-        } += 1;
+        self.error += sample.error;
+        for (sum, v) in [(&mut self.cop, sample.cop), (&mut self.commanded, sample.commanded)] {
+            sum[0] += v[0];
+            sum[1] += inward * v[1];
+        }
+        if let Some(e) = context.model_error {
+            self.model_cycles += 1;
+            self.model_error += e;
+        }
+        self.servo += context.servo;
+        self.lean += context.lean;
+    }
+
+    fn class(&self, ss_cycles: usize) -> ExcessClass {
+        let n = self.cycles as f64;
+        let mean = |v: [f64; 2]| (self.cycles > 0).then(|| [v[0] / n, v[1] / n]);
+        ExcessClass {
+            cycles: self.cycles,
+            fraction: (ss_cycles > 0).then(|| n / ss_cycles as f64),
+            error_mean: (self.cycles > 0).then(|| self.error / n),
+            cop_mean: mean(self.cop),
+            commanded_mean: mean(self.commanded),
+            model_error_mean: (self.model_cycles > 0)
+                .then(|| self.model_error / self.model_cycles as f64),
+            com_servo_error_mean: (self.cycles > 0).then(|| self.servo / n),
+            lean_mean: (self.cycles > 0).then(|| self.lean / n),
+        }
+    }
+}
+
+/// The [`ClassSums`] of every [`ExcessCause`], in its order.
+#[derive(Debug, Clone, Copy, Default)]
+struct Excess([ClassSums; 6]);
+
+impl Excess {
+    fn add(&mut self, cause: ExcessCause, sample: &SupportSample, context: ExcessContext) {
+        self.0[cause as usize].add(sample, context);
+    }
+
+    fn classes(&self, ss_cycles: usize) -> ExcessClasses {
+        let c = self.0.map(|s| s.class(ss_cycles));
+        let cycles = self.0.iter().map(|s| s.cycles).sum::<usize>();
+        ExcessClasses {
+            threshold: EXCESS_ERROR,
+            cycles,
+            fraction: (ss_cycles > 0).then(|| cycles as f64 / ss_cycles as f64),
+            late_landing: c[ExcessCause::LateLanding as usize],
+            early_landing: c[ExcessCause::EarlyLanding as usize],
+            outside_sole: c[ExcessCause::OutsideSole as usize],
+            after_touchdown: c[ExcessCause::AfterTouchdown as usize],
+            cop_on_edge: c[ExcessCause::CopOnEdge as usize],
+            other: c[ExcessCause::Other as usize],
+        }
     }
 }
 
@@ -318,7 +414,7 @@ pub struct Tracking {
     loaded: Feet<bool>,
     /// Simulation time of each foot's last touchdown (`None` before its first).
     touchdown: Feet<Option<f64>>,
-    excess: ExcessClasses,
+    excess: Excess,
     worst: [Option<WorstCycle>; WORST_CYCLES],
 }
 
@@ -362,10 +458,7 @@ impl Tracking {
                 left: true,
             },
             touchdown: Feet::default(),
-            excess: ExcessClasses {
-                threshold: EXCESS_ERROR,
-                ..Default::default()
-            },
+            excess: Excess::default(),
             worst: [None; WORST_CYCLES],
         })
     }
@@ -435,7 +528,12 @@ impl Tracking {
                 if sample.error > EXCESS_ERROR {
                     let cause = self.cause(data, sample, report.tau, plan);
                     sample.cause = Some(cause);
-                    self.excess.count(cause);
+                    let context = ExcessContext {
+                        model_error: report.zmp_model.map(|z| dist(z, pattern)),
+                        servo,
+                        lean: m.lean[0],
+                    };
+                    self.excess.add(cause, sample, context);
                     self.keep_worst(data, sample, report.tau, plan);
                 }
                 if self.errors.len() < self.errors.capacity() {
@@ -633,8 +731,7 @@ impl Tracking {
         let (median, p95) = quantiles(&mut self.errors);
         let mut worst: Vec<WorstCycle> = self.worst.iter().flatten().copied().collect();
         worst.sort_by(|a, b| b.error.total_cmp(&a.error));
-        let mut excess = self.excess.clone();
-        excess.fraction = (self.ss_cycles > 0).then(|| excess.cycles as f64 / self.ss_cycles as f64);
+        let excess = self.excess.classes(self.ss_cycles);
         let (model_median, model_p95) = quantiles(&mut self.model_errors);
         let (cop_model_median, _) = quantiles(&mut self.cop_model_errors);
         let (servo_median, _) = quantiles(&mut self.servo_errors);
