@@ -891,7 +891,13 @@ impl WalkConfig {
         in_range("touchdown.search_depth", d.search_depth, 0.0, 0.3, false)?;
         let t = &self.load_transfer;
         in_range("load_transfer.damping", t.damping, 0.0, 1e7, true)?;
-        in_range("load_transfer.time_constant", t.time_constant, 0.0, 100.0, true)?;
+        in_range(
+            "load_transfer.time_constant",
+            t.time_constant,
+            0.0,
+            100.0,
+            true,
+        )?;
         in_range("load_transfer.limit", t.limit, 0.0, 0.1, false)?;
         let p = &self.placement;
         in_range("placement.time_constant", p.time_constant, 0.0, 10.0, true)?;

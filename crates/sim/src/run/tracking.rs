@@ -184,7 +184,10 @@ impl ClassSums {
         };
         self.cycles += 1;
         self.error += sample.error;
-        for (sum, v) in [(&mut self.cop, sample.cop), (&mut self.commanded, sample.commanded)] {
+        for (sum, v) in [
+            (&mut self.cop, sample.cop),
+            (&mut self.commanded, sample.commanded),
+        ] {
             sum[0] += v[0];
             sum[1] += inward * v[1];
         }
@@ -841,6 +844,39 @@ mod tests {
         assert_eq!(quantiles(&mut v), (Some(50.0), Some(95.0)));
         assert_eq!(quantiles(&mut []), (None, None));
         assert_eq!(quantiles(&mut [3.0]), (Some(3.0), Some(3.0)));
+    }
+
+    #[test]
+    fn excess_classes_add_up_and_turn_y_inwards() {
+        let sample = |side, cop: [f64; 2], commanded: [f64; 2]| SupportSample {
+            side,
+            cop,
+            commanded,
+            error: 0.08,
+            cause: None,
+        };
+        let context = ExcessContext {
+            model_error: Some(0.02),
+            servo: 0.01,
+            lean: 0.004,
+        };
+        let mut excess = Excess::default();
+        // The same centre of pressure, 5 cm to the inside, on either foot.
+        let right = sample(Side::Right, [0.06, 0.05], [0.0, 0.01]);
+        let left = sample(Side::Left, [0.04, -0.05], [0.0, -0.01]);
+        excess.add(ExcessCause::AfterTouchdown, &right, context);
+        excess.add(ExcessCause::AfterTouchdown, &left, context);
+        excess.add(ExcessCause::LateLanding, &left, context);
+        let c = excess.classes(10);
+        assert_eq!((c.cycles, c.fraction), (3, Some(0.3)));
+        let a = c.after_touchdown;
+        assert_eq!((a.cycles, a.fraction), (2, Some(0.2)));
+        let cop = a.cop_mean.unwrap();
+        assert!((cop[0] - 0.05).abs() < 1e-12 && (cop[1] - 0.05).abs() < 1e-12);
+        assert!((a.commanded_mean.unwrap()[1] - 0.01).abs() < 1e-12);
+        assert!((a.error_mean.unwrap() - 0.08).abs() < 1e-12);
+        assert_eq!(c.late_landing.cycles, 1);
+        assert_eq!((c.other.cycles, c.other.cop_mean), (0, None));
     }
 
     #[test]
