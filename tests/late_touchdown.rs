@@ -16,7 +16,7 @@
 use std::sync::atomic::AtomicBool;
 
 use mujoco::Data;
-use sim::config::{LateFootConfig, SupportPolygonConfig, Variant, WalkConfig};
+use sim::config::{LateFootConfig, LoadTransferConfig, SupportPolygonConfig, Variant, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{
     prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkSpec,
@@ -146,6 +146,48 @@ fn virtual_time_falls_behind_while_the_foot_is_late() {
         least < before - 0.02,
         "tau - t went from {before:.3} s to at least {least:.3} s"
     );
+}
+
+/// Mean, over the cycles in which the plan is in a double support after the first lift-off
+/// and the feet carry more than 100 N, of |measured left share of the vertical force - the
+/// plan's|; the plan's share is the reference ZMP's position between the commanded sole
+/// centres across the walk (a straight walk: along `y`).
+fn share_error_in_double_support(cycles: &[CycleRecord], config: &WalkConfig) -> f64 {
+    let errors: Vec<f64> = cycles
+        .iter()
+        .filter(|c| c.report.tau >= config.plan.start && c.report.phase.code() == 0)
+        .filter_map(|c| {
+            let fz = c.measurement.foot_fz;
+            let total = fz.right + fz.left;
+            let (r, l) = (c.report.footholds.right[1], c.report.footholds.left[1]);
+            let plan = ((c.report.pref[1] - r) / (l - r)).clamp(0.0, 1.0);
+            (total > 100.0).then(|| (fz.left / total - plan).abs())
+        })
+        .collect();
+    errors.iter().sum::<f64>() / errors.len() as f64
+}
+
+/// `[load_transfer]` on the late plate: the feet's vertical forces follow the plan's share in
+/// the double supports more closely than without it (the default), and the walk walks.
+#[test]
+fn with_load_transfer_the_double_support_follows_the_plans_share() {
+    let (cycles, outcome, config) = walk(WalkConfig {
+        load_transfer: LoadTransferConfig {
+            enabled: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    assert_eq!(outcome, Outcome::Walked);
+    let with = share_error_in_double_support(&cycles, &config);
+    let (cycles, outcome, config) = late_walk(false);
+    assert_eq!(outcome, Outcome::Walked);
+    let without = share_error_in_double_support(&cycles, &config);
+    assert!(
+        with < without,
+        "share error {with:.3} with the load transfer, {without:.3} without"
+    );
+    eprintln!("share error {with:.3} with the load transfer, {without:.3} without");
 }
 
 /// `tau - t` as the foot's lateness begins (the first of the `late` cycles), and its least value

@@ -15,7 +15,7 @@
 //! - `[late_foot]`: the walk waits for a foot that lands late, done directly on virtual time
 //!   (beyond eq. 28): `tau` slows (or holds) while the landing foot carries no load (off with
 //!   `[feedback]` too);
-//! - `[zmp_filter]`, `[touchdown]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
+//! - `[zmp_filter]`, `[touchdown]`, `[load_transfer]`, `[placement]`, `[compliance]`, `[multibody_correction]`,
 //!   `[servo]`: additions beyond eq. (29), each with its own switch (`enabled`; for the servo
 //!   ramp `interpolation`), applied to every variant alike (docs/method.md#closed-loop);
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
