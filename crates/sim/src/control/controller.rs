@@ -46,6 +46,7 @@ use crate::config::{PlacementConfig, WalkConfig};
 use crate::control::compliance::{to_sole, FootCompliance};
 use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
+use crate::control::load_transfer::LoadTransfer;
 use crate::control::multibody::MultibodyZmp;
 use crate::control::online_correction::{OnlineCorrection, ShadowStart, CATCH_UP};
 use crate::control::steering::Steering;
@@ -186,8 +187,8 @@ pub struct WalkController {
     support: SupportPolygon,
     /// The wait for a late foot on virtual time (`[late_foot]`).
     late_foot: LateFoot,
-    /// Height difference of the feet (left minus right) of `[load_transfer]` \[m\].
-    load_transfer: f64,
+    /// `[load_transfer]`: the feet's height difference.
+    load_transfer: LoadTransfer,
     /// Section II.A: the force estimator and the `paux` term.
     force: ForceCompensation,
     /// The online footstep planner of a steered walk ([`crate::control::steering`]).
@@ -295,7 +296,7 @@ impl WalkController {
             model_zmp: MultibodyZmp::new(model, robot.waist_body, dt),
             support: SupportPolygon::new(model, &robot)?,
             late_foot: LateFoot::default(),
-            load_transfer: 0.0,
+            load_transfer: LoadTransfer::default(),
             force,
             config,
             robot,
@@ -640,47 +641,35 @@ impl WalkController {
                 .update(gains, self.config.preview.dt, m, cop_ref, foot_yaw);
             tilts = Feet::from_fn(|foot| self.compliance.tilt(foot));
         }
+        // The plan's share of the weight on the left foot.
+        let left_share = match phase {
+            Phase::Single { swing, .. } => match swing {
+                Side::Right => 1.0,
+                Side::Left => 0.0,
+            },
+            Phase::Double { .. } => {
+                left_support_weight([next_pref.0, next_pref.1], &footholds, &foot_yaw)
+            }
+        };
         let support_z = match phase {
             // Only the stance foot's ground counts while the other foot swings.
             Phase::Single { swing, .. } => self.feet[swing.other()].ground_z,
             Phase::Double { .. } => {
-                let w = left_support_weight([next_pref.0, next_pref.1], &footholds, &foot_yaw);
-                footholds.right[2] + w * (footholds.left[2] - footholds.right[2])
+                footholds.right[2] + left_share * (footholds.left[2] - footholds.right[2])
             }
         };
         let waist_z = self.waist_height + support_z;
-        // `[load_transfer]`: each foot's vertical force towards the plan's share of it, by
-        // the legs' targets only (the plan's footholds, which a jump of virtual time and the
-        // support polygon use, stay as they are).
+        // `[load_transfer]` moves the legs' targets only: the plan's footholds, which a jump
+        // of virtual time and the support polygon use, stay as they are.
         let mut leg_targets = footholds;
-        let transfer = self.config.load_transfer;
-        if transfer.enabled {
-            let dt = self.config.preview.dt;
-            let left_share = match phase {
-                Phase::Single { swing, .. } => match swing {
-                    Side::Right => 1.0,
-                    Side::Left => 0.0,
-                },
-                Phase::Double { .. } => {
-                    left_support_weight([next_pref.0, next_pref.1], &footholds, &foot_yaw)
-                }
-            };
-            let f = m.foot_fz;
-            let total = f.sum();
-            let excess = if total > 0.0 {
-                (f.left - f.right) - (2.0 * left_share - 1.0) * total
-            } else {
-                0.0
-            };
-            let dz = self.load_transfer
-                + dt * (excess / transfer.damping - self.load_transfer / transfer.time_constant);
-            self.load_transfer = if dz.is_finite() {
-                dz.clamp(-transfer.limit, transfer.limit)
-            } else {
-                0.0
-            };
-            leg_targets.left[2] += 0.5 * self.load_transfer;
-            leg_targets.right[2] -= 0.5 * self.load_transfer;
+        if self.config.load_transfer.enabled {
+            self.load_transfer.apply(
+                &self.config.load_transfer,
+                self.config.preview.dt,
+                left_share,
+                m.foot_fz,
+                &mut leg_targets,
+            );
         }
         let com_cmd = self.solve_whole_body(com_ref, waist_z, &leg_targets, foot_yaw, &tilts)?;
         let zmp_model = self.model_zmp.push(self.links.xipos(), support_z);

@@ -8,6 +8,7 @@ pub mod controller;
 pub mod error;
 pub mod force_compensation;
 pub mod gait;
+pub mod load_transfer;
 pub mod multibody;
 pub mod online_correction;
 pub mod steering;
