@@ -80,6 +80,17 @@ fn late_cycles(cycles: &[CycleRecord], config: &WalkConfig) -> Vec<usize> {
         .collect()
 }
 
+/// [`late_cycles`], checked to be at least 10 (50 ms): the foot is really late.
+fn late_for_ten_cycles(cycles: &[CycleRecord], config: &WalkConfig) -> Vec<usize> {
+    let late = late_cycles(cycles, config);
+    assert!(
+        late.len() >= 10,
+        "the foot is late for {} cycles",
+        late.len()
+    );
+    late
+}
+
 /// Largest distance, over `late`, by which the commanded ZMP of the next sample
 /// (`pref(tau[k+1]) + paux[k]`, the pairing of the tracking metrics) lies outside the right
 /// sole's outline around its commanded centre; 0 if always inside.
@@ -102,12 +113,7 @@ fn outside_right_sole(cycles: &[CycleRecord], late: &[usize]) -> f64 {
 fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
     let (cycles, outcome, config) = late_walk(true);
     assert_eq!(outcome, Outcome::Walked);
-    let late = late_cycles(&cycles, &config);
-    assert!(
-        late.len() >= 10,
-        "the foot is late for {} cycles",
-        late.len()
-    );
+    let late = late_for_ten_cycles(&cycles, &config);
     // The right foot carries the robot all that time.
     for &k in &late {
         let fz = cycles[k].measurement.foot_fz;
@@ -118,12 +124,7 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
 
     // Without the support polygon the plan takes the commanded ZMP off the loaded sole.
     let (cycles, _, config) = late_walk(false);
-    let late = late_cycles(&cycles, &config);
-    assert!(
-        late.len() >= 10,
-        "the foot is late for {} cycles",
-        late.len()
-    );
+    let late = late_for_ten_cycles(&cycles, &config);
     let outside = outside_right_sole(&cycles, &late);
     assert!(
         outside > 0.05,
@@ -228,12 +229,7 @@ const RATE: f64 = 0.5;
 fn with_late_foot_virtual_time_falls_behind_while_the_foot_is_late() {
     let (cycles, outcome, config) = walk(waiting_config(RATE));
     assert_eq!(outcome, Outcome::Walked);
-    let late = late_cycles(&cycles, &config);
-    assert!(
-        late.len() >= 10,
-        "the foot is late for {} cycles",
-        late.len()
-    );
+    let late = late_for_ten_cycles(&cycles, &config);
     let (before, least) = time_shift_while_late(&cycles, &late);
     assert!(
         least < before - 0.02,
