@@ -221,10 +221,11 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
     assert!(err.contains("nowhere.xml"), "{err}");
 }
 
-/// The seven additions beyond eq. (29), each as the paper's configurations switch it off.
-fn additions_off() -> [(&'static str, &'static str, toml::Value); 7] {
+/// The eight additions beyond eq. (29), each as the paper's configurations switch it off.
+fn additions_off() -> [(&'static str, &'static str, toml::Value); 8] {
     [
         ("touchdown", "enabled", toml::Value::Boolean(false)),
+        ("load_transfer", "enabled", toml::Value::Boolean(false)),
         ("placement", "enabled", toml::Value::Boolean(false)),
         ("compliance", "enabled", toml::Value::Boolean(false)),
         ("tau_adjust", "window_backward", toml::Value::Float(0.0)),
@@ -259,9 +260,9 @@ fn restore(table: &mut toml::Table, base: &toml::Table, keys: &[(&str, &str, tom
 }
 
 /// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
-/// seven additions beyond eq. (29), each switched off, and in nothing else.
+/// eight additions beyond eq. (29), each switched off, and in nothing else.
 #[test]
-fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
+fn the_paper_configuration_switches_off_the_eight_additions_and_nothing_else() {
     let dir = tempfile::tempdir().unwrap();
     let mut table = effective(dir.path(), &["--config", &config_file("paper")]);
     let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
@@ -271,7 +272,7 @@ fn the_paper_configuration_switches_off_the_seven_additions_and_nothing_else() {
 
 /// `configs/walk/plain-inverse.toml` differs from the defaults only in the inverse system, the
 /// gains of eq. (29) and the reset policy; `paper-plain-inverse.toml` is the same loop with the
-/// seven additions off, and nothing else changed.
+/// eight additions off, and nothing else changed.
 #[test]
 fn the_plain_inverse_configurations_differ_where_they_say() {
     let dir = tempfile::tempdir().unwrap();

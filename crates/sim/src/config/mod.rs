@@ -498,7 +498,7 @@ impl Default for TouchdownConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoadTransferConfig {
-    /// Off by default (docs/walk-quality.md#the-load-transfer).
+    /// On by default (docs/walk-quality.md#the-load-transfer).
     pub enabled: bool,
     /// Force error per unit rate of `dz` \[N s/m\], (0, 1e7].
     pub damping: f64,
@@ -511,7 +511,7 @@ pub struct LoadTransferConfig {
 impl Default for LoadTransferConfig {
     fn default() -> Self {
         LoadTransferConfig {
-            enabled: false,
+            enabled: true,
             damping: 10000.0,
             time_constant: 0.1,
             limit: 0.03,
