@@ -40,6 +40,14 @@ enum LinkJoint {
         anchor: Vector3<f64>,
         zero: f64,
     },
+    /// A [`LinkJoint::Hinge`] whose axis passes through the body's origin (`jnt_pos` zero, as
+    /// for every joint of the built-in model): the motion is the rotation alone, so the body's
+    /// translation stays as it is (the general form would add `R 0` to it).
+    Pivot {
+        target: usize,
+        axis: Unit<Vector3<f64>>,
+        zero: f64,
+    },
     /// Translation by `q - zero` along `axis`, `q` the joint target `target`.
     Slide {
         target: usize,
@@ -184,9 +192,9 @@ impl LinkComs {
             let link = &self.links[i];
             let parent_stale = link.parent.is_some_and(|p| self.stale[p]);
             let moved = self.joints[link.joints.clone()].iter().any(|j| match j {
-                LinkJoint::Hinge { target, .. } | LinkJoint::Slide { target, .. } => {
-                    changed[*target]
-                }
+                LinkJoint::Hinge { target, .. }
+                | LinkJoint::Pivot { target, .. }
+                | LinkJoint::Slide { target, .. } => changed[*target],
                 LinkJoint::Fixed(_) => false,
             });
             let stale = self.cached.is_none() || parent_stale || moved;
@@ -199,7 +207,7 @@ impl LinkComs {
                 None => link.parent_from_body,
             };
             for joint in &self.joints[link.joints.clone()] {
-                pose *= joint_motion(joint, targets);
+                move_by(&mut pose, joint, targets);
             }
             self.waist_from_link[i] = pose;
             self.waist_com[i] = pose * link.ipos;
@@ -241,6 +249,11 @@ fn link_joint(
         ))
     };
     Ok(match (model.joint_type(j), target) {
+        (Some(JointType::Hinge), Some(target)) if anchor == Vector3::zeros() => LinkJoint::Pivot {
+            target,
+            axis: Unit::new_normalize(axis),
+            zero,
+        },
         (Some(JointType::Hinge), Some(target)) => LinkJoint::Hinge {
             target,
             axis: Unit::new_normalize(axis),
@@ -286,8 +299,8 @@ fn shift_along(axis: Vector3<f64>, distance: f64) -> Isometry3<f64> {
     )
 }
 
-/// The body motion of `joint` at `targets`.
-fn joint_motion(joint: &LinkJoint, targets: &[f64; 30]) -> Isometry3<f64> {
+/// Moves the body frame `pose` by `joint` at `targets` (`pose` times the joint's motion).
+fn move_by(pose: &mut Isometry3<f64>, joint: &LinkJoint, targets: &[f64; 30]) {
     let value = |target: usize| targets.get(target).copied().unwrap_or(f64::NAN);
     match *joint {
         LinkJoint::Hinge {
@@ -295,12 +308,17 @@ fn joint_motion(joint: &LinkJoint, targets: &[f64; 30]) -> Isometry3<f64> {
             axis,
             anchor,
             zero,
-        } => turn_about(
-            anchor,
-            UnitQuaternion::from_axis_angle(&axis, value(target) - zero),
-        ),
-        LinkJoint::Slide { target, axis, zero } => shift_along(axis, value(target) - zero),
-        LinkJoint::Fixed(motion) => motion,
+        } => {
+            *pose *= turn_about(
+                anchor,
+                UnitQuaternion::from_axis_angle(&axis, value(target) - zero),
+            );
+        }
+        LinkJoint::Pivot { target, axis, zero } => {
+            pose.rotation *= UnitQuaternion::from_axis_angle(&axis, value(target) - zero);
+        }
+        LinkJoint::Slide { target, axis, zero } => *pose *= shift_along(axis, value(target) - zero),
+        LinkJoint::Fixed(motion) => *pose *= motion,
     }
 }
 
