@@ -440,7 +440,9 @@ mod tests {
         }
     }
 
-    /// Joints with a reference angle, a joint the controller does not drive (held at the
+    /// Joints with a reference angle, a driven hinge whose axis does not pass through its
+    /// body's origin (`RLEG_JOINT3`: the general [`LinkJoint::Hinge`], the other driven hinges
+    /// are [`LinkJoint::Pivot`]s), a joint the controller does not drive (held at the
     /// construction's `qpos`), a body with two joints (hinge and slide) and a ball joint.
     #[test]
     fn link_coms_follow_references_and_undriven_joints() {
@@ -489,6 +491,13 @@ mod tests {
         assert_eq!(data.qpos()[hinge_adr], -0.3);
         let held: Vec<f64> = data.qpos().to_vec();
         let mut links = LinkComs::new(&model, &robot, &held).unwrap();
+        let general = links.joints.iter();
+        let general = general.filter(|j| matches!(j, LinkJoint::Hinge { .. }));
+        assert_eq!(
+            general.count(),
+            1,
+            "RLEG_JOINT3 alone turns about an anchor"
+        );
         let zmp = MultibodyZmp::new(&model, robot.waist_body, 0.005);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for k in 0..20 {
