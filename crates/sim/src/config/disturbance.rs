@@ -309,6 +309,10 @@ pub enum CompensationPath {
     /// [`zmp_core::BipedPattern::step_with`] (`CycleInput::reference_shift`). A sustained force then shifts the pattern's
     /// CoM against it by `f z_h / (M g)`.
     Reference,
+    /// The share `auxiliary_share` of the term through `paux` (as `Auxiliary`: the resets of
+    /// eq. 24 with eq. 28 turn it into a change of walking speed), the rest through the preview
+    /// reference (as `Reference`: the pattern's CoM leans against that part of the force).
+    Split,
 }
 
 impl CompensationPath {
@@ -317,6 +321,7 @@ impl CompensationPath {
         match self {
             CompensationPath::Auxiliary => "auxiliary",
             CompensationPath::Reference => "reference",
+            CompensationPath::Split => "split",
         }
     }
 }
@@ -336,8 +341,12 @@ pub struct ForceCompensationConfig {
     /// Time constant of the estimator's first-order low-pass filter \[s\], (0, 1].
     pub time_constant: f64,
     /// `auxiliary` (into `paux`, the paper's form) or `reference` (into the preview
-    /// reference, held constant over the horizon); applied alike to every variant with `paux`.
+    /// reference, held constant over the horizon) or `split` (`auxiliary_share` of it into
+    /// `paux`, the rest into the reference); applied alike to every variant with `paux`.
     pub path: CompensationPath,
+    /// With `path = "split"`: the share of the term that enters `paux`, \[0, 1\] (1 is
+    /// `auxiliary`, 0 is `reference`); unused by the other paths.
+    pub auxiliary_share: f64,
 }
 
 impl Default for ForceCompensationConfig {
@@ -347,6 +356,7 @@ impl Default for ForceCompensationConfig {
             mode: CompensationMode::Estimated,
             time_constant: 0.05,
             path: CompensationPath::Auxiliary,
+            auxiliary_share: 0.5,
         }
     }
 }
@@ -449,6 +459,13 @@ pub fn validate(
         0.0,
         1.0,
         true,
+    )?;
+    in_range(
+        "force_compensation.auxiliary_share",
+        compensation.auxiliary_share,
+        0.0,
+        1.0,
+        false,
     )?;
     Ok(())
 }

@@ -286,6 +286,10 @@ impl ForceCompensation {
         let (paux, reference) = match self.config.path {
             CompensationPath::Auxiliary => (term, [0.0; 2]),
             CompensationPath::Reference => ([0.0; 2], term),
+            CompensationPath::Split => {
+                let paux = term.map(|t| self.config.auxiliary_share * t);
+                (paux, [0, 1].map(|a| term[a] - paux[a]))
+            }
         };
         ForceTerm {
             estimate,
