@@ -279,6 +279,10 @@ fn bad_values_are_refused_before_any_work_naming_the_key() {
             vec!["--set", "force_compensation.path=sideways"],
             "force_compensation.path",
         ),
+        (
+            vec!["--set", "force_compensation.auxiliary_share=1.5"],
+            "force_compensation.auxiliary_share",
+        ),
         (vec!["--config", config], "[push].duration (line 3)"),
         (
             vec!["--push", "forward:0.3@step11:0.5"],
@@ -416,7 +420,8 @@ fn the_forces_change_nothing_when_off_and_are_deterministic() {
         "push.magnitude=1",
         "external_force.force=[20, 0]",
         "force_compensation.mode=known",
-        "force_compensation.path=reference",
+        "force_compensation.path=split",
+        "force_compensation.auxiliary_share=0.3",
     ])
     .0;
     assert_eq!(plain.tracking, off.tracking);
@@ -450,6 +455,46 @@ fn sustained_forces_through_the_preview_reference_keep_the_cop_off_the_sole_edge
         ];
         let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
         let report = walk(&sets).0;
+        assert_eq!(report.outcome.name(), "walked", "{force}");
+        let edge = report.tracking.sole_edge_fraction.unwrap();
+        assert!(edge <= 0.05, "{force}: sole edge {edge}");
+    }
+}
+
+#[test]
+fn the_split_path_is_its_two_paths_at_the_ends_and_keeps_the_cop_off_the_sole_edges() {
+    let forced = |force: &str, path: &[&str]| {
+        let mut sets = vec![
+            "external_force.enabled=true".to_owned(),
+            format!("external_force.force={force}"),
+            "force_compensation.enabled=true".to_owned(),
+            "force_compensation.mode=estimated".to_owned(),
+        ];
+        sets.extend(path.iter().map(|s| (*s).to_owned()));
+        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+        walk(&sets).0
+    };
+    // The whole term through paux is the auxiliary path, none of it the reference path.
+    let split = |share: &str| {
+        [
+            "force_compensation.path=split".to_owned(),
+            format!("force_compensation.auxiliary_share={share}"),
+        ]
+    };
+    let [a, b] = split("1");
+    let all = forced("[50, 0]", &[&a, &b]);
+    let auxiliary = forced("[50, 0]", &["force_compensation.path=auxiliary"]);
+    assert_eq!(all.tracking, auxiliary.tracking);
+    let [a, b] = split("0");
+    let none = forced("[0, 30]", &[&a, &b]);
+    let reference = forced("[0, 30]", &["force_compensation.path=reference"]);
+    assert_eq!(none.tracking, reference.tracking);
+    // A quarter through paux: the sole-edge target for the four sustained forces
+    // (measured 2.7 %, 0.2 %, 0.1 %, 0.0 %; with `[load_transfer]` on 0.1 %, 0.7 %, 0.1 %, 0.0 %;
+    // docs/external-force.md).
+    let [a, b] = split("0.25");
+    for force in ["[50, 0]", "[-50, 0]", "[0, 30]", "[0, -30]"] {
+        let report = forced(force, &[&a, &b]);
         assert_eq!(report.outcome.name(), "walked", "{force}");
         let edge = report.tracking.sole_edge_fraction.unwrap();
         assert!(edge <= 0.05, "{force}: sole edge {edge}");

@@ -23,7 +23,7 @@
 //!
 //! External force (switchable, [`crate::config::ForceCompensationConfig`], Section II.A): a
 //! known or estimated horizontal force `f` adds `-f z_h / (M g)` to the `paux` of eq. (29),
-//! or to the preview reference over the whole horizon
+//! to the preview reference over the whole horizon, or a share to each
 //! ([`crate::control::force_compensation`]). Either way the centre of pressure the robot
 //! should show is then the pattern's ZMP shifted by `f z_h / (M g)`, i.e. without that term
 //! ([`CycleReport::expected_cop_offset`]): the ankle compliance's desired pressure is that
@@ -95,11 +95,12 @@ pub struct CycleReport {
     /// ([`crate::control::force_compensation`]).
     pub force_estimate: [f64; 2],
     /// The Section II.A term `-f z_h / (M g)` `[x, y]` \[m\] (0 when off or in the open
-    /// loop), on either of its paths: in `paux`, or in the preview reference
-    /// (`reference_shift`).
+    /// loop), on its path: in `paux`, in the preview reference (`reference_shift`), or split
+    /// between the two.
     pub paux_force: [f64; 2],
     /// The part of `paux_force` that shifts the preview reference instead of entering `paux`
-    /// (`[force_compensation].path = "reference"`, [`zmp_core::BipedPattern::step_with`]);
+    /// (`[force_compensation].path = "reference"`, or the share `1 - auxiliary_share` with
+    /// `"split"`; [`zmp_core::BipedPattern::step_with`]);
     /// 0 otherwise.
     pub reference_shift: [f64; 2],
     /// Inverse-system output `[x, y]`.

@@ -1,7 +1,8 @@
 //! Section II.A of the paper: an external horizontal force `f` applied on the CoM is
 //! equivalent to the auxiliary ZMP `paux = -f z_h / (M g)`, so the pattern generator can absorb
 //! it. With `[force_compensation]` on, that term is added per axis to the `paux` of eq. (29),
-//! or to the preview reference ([`crate::config::ForceCompensationConfig`], `path`); the force
+//! to the preview reference, or split between the two
+//! ([`crate::config::ForceCompensationConfig`], `path`); the force
 //! is either *known* (a force sensor at the point of contact, [`Measurement::applied_force`]) or
 //! *estimated* from the robot's own sensors by [`ForceEstimator`], which runs in every walk
 //! (its estimate is logged either way).
@@ -23,20 +24,27 @@
 //! at `pref + paux` instead drives the centre of pressure `|paux_f|` (6.9 cm at 50 N) against
 //! the force, onto the sole's edge (docs/external-force.md measures both).
 //!
-//! # The two paths
+//! # The three paths
 //!
 //! - `auxiliary` (the paper's form): `paux_f` enters the `paux` of eq. (29) and reaches the
 //!   pattern through the inverse system. The stabilised inverse of eq. (23) realises a sustained
-//!   `paux` only at about -12.5 % (the paper's Fig. 9(a)), so a sustained force barely moves
-//!   the pattern's CoM; the plain one realises it fully but lets the CoM diverge from it
-//!   (Fig. 7) until a reset, and eq. (28) can fold only a change of speed, not a constant
-//!   offset, into virtual time.
+//!   `paux` only at about -12.5 % (the paper's Fig. 9(a)), so a sustained force does not move
+//!   the pattern's CoM against it (measured at 50 N forward: `paux` -9.8 cm, the pattern's ZMP
+//!   +1.2 cm and its CoM +1.3 cm from `pref`, against +0.2 / +0.4 cm with II.A off): the robot
+//!   carries the force with its ankles, and its centre of pressure sits `f z_h / (M g)` ahead
+//!   of the pattern's ZMP, on the sole's edge (docs/external-force.md). The plain inverse
+//!   realises it fully but lets the CoM diverge from it (Fig. 7) until a reset, and eq. (28)
+//!   can fold only a change of speed, not a constant offset, into virtual time.
 //! - `reference`: `paux_f` shifts the reference ZMP of the whole preview horizon, held
 //!   constant over it, as if the force were known to persist at its current value
 //!   ([`zmp_core::BipedPattern::step_with`] with `CycleInput::reference_shift`): the pattern plans for `pref + paux_f` and
 //!   moves its CoM against the force by `f z_h / (M g)`, so that the centre of pressure stays
-//!   on `pref` (plus the rest of eq. 29). It is applied in the same variants as the auxiliary
-//!   ZMP (none in the open loop).
+//!   on `pref` (plus the rest of eq. 29).
+//! - `split`: the share `s` = `[force_compensation].auxiliary_share` of `paux_f` through
+//!   `paux` (as `auxiliary`, with its resets and eq. 28), the share `1 - s` through the
+//!   reference (as `reference`).
+//!
+//! Every path is applied in the same variants as the auxiliary ZMP (none in the open loop).
 //! # The estimator
 //!
 //! Newton's law for the whole robot, horizontally: `M c'' = F + f`, with `c` the whole-body
@@ -237,11 +245,12 @@ impl ForceEstimator {
 pub struct ForceTerm {
     /// The estimator's force `[fx, fy]` \[N\] (computed in every walk).
     pub estimate: [f64; 2],
-    /// The term `-f z_h / (M g)` added to `paux` `[x, y]` \[m\] (0 when switched off or
-    /// when it goes through the reference).
+    /// The part of the term `-f z_h / (M g)` added to `paux` `[x, y]` \[m\]: all of it on
+    /// the auxiliary path, the share `auxiliary_share` of it on the split path, 0 when
+    /// switched off or on the reference path.
     pub paux: [f64; 2],
-    /// The same term when it goes through the preview reference instead
-    /// ([`CompensationPath::Reference`]), 0 otherwise.
+    /// The rest of the term, which goes through the preview reference
+    /// ([`CompensationPath::Reference`], [`CompensationPath::Split`]), 0 otherwise.
     pub reference: [f64; 2],
 }
 
