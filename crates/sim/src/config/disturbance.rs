@@ -356,7 +356,7 @@ impl Default for ForceCompensationConfig {
             mode: CompensationMode::Estimated,
             time_constant: 0.05,
             path: CompensationPath::Auxiliary,
-            auxiliary_share: 0.5,
+            auxiliary_share: 0.25,
         }
     }
 }
