@@ -223,6 +223,7 @@ const CONFIG_KEYS: &[(&str, Range)] = &[
     ("external_force.start", float(0.0, 1000.0, false)),
     ("external_force.duration", float(0.0, 1000.0, false)),
     ("force_compensation.time_constant", float(0.0, 1.0, true)),
+    ("force_compensation.auxiliary_share", float(0.0, 1.0, false)),
 ];
 
 /// Hostile arrays for the array keys of the walk configuration.
