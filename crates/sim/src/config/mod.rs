@@ -453,11 +453,19 @@ impl Default for PlacementConfig {
 pub struct SwingConfig {
     /// Clearance above the higher of lift-off and nominal ground \[m\], [0, 0.3].
     pub clearance: f64,
+    /// Share of the swing phase taken by the descent to the nominal touchdown height, which
+    /// ends at touchdown, [0.05, 0.7] (0.3: the profile of [`crate::control::swing`]; longer,
+    /// the foot comes down more slowly and meets a higher plate at a lower speed,
+    /// docs/walk-quality.md#the-landing-speed).
+    pub descent: f64,
 }
 
 impl Default for SwingConfig {
     fn default() -> Self {
-        SwingConfig { clearance: 0.07 }
+        SwingConfig {
+            clearance: 0.07,
+            descent: 0.3,
+        }
     }
 }
 
@@ -474,6 +482,11 @@ pub struct TouchdownConfig {
     pub search_speed: f64,
     /// Lowest sole height the search goes to \[m\], [0, 0.3].
     pub search_depth: f64,
+    /// Time constant \[s\] of each of the two first-order stages through which the waist
+    /// height follows the ground under the supporting feet, [0, 1]; 0: at once, as the double
+    /// support's interpolation between the feet's heights gives it
+    /// ([`crate::control::support_height`], docs/walk-quality.md#the-waist-height-at-a-landing).
+    pub height_follow: f64,
 }
 
 impl Default for TouchdownConfig {
@@ -483,6 +496,7 @@ impl Default for TouchdownConfig {
             force: 60.0,
             search_speed: 0.3,
             search_depth: 0.06,
+            height_follow: 0.0,
         }
     }
 }
@@ -885,10 +899,12 @@ impl WalkConfig {
         let f = &self.zmp_filter;
         in_range("zmp_filter.time_constant", f.time_constant, 0.0, 1.0, true)?;
         in_range("swing.clearance", self.swing.clearance, 0.0, 0.3, false)?;
+        in_range("swing.descent", self.swing.descent, 0.05, 0.7, false)?;
         let d = &self.touchdown;
         in_range("touchdown.force", d.force, 0.0, 2000.0, true)?;
         in_range("touchdown.search_speed", d.search_speed, 0.0, 2.0, true)?;
         in_range("touchdown.search_depth", d.search_depth, 0.0, 0.3, false)?;
+        in_range("touchdown.height_follow", d.height_follow, 0.0, 1.0, false)?;
         let t = &self.load_transfer;
         in_range("load_transfer.damping", t.damping, 0.0, 1e7, true)?;
         in_range(

@@ -42,7 +42,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use zmp_core::{AuxConfig, BipedPattern, CycleInput, PreviewGains, ReferenceTrack};
 
 use crate::config::commands::VelocityCommand;
-use crate::config::{PlacementConfig, WalkConfig};
+use crate::config::{PlacementConfig, SwingConfig, WalkConfig};
 use crate::control::compliance::{to_sole, FootCompliance};
 use crate::control::force_compensation::ForceCompensation;
 use crate::control::gait::{GaitPlan, Phase};
@@ -50,6 +50,7 @@ use crate::control::load_transfer::LoadTransfer;
 use crate::control::multibody::MultibodyZmp;
 use crate::control::online_correction::{OnlineCorrection, ShadowStart, CATCH_UP};
 use crate::control::steering::Steering;
+use crate::control::support_height::SupportHeight;
 use crate::control::support_polygon::{LateFoot, SupportPolygon};
 use crate::control::swing::{swing_height, swing_horizontal};
 use crate::control::ControlError;
@@ -189,6 +190,8 @@ pub struct WalkController {
     late_foot: LateFoot,
     /// `[load_transfer]`: the feet's height difference.
     load_transfer: LoadTransfer,
+    /// The waist's height over the support's ground (`touchdown.height_follow`).
+    support_height: SupportHeight,
     /// Section II.A: the force estimator and the `paux` term.
     force: ForceCompensation,
     /// The online footstep planner of a steered walk ([`crate::control::steering`]).
@@ -270,7 +273,7 @@ impl WalkController {
                     waist_offset: [waist[0] - com[0], waist[1] - com[1]],
                     waist_height,
                 },
-                config.swing.clearance,
+                config.swing,
             )
         });
         let mut controller = WalkController {
@@ -297,6 +300,7 @@ impl WalkController {
             support: SupportPolygon::new(model, &robot)?,
             late_foot: LateFoot::default(),
             load_transfer: LoadTransfer::default(),
+            support_height: SupportHeight::default(),
             force,
             config,
             robot,
@@ -349,8 +353,7 @@ impl WalkController {
                     return Ok(false);
                 }
                 let out = pattern.step([0.0; 2]);
-                let (footholds, yaw) =
-                    planned_soles(&self.plan, pattern.tau(), self.config.swing.clearance);
+                let (footholds, yaw) = planned_soles(&self.plan, pattern.tau(), &self.config.swing);
                 let com_ref = [out.next[0].x, out.next[1].x];
                 let flat = Feet::default();
                 self.solve_whole_body(com_ref, self.waist_height, &footholds, yaw, &flat)?;
@@ -658,7 +661,12 @@ impl WalkController {
                 footholds.right[2] + left_share * (footholds.left[2] - footholds.right[2])
             }
         };
-        let waist_z = self.waist_height + support_z;
+        let waist_z = self.waist_height
+            + self.support_height.follow(
+                self.config.touchdown.height_follow,
+                self.config.preview.dt,
+                support_z,
+            );
         // `[load_transfer]` moves the legs' targets only: the plan's footholds, which a jump
         // of virtual time and the support polygon use, stay as they are.
         let mut leg_targets = footholds;
@@ -752,8 +760,10 @@ impl WalkController {
                     let to = self.plan.foothold(side, step);
                     let h = swing_horizontal(s);
                     let peak = foot.ground_z.max(0.0) + cfg.swing.clearance;
-                    let mut z = swing_height(s, foot.ground_z, peak, 0.0);
-                    if cfg.touchdown.enabled && s > 0.6 && (foot.landed || touching) {
+                    let mut z = swing_height(s, foot.ground_z, peak, 0.0, cfg.swing.descent);
+                    // Contact counts in the descent (from phase 0.6 with the default one).
+                    let descending = s > (1.0 - cfg.swing.descent).min(0.6);
+                    if cfg.touchdown.enabled && descending && (foot.landed || touching) {
                         if !foot.landed {
                             foot.landed = true;
                             foot.ground_z = contact_z;
@@ -940,7 +950,7 @@ fn planned_yaw(plan: &GaitPlan, phase: Phase, side: Side) -> f64 {
 pub(crate) fn planned_soles(
     plan: &GaitPlan,
     tau: f64,
-    clearance: f64,
+    profile: &SwingConfig,
 ) -> (Feet<[f64; 3]>, Feet<f64>) {
     let phase = plan.phase(tau);
     let done = phase.steps_done();
@@ -953,7 +963,7 @@ pub(crate) fn planned_soles(
             [
                 from.x + (to.x - from.x) * h,
                 from.y + (to.y - from.y) * h,
-                swing_height(s, 0.0, clearance, 0.0),
+                swing_height(s, 0.0, profile.clearance, 0.0, profile.descent),
             ]
         }
         _ => {

@@ -12,6 +12,7 @@ pub mod load_transfer;
 pub mod multibody;
 pub mod online_correction;
 pub mod steering;
+pub mod support_height;
 pub mod support_polygon;
 pub mod swing;
 

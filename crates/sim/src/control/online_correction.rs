@@ -22,6 +22,7 @@
 use mujoco::Model;
 use zmp_core::{preview_input, AxisGenerator, CartState, PreviewGains, ReferenceTrack};
 
+use crate::config::SwingConfig;
 use crate::control::controller::{planned_soles, WholeBody};
 use crate::control::gait::GaitPlan;
 use crate::control::multibody::MultibodyZmp;
@@ -57,7 +58,7 @@ pub struct OnlineCorrection {
     targets: [f64; 30],
     waist_offset: [f64; 2],
     waist_height: f64,
-    clearance: f64,
+    swing: SwingConfig,
     lead: usize,
 }
 
@@ -73,14 +74,14 @@ pub struct ShadowStart<'a> {
 impl OnlineCorrection {
     /// A shadow at the start of the walk (sample 0, at rest at the CoM `com`) on the
     /// uncorrected reference `raw` with the preview `gains`, for the robot of `model` (waist
-    /// body `root`) and a swing of height `clearance`.
+    /// body `root`) and the swing profile `swing`.
     pub fn new(
         gains: PreviewGains,
         raw: [ReferenceTrack; 2],
         com: [f64; 2],
         (model, root): (&Model, usize),
         start: ShadowStart,
-        clearance: f64,
+        swing: SwingConfig,
     ) -> OnlineCorrection {
         let dt = gains.params().dt;
         let lead = lead(gains.params().horizon);
@@ -99,7 +100,7 @@ impl OnlineCorrection {
             targets: start.targets,
             waist_offset: start.waist_offset,
             waist_height: start.waist_height,
-            clearance,
+            swing,
             lead,
             gains,
         }
@@ -168,7 +169,7 @@ impl OnlineCorrection {
                 g.step(preview_input(&self.gains, track, k as f64 * dt));
             }
             let com = [0, 1].map(|a| self.generators[a].state().x);
-            let (soles, yaw) = planned_soles(plan, (k + 1) as f64 * dt, self.clearance);
+            let (soles, yaw) = planned_soles(plan, (k + 1) as f64 * dt, &self.swing);
             body.solve(
                 &mut self.links,
                 &mut self.targets,

@@ -1,0 +1,107 @@
+//! An early touchdown: level plates with the plate of footstep 2 at +30 mm (`sim --terrain
+//! plate --plate-index 2 --plate-height 0.03`), so that the left foot meets the ground before
+//! the planned touchdown, and the next step comes down from it. Without a filter the waist
+//! height follows the support's ground height within each double support (up by 30 mm onto
+//! the plate, down by 30 mm off it, in 0.1 s) and the body is thrown: the feet's total vertical
+//! force falls to nothing (the robot leaves the ground) and jumps to several times the weight.
+//! With `touchdown.height_follow` (`crate::control::support_height`, two first-order stages)
+//! the waist follows that height smoothly and a foot carries the robot in every cycle.
+//! Both walks with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing.
+#![forbid(unsafe_code)]
+
+use std::sync::atomic::AtomicBool;
+
+use mujoco::Data;
+use sim::config::{LoadTransferConfig, TouchdownConfig, Variant, WalkConfig};
+use sim::run::outcome::Outcome;
+use sim::run::walk::{
+    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
+};
+use sim::world::scene::RobotModel;
+
+/// Total vertical force \[N\] below which the robot counts as off the ground (its weight is
+/// about 580 N).
+const OFF_THE_GROUND: f64 = 100.0;
+
+#[derive(Default)]
+struct Cycles(Vec<CycleRecord>);
+
+impl WalkObserver for Cycles {
+    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
+        self.0.push(*record);
+        Ok(())
+    }
+    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
+        Ok(())
+    }
+}
+
+fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
+    let config = WalkConfig {
+        load_transfer: LoadTransferConfig {
+            enabled: true,
+            ..Default::default()
+        },
+        touchdown: TouchdownConfig {
+            height_follow,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let walk = prepare(&WalkSpec {
+        terrain: TerrainSpec::Plate {
+            index: 2,
+            height: 0.03,
+        },
+        config: config.clone(),
+        variant: Variant::Tau,
+        model: RobotModel::Embedded,
+    })
+    .unwrap();
+    let mut cycles = Cycles::default();
+    let result = walk.run(&mut cycles, &AtomicBool::new(false)).unwrap();
+    (cycles.0, result, config)
+}
+
+/// The least total vertical force of the feet \[N\] from the planned touchdown of swing 2 (the
+/// left foot onto the raised plate) to the planned touchdown of swing 4 (the left foot off it
+/// again): the step onto the plate and the step down from it.
+fn least_total_force(cycles: &[CycleRecord], config: &WalkConfig) -> f64 {
+    let p = &config.plan;
+    let step = p.single_support + p.double_support;
+    let onto = p.start + step + p.single_support;
+    let off = onto + 2.0 * step;
+    cycles
+        .iter()
+        .filter(|c| (onto..off).contains(&c.report.tau))
+        .map(|c| c.measurement.foot_fz.right + c.measurement.foot_fz.left)
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
+    let (cycles, result, config) = early_walk(0.0);
+    assert_eq!(result.outcome, Outcome::Walked);
+    let without = least_total_force(&cycles, &config);
+    let p95_without = result.tracking.ss_zmp_error_p95.unwrap();
+    assert!(
+        without < OFF_THE_GROUND,
+        "without the filter the feet carry at least {without:.0} N"
+    );
+
+    let (cycles, result, config) = early_walk(0.1);
+    assert_eq!(result.outcome, Outcome::Walked);
+    let with = least_total_force(&cycles, &config);
+    let p95_with = result.tracking.ss_zmp_error_p95.unwrap();
+    assert!(
+        with > OFF_THE_GROUND,
+        "with the filter the feet carry only {with:.0} N in some cycle"
+    );
+    assert!(
+        p95_with < p95_without,
+        "single-support p95 {p95_with:.3} m with the filter, {p95_without:.3} m without"
+    );
+    eprintln!(
+        "least total force {without:.0} N without, {with:.0} N with; p95 {p95_without:.3} / {p95_with:.3} m"
+    );
+}
