@@ -71,7 +71,7 @@ mod tests {
     }
 
     #[test]
-    fn an_earlier_descent_meets_a_higher_plate_more_slowly() {
+    fn a_longer_descent_meets_a_higher_plate_more_slowly() {
         // Sole speed where the descending foot passes 3 cm above the nominal ground (a +30 mm
         // plate), with a 0.7 s single support.
         let speed_at = |d: f64, z: f64| {
