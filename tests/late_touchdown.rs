@@ -39,10 +39,18 @@ impl WalkObserver for Cycles {
     }
 }
 
+/// The late plate with the support polygon on or off and the load transfer off, the
+/// configuration the polygon's tests were written for. With the load transfer on (the default)
+/// and the polygon, the stance foot unloads while the foot is late (2 N at cycle 520):
+/// docs/support-polygon.md#with-the-load-transfer.
 fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
     walk(WalkConfig {
         support_polygon: SupportPolygonConfig {
             enabled: polygon,
+            ..Default::default()
+        },
+        load_transfer: LoadTransferConfig {
+            enabled: false,
             ..Default::default()
         },
         ..Default::default()
@@ -169,7 +177,7 @@ fn share_error_in_double_support(cycles: &[CycleRecord], config: &WalkConfig) ->
 }
 
 /// `[load_transfer]` on the late plate: the feet's vertical forces follow the plan's share in
-/// the double supports more closely than without it (the default), and the walk walks.
+/// the double supports more closely than without it, and the walk walks.
 #[test]
 fn with_load_transfer_the_double_support_follows_the_plans_share() {
     let (cycles, outcome, config) = walk(WalkConfig {

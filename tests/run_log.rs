@@ -770,11 +770,15 @@ fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64
 #[test]
 fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
+    // A walk with resets: seed 5 without the load transfer (with it, the default, these three
+    // steps have none).
     let args = [
         "--terrain",
         "random",
         "--seed",
         "5",
+        "--set",
+        "load_transfer.enabled=false",
         "--steps",
         "3",
         "--mcap",

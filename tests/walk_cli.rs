@@ -393,7 +393,9 @@ fn error_mid_run_leaves_a_complete_log() {
 /// The foot placement feedback lands the feet on their plates: on the ±30 mm plates of seed 10
 /// every foot stands within 3 cm of its planned foothold with it (the margin of a 0.24 m sole
 /// in the middle of a 0.30 m plate, so the whole sole is on its plate), and at least one foot
-/// beyond that margin without it.
+/// beyond that margin without it. Both walks with the load transfer off, the configuration this
+/// test was written for: with it on (the default), seed 10's feet land within 2.3 cm without the
+/// placement feedback too (docs/ablation.md measures the placement feedback without it).
 #[test]
 fn placement_feedback_keeps_the_soles_on_their_plates() {
     let dir = tempfile::tempdir().unwrap();
@@ -409,6 +411,8 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
             "0.03",
             "--set",
             &set,
+            "--set",
+            "load_transfer.enabled=false",
             "--summary",
             path.to_str().unwrap(),
         ];
