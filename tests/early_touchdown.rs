@@ -9,32 +9,16 @@
 //! Both walks with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing.
 #![forbid(unsafe_code)]
 
-use std::sync::atomic::AtomicBool;
+mod common;
 
-use mujoco::Data;
-use sim::config::{LoadTransferConfig, TouchdownConfig, Variant, WalkConfig};
+use common::plate_walk::plate_walk;
+use sim::config::{LoadTransferConfig, TouchdownConfig, WalkConfig};
 use sim::run::outcome::Outcome;
-use sim::run::walk::{
-    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkResult, WalkSpec,
-};
-use sim::world::scene::RobotModel;
+use sim::run::walk::{CycleRecord, WalkResult};
 
 /// Total vertical force \[N\] below which the robot counts as off the ground (its weight is
 /// about 580 N).
 const OFF_THE_GROUND: f64 = 100.0;
-
-#[derive(Default)]
-struct Cycles(Vec<CycleRecord>);
-
-impl WalkObserver for Cycles {
-    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
-        self.0.push(*record);
-        Ok(())
-    }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
-        Ok(())
-    }
-}
 
 fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
     let config = WalkConfig {
@@ -48,19 +32,8 @@ fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) 
         },
         ..Default::default()
     };
-    let walk = prepare(&WalkSpec {
-        terrain: TerrainSpec::Plate {
-            index: 2,
-            height: 0.03,
-        },
-        config: config.clone(),
-        variant: Variant::Tau,
-        model: RobotModel::Embedded,
-    })
-    .unwrap();
-    let mut cycles = Cycles::default();
-    let result = walk.run(&mut cycles, &AtomicBool::new(false)).unwrap();
-    (cycles.0, result, config)
+    let (cycles, result) = plate_walk(2, 0.03, &config);
+    (cycles, result, config)
 }
 
 /// The least total vertical force of the feet \[N\] from the planned touchdown of swing 2 (the

@@ -13,31 +13,15 @@
 //!   touchdown handling keeps searching down for the ground meanwhile.
 #![forbid(unsafe_code)]
 
-use std::sync::atomic::AtomicBool;
+mod common;
 
-use mujoco::Data;
-use sim::config::{LateFootConfig, LoadTransferConfig, SupportPolygonConfig, Variant, WalkConfig};
+use common::plate_walk::plate_walk;
+use sim::config::{LateFootConfig, LoadTransferConfig, SupportPolygonConfig, WalkConfig};
 use sim::run::outcome::Outcome;
-use sim::run::walk::{
-    prepare, CycleRecord, ObserverError, TerrainSpec, WalkEvent, WalkObserver, WalkSpec,
-};
-use sim::world::scene::RobotModel;
+use sim::run::walk::CycleRecord;
 
 /// Half-size of the sole (x, y) [m] (models/hrp2c: 0.24 by 0.14 m).
 const SOLE_HALF: [f64; 2] = [0.12, 0.07];
-
-#[derive(Default)]
-struct Cycles(Vec<CycleRecord>);
-
-impl WalkObserver for Cycles {
-    fn cycle(&mut self, _: &Data, record: &CycleRecord) -> Result<(), ObserverError> {
-        self.0.push(*record);
-        Ok(())
-    }
-    fn event(&mut self, _: f64, _: &WalkEvent) -> Result<(), ObserverError> {
-        Ok(())
-    }
-}
 
 /// The late plate with the support polygon on or off and the load transfer off, the
 /// configuration the polygon's tests were written for. With the load transfer on (the default)
@@ -58,19 +42,8 @@ fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
 }
 
 fn walk(config: WalkConfig) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
-    let walk = prepare(&WalkSpec {
-        terrain: TerrainSpec::Plate {
-            index: 2,
-            height: -0.04,
-        },
-        config: config.clone(),
-        variant: Variant::Tau,
-        model: RobotModel::Embedded,
-    })
-    .unwrap();
-    let mut cycles = Cycles::default();
-    let result = walk.run(&mut cycles, &AtomicBool::new(false)).unwrap();
-    (cycles.0, result.outcome, config)
+    let (cycles, result) = plate_walk(2, -0.04, &config);
+    (cycles, result.outcome, config)
 }
 
 /// The indices of the cycles in which the plan is past the planned touchdown of swing 2 (the

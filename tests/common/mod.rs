@@ -12,6 +12,8 @@ use std::process::{Child, Command, Output, Stdio};
 
 use serde_json::Value;
 
+pub mod plate_walk;
+
 /// The `sim` binary built for this test run.
 pub const SIM: &str = env!("CARGO_BIN_EXE_sim");
 
