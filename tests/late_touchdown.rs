@@ -117,6 +117,27 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
 /// falls behind real time by at least a fifth of the 0.1 s double support. Fails today: the
 /// threshold crossings of `uaux` find no root of eq. (28) in the window, so nothing is reset
 /// and `tau` keeps pace with `t` (`docs/support-polygon.md`).
+/// The polygon's late plate with the load transfer on (the default): the right foot should
+/// carry the robot while the left is late, as in the polygon test above. It does not: it
+/// unloads to 2 N at cycle 520 (docs/support-polygon.md#with-the-load-transfer), a defect of the
+/// two together that is not fixed.
+#[test]
+#[ignore = "the stance foot unloads with the load transfer and the polygon (docs/support-polygon.md)"]
+fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_late() {
+    let (cycles, outcome, config) = walk(WalkConfig {
+        support_polygon: SupportPolygonConfig {
+            enabled: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    assert_eq!(outcome, Outcome::Walked);
+    for &k in &late_for_ten_cycles(&cycles, &config) {
+        let fz = cycles[k].measurement.foot_fz;
+        assert!(fz.right > config.support_polygon.load, "cycle {k}: {fz:?}");
+    }
+}
+
 #[test]
 #[ignore = "tau does not yield with the stabilised inverse and today's reset (docs/support-polygon.md)"]
 fn virtual_time_falls_behind_while_the_foot_is_late() {

@@ -393,15 +393,18 @@ fn error_mid_run_leaves_a_complete_log() {
 /// The foot placement feedback lands the feet on their plates: on the ±30 mm plates of seed 10
 /// every foot stands within 3 cm of its planned foothold with it (the margin of a 0.24 m sole
 /// in the middle of a 0.30 m plate, so the whole sole is on its plate), and at least one foot
-/// beyond that margin without it. Both walks with the load transfer off, the configuration this
-/// test was written for: with it on (the default), seed 10's feet land within 2.3 cm without the
-/// placement feedback too (docs/ablation.md measures the placement feedback without it).
+/// beyond that margin without it. The contrast is measured with the load transfer off in both
+/// walks: with it on (the default), seed 10's feet land within 2.3 cm without the placement
+/// feedback too, so this seed shows no contrast there (docs/ablation.md: 98-99 % of the ±30 mm
+/// plates walk without the placement feedback with it, 93-95 % without). With the placement
+/// feedback the feet also land within the margin in the default configuration.
 #[test]
 fn placement_feedback_keeps_the_soles_on_their_plates() {
     let dir = tempfile::tempdir().unwrap();
-    let landing = |placement: &str| {
-        let path = dir.path().join(format!("{placement}.json"));
+    let landing = |placement: &str, load_transfer: &str| {
+        let path = dir.path().join(format!("{placement}-{load_transfer}.json"));
         let set = format!("placement.enabled={placement}");
+        let transfer = format!("load_transfer.enabled={load_transfer}");
         let args = [
             "--terrain",
             "random",
@@ -412,7 +415,7 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
             "--set",
             &set,
             "--set",
-            "load_transfer.enabled=false",
+            &transfer,
             "--summary",
             path.to_str().unwrap(),
         ];
@@ -421,9 +424,14 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
         read_json(&path)["landing_error_max"].as_f64().unwrap()
     };
     let margin = 0.15 - 0.12;
-    let (with, without) = (landing("true"), landing("false"));
+    let (with, without) = (landing("true", "false"), landing("false", "false"));
     assert!(with < margin, "with placement feedback: {with} m");
     assert!(without > margin, "without placement feedback: {without} m");
+    let default = landing("true", "true");
+    assert!(
+        default < margin,
+        "with placement feedback, default: {default} m"
+    );
 }
 
 /// A long walk on flat ground keeps the gait of its first steps (docs/walk-quality.md#long-walks):
