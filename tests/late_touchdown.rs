@@ -72,6 +72,14 @@ fn late_for_ten_cycles(cycles: &[CycleRecord], config: &WalkConfig) -> Vec<usize
     late
 }
 
+/// Checks that the right foot carries more than the polygon's `load` in every `late` cycle.
+fn right_foot_carries(cycles: &[CycleRecord], late: &[usize], config: &WalkConfig) {
+    for &k in late {
+        let fz = cycles[k].measurement.foot_fz;
+        assert!(fz.right > config.support_polygon.load, "cycle {k}: {fz:?}");
+    }
+}
+
 /// Largest distance, over `late`, by which the commanded ZMP of the next sample
 /// (`pref(tau[k+1]) + paux[k]`, the pairing of the tracking metrics) lies outside the right
 /// sole's outline around its commanded centre; 0 if always inside.
@@ -96,10 +104,7 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
     assert_eq!(outcome, Outcome::Walked);
     let late = late_for_ten_cycles(&cycles, &config);
     // The right foot carries the robot all that time.
-    for &k in &late {
-        let fz = cycles[k].measurement.foot_fz;
-        assert!(fz.right > config.support_polygon.load, "cycle {k}: {fz:?}");
-    }
+    right_foot_carries(&cycles, &late, &config);
     let outside = outside_right_sole(&cycles, &late);
     assert!(outside < 1e-3, "commanded ZMP {outside} m outside the sole");
 
@@ -132,10 +137,8 @@ fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_la
         ..Default::default()
     });
     assert_eq!(outcome, Outcome::Walked);
-    for &k in &late_for_ten_cycles(&cycles, &config) {
-        let fz = cycles[k].measurement.foot_fz;
-        assert!(fz.right > config.support_polygon.load, "cycle {k}: {fz:?}");
-    }
+    let late = late_for_ten_cycles(&cycles, &config);
+    right_foot_carries(&cycles, &late, &config);
 }
 
 #[test]
