@@ -393,19 +393,20 @@ fn error_mid_run_leaves_a_complete_log() {
 /// The foot placement feedback lands the feet on their plates: on the ±30 mm plates of seed 10
 /// every foot stands within 3 cm of its planned foothold with it (the margin of a 0.24 m sole
 /// in the middle of a 0.30 m plate, so the whole sole is on its plate), and at least one foot
-/// beyond that margin without it. The contrast is measured with the load transfer off in both
-/// walks: with it on (the default), seed 10's feet land within 2.3 cm without the placement
-/// feedback too, so this seed shows no contrast there (docs/ablation.md: 98-99 % of the ±30 mm
-/// plates walk without the placement feedback with it, 93-95 % without). With the placement
-/// feedback the feet also land within the margin in the default configuration.
+/// beyond that margin without it. The contrast is measured in the configuration the test was
+/// written for, in both walks: the load transfer off, the waist height at once
+/// (`touchdown.height_follow = 0`) and the search at 0.3 m/s. In the default configuration
+/// seed 10's feet land within 2 cm without the placement feedback too (1.9 cm), so this seed
+/// shows no contrast there (docs/ablation.md measures the placement feedback on the full
+/// seeds). With the placement feedback the feet also land within the margin in the default
+/// configuration.
 #[test]
 fn placement_feedback_keeps_the_soles_on_their_plates() {
     let dir = tempfile::tempdir().unwrap();
-    let landing = |placement: &str, load_transfer: &str| {
-        let path = dir.path().join(format!("{placement}-{load_transfer}.json"));
+    let landing = |placement: &str, written_for: bool| {
+        let path = dir.path().join(format!("{placement}-{written_for}.json"));
         let set = format!("placement.enabled={placement}");
-        let transfer = format!("load_transfer.enabled={load_transfer}");
-        let args = [
+        let mut args = vec![
             "--terrain",
             "random",
             "--seed",
@@ -414,20 +415,28 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
             "0.03",
             "--set",
             &set,
-            "--set",
-            &transfer,
             "--summary",
             path.to_str().unwrap(),
         ];
+        if written_for {
+            args.extend([
+                "--set",
+                "load_transfer.enabled=false",
+                "--set",
+                "touchdown.height_follow=0",
+                "--set",
+                "touchdown.search_speed=0.3",
+            ]);
+        }
         let out = sim_in(dir.path(), &args);
         assert!(out.status.code().is_some(), "{}", stderr(&out));
         read_json(&path)["landing_error_max"].as_f64().unwrap()
     };
     let margin = 0.15 - 0.12;
-    let (with, without) = (landing("true", "false"), landing("false", "false"));
+    let (with, without) = (landing("true", true), landing("false", true));
     assert!(with < margin, "with placement feedback: {with} m");
     assert!(without > margin, "without placement feedback: {without} m");
-    let default = landing("true", "true");
+    let default = landing("true", false);
     assert!(
         default < margin,
         "with placement feedback, default: {default} m"

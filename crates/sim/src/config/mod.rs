@@ -494,9 +494,9 @@ impl Default for TouchdownConfig {
         TouchdownConfig {
             enabled: true,
             force: 60.0,
-            search_speed: 0.3,
+            search_speed: 0.4,
             search_depth: 0.06,
-            height_follow: 0.0,
+            height_follow: 0.05,
         }
     }
 }
