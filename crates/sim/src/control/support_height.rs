@@ -15,8 +15,9 @@
 //! h1 += (1 - exp(-dt / T)) (z - h1),   h2 += (1 - exp(-dt / T)) (h1 - h2),   waist = h2.
 //! ```
 //!
-//! `T = 0` gives the height unfiltered (`h2 = z`, today's walk). Allocation-free; a
-//! non-finite state restarts from `z`.
+//! `T = 0` gives the height unfiltered (`h2 = z`); the default is 0.05 s
+//! (docs/walk-quality.md#the-touchdown-defaults). Allocation-free; a non-finite state restarts
+//! from `z`.
 
 /// The filter's state: its two stages \[m\], `None` before the first cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
