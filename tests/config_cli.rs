@@ -221,10 +221,12 @@ fn a_copied_binary_walks_and_draws_without_the_source_tree() {
     assert!(err.contains("nowhere.xml"), "{err}");
 }
 
-/// The eight additions beyond eq. (29), each as the paper's configurations switch it off.
-fn additions_off() -> [(&'static str, &'static str, toml::Value); 8] {
+/// The eight additions beyond eq. (29), each as the paper's configurations switch it off (the
+/// touchdown handling in two keys: its switch and its waist-height filter, which acts without it).
+fn additions_off() -> [(&'static str, &'static str, toml::Value); 9] {
     [
         ("touchdown", "enabled", toml::Value::Boolean(false)),
+        ("touchdown", "height_follow", toml::Value::Float(0.0)),
         ("load_transfer", "enabled", toml::Value::Boolean(false)),
         ("placement", "enabled", toml::Value::Boolean(false)),
         ("compliance", "enabled", toml::Value::Boolean(false)),

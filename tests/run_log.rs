@@ -770,8 +770,9 @@ fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64
 #[test]
 fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
-    // A walk with resets: seed 5 without the load transfer (with it, the default, these three
-    // steps have none).
+    // A walk with resets that shift virtual time back: seed 5 in the configuration this test
+    // was written for, the load transfer off and the touchdown handling of that time (in the
+    // default configuration these three steps have no reset).
     let args = [
         "--terrain",
         "random",
@@ -779,6 +780,10 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
         "5",
         "--set",
         "load_transfer.enabled=false",
+        "--set",
+        "touchdown.height_follow=0",
+        "--set",
+        "touchdown.search_speed=0.3",
         "--steps",
         "3",
         "--mcap",
