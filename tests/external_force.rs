@@ -5,7 +5,8 @@
 //! start and end on `/events`, the force on `/state`, an arrow in `/markers` only while it
 //! acts); bad values are refused before any work (exit status 2, one line naming the key); a
 //! sustained force with Section II.A through the preview reference keeps the centre of pressure
-//! off the sole edges (the target).
+//! off the sole edges (the target), and with the plain inverse and a share of it
+//! through `paux` it also changes the walking speed with the force.
 //!
 //! The bounds come from the estimator's design (a first-order low-pass filter with the default
 //! time constant T = 50 ms behind a second difference one control period dt = 5 ms late) and
@@ -72,8 +73,17 @@ fn walk(overrides: &[&str]) -> (WalkResult, Forces) {
 
 /// [`walk`] on `terrain`.
 fn walk_on(terrain: TerrainSpec, overrides: &[&str]) -> (WalkResult, Forces) {
+    walk_config(terrain, None, overrides)
+}
+
+/// [`walk_on`] from the configuration file `config` (the built-in configuration if `None`).
+fn walk_config(
+    terrain: TerrainSpec,
+    config: Option<&std::path::Path>,
+    overrides: &[&str],
+) -> (WalkResult, Forces) {
     let sets: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let config = file::load(None, &sets).unwrap();
+    let config = file::load(config, &sets).unwrap();
     let walk = prepare(&WalkSpec {
         terrain,
         config,
@@ -498,5 +508,38 @@ fn the_split_path_is_its_two_paths_at_the_ends_and_keeps_the_cop_off_the_sole_ed
         assert_eq!(report.outcome.name(), "walked", "{force}");
         let edge = report.tracking.sole_edge_fraction.unwrap();
         assert!(edge <= 0.05, "{force}: sole edge {edge}");
+    }
+}
+
+#[test]
+fn with_the_plain_inverse_the_split_path_adapts_the_walking_speed_to_a_sustained_force() {
+    // The whole sustained-force target (walks, centre of pressure off the sole edges in
+    // at least 95 % of single support, walking speed visibly adapted) in
+    // configs/walk/plain-inverse-force.toml (plain inverse, resets every 0.2 s with eq. (28),
+    // a quarter of the II.A term through paux): a forward force makes the steps shorter than
+    // the planned 0.8 s, a backward one longer. "Visibly": the median of steps 2-9 (the
+    // starting and the closing step left out) at least 50 ms from 0.8 s. Measured: sole edge
+    // 2.0 %, 0.0 %, 0.6 %, 0.4 %; median step 0.705 s forward, 1.0 s backward (the LIPM with
+    // the window's cap predicts 0.704 and 0.994 s; docs/external-force.md).
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs/walk/plain-inverse-force.toml");
+    for force in ["[50, 0]", "[-50, 0]", "[0, 30]", "[0, -30]"] {
+        let sets = [
+            "external_force.enabled=true".to_owned(),
+            format!("external_force.force={force}"),
+        ];
+        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let report = walk_config(TerrainSpec::Flat, Some(&file), &sets).0;
+        assert_eq!(report.outcome.name(), "walked", "{force}");
+        let edge = report.tracking.sole_edge_fraction.unwrap();
+        assert!(edge <= 0.05, "{force}: sole edge {edge}");
+        let mut steps = report.tracking.step_durations[1..9].to_vec();
+        steps.sort_by(f64::total_cmp);
+        let median = (steps[3] + steps[4]) / 2.0;
+        match force {
+            "[50, 0]" => assert!(median <= 0.75, "{force}: median step {median} s"),
+            "[-50, 0]" => assert!(median >= 0.85, "{force}: median step {median} s"),
+            _ => {}
+        }
     }
 }

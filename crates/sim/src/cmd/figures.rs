@@ -40,9 +40,12 @@
 //!   `step_durations_force.png`: `tau - t` against time and the step durations of a walk of
 //!   `--steps` steps on flat ground, tau variant, under a sustained force of 50 N forward at
 //!   the waist ([`FORCE_FIGURE_FORCE`], `[external_force]`) through the walk, with Section
-//!   II.A off, on with the estimated force through `paux` (the paper's form), and on with it
-//!   through the preview reference (`[force_compensation].path = "reference"`,
-//!   docs/external-force.md).
+//!   II.A off, on with the estimated force through `paux` (the paper's form), on with it
+//!   through the preview reference (`[force_compensation].path = "reference"`), and on with it
+//!   split between the two (`path = "split"`, the configuration's `auxiliary_share` through
+//!   `paux`; docs/external-force.md). With `--config configs/walk/plain-inverse.toml --set
+//!   tau_adjust.period=0.2` the split walk is the one whose speed follows the force
+//!   (docs/external-force.md#the-walking-speed-under-a-sustained-force).
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control
 //! (after the settling of `[fall].settle_time`), so that `tau = t` until the first reset.
@@ -404,7 +407,7 @@ pub fn virtual_time_figure(walk: &RecordedWalk, title: &str) -> Figure {
 pub fn time_shift_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Figure {
     let series = walks
         .iter()
-        .zip([PALETTE[4], PALETTE[2], PALETTE[1]])
+        .zip([PALETTE[4], PALETTE[2], PALETTE[1], PALETTE[5]])
         .map(|((label, walk), color)| {
             Series::new(
                 format!(
@@ -435,12 +438,13 @@ pub fn time_shift_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Figure
 
 /// The walks of `fig16_force.png` and `step_durations_force.png`: `config` on flat ground,
 /// tau variant, with the sustained force [`FORCE_FIGURE_FORCE`] at the waist through the
-/// walk, and Section II.A off, on through `paux` and on through the preview reference (the
-/// force estimated from the robot's sensors).
+/// walk, and Section II.A off, on through `paux`, on through the preview reference and on
+/// split between them by `config`'s `auxiliary_share` (the force estimated from the robot's
+/// sensors).
 fn force_walks(
     config: &WalkConfig,
     model: &RobotModel,
-) -> Result<[(&'static str, RecordedWalk); 3], SimError> {
+) -> Result<[(String, RecordedWalk); 4], SimError> {
     let mut forced = config.clone();
     forced.external_force.enabled = true;
     forced.external_force.force = FORCE_FIGURE_FORCE;
@@ -458,14 +462,21 @@ fn force_walks(
     let mut off = forced.clone();
     off.force_compensation.enabled = false;
     Ok([
-        ("II.A off", walk(&off)?),
+        ("II.A off".into(), walk(&off)?),
         (
-            "II.A estimated, in paux",
+            "II.A estimated, in paux".into(),
             walk(&with(CompensationPath::Auxiliary))?,
         ),
         (
-            "II.A estimated, in the preview reference",
+            "II.A estimated, in the preview reference".into(),
             walk(&with(CompensationPath::Reference))?,
+        ),
+        (
+            format!(
+                "II.A estimated, split ({} in paux)",
+                config.force_compensation.auxiliary_share
+            ),
+            walk(&with(CompensationPath::Split))?,
         ),
     ])
 }
@@ -592,7 +603,7 @@ pub fn step_durations_figure(walks: &[(&str, &RecordedWalk)], title: &str) -> Fi
     let steps = p.map_or(0, |p| p.steps());
     let mut series: Vec<Series> = walks
         .iter()
-        .zip([PALETTE[4], PALETTE[2], PALETTE[1]])
+        .zip([PALETTE[4], PALETTE[2], PALETTE[1], PALETTE[5]])
         .map(|((label, walk), color)| {
             let d = &walk.result.tracking.step_durations;
             Series::new(
@@ -778,7 +789,7 @@ fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
     )?);
 
     let forced = force_walks(&config, &model)?;
-    let refs: Vec<(&str, &RecordedWalk)> = forced.iter().map(|(l, w)| (*l, w)).collect();
+    let refs: Vec<(&str, &RecordedWalk)> = forced.iter().map(|(l, w)| (l.as_str(), w)).collect();
     let fig16_force = format!(
         "Fig. 16 under a sustained force of {:.0} N forward at the waist ({}, {} steps)",
         FORCE_FIGURE_FORCE[0],
