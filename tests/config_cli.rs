@@ -324,6 +324,36 @@ fn the_plain_inverse_configurations_differ_where_they_say() {
     assert_eq!(changed, defaults);
 }
 
+/// `configs/walk/plain-inverse-force.toml` is `plain-inverse.toml` with resets every 0.2 s and
+/// Section II.A on, estimated, a quarter through `paux` (docs/external-force.md#the-walking-speed-under-a-sustained-force),
+/// and nothing else changed.
+#[test]
+fn the_plain_inverse_force_configuration_differs_where_it_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = effective(dir.path(), &["--config", &config_file("plain-inverse")]);
+    let mut force = effective(
+        dir.path(),
+        &["--config", &config_file("plain-inverse-force")],
+    );
+    let text = |s: &str| toml::Value::String(s.to_owned());
+    restore(
+        &mut force,
+        &plain,
+        &[
+            ("tau_adjust", "period", toml::Value::Float(0.2)),
+            ("force_compensation", "enabled", toml::Value::Boolean(true)),
+            ("force_compensation", "mode", text("estimated")),
+            ("force_compensation", "path", text("split")),
+            (
+                "force_compensation",
+                "auxiliary_share",
+                toml::Value::Float(0.25),
+            ),
+        ],
+    );
+    assert_eq!(force, plain);
+}
+
 /// `--set` takes one key and one value: a value with a line break (TOML would read what follows
 /// as more tables and keys) is refused on one line, by every command that takes `--set`.
 #[test]
