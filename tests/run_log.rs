@@ -773,24 +773,19 @@ fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     // A walk with resets that shift virtual time back: seed 5 in the configuration this test
     // was written for, the load transfer off and the touchdown handling of that time (in the
     // default configuration these three steps have no reset).
-    let args = [
+    let mut args = common::BEFORE_TOUCHDOWN_DEFAULTS.to_vec();
+    args.extend([
         "--terrain",
         "random",
         "--seed",
         "5",
-        "--set",
-        "load_transfer.enabled=false",
-        "--set",
-        "touchdown.height_follow=0",
-        "--set",
-        "touchdown.search_speed=0.3",
         "--steps",
         "3",
         "--mcap",
         "walk.mcap",
         "--summary",
         "summary.json",
-    ];
+    ]);
     let code = sim(dir.path(), &args);
     let bytes = std::fs::read(dir.path().join("walk.mcap")).unwrap();
     let summary: Value =

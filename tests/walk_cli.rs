@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{read_json, sim_in};
+use common::{read_json, sim_in, BEFORE_TOUCHDOWN_DEFAULTS};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Output;
@@ -419,14 +419,7 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
             path.to_str().unwrap(),
         ];
         if written_for {
-            args.extend([
-                "--set",
-                "load_transfer.enabled=false",
-                "--set",
-                "touchdown.height_follow=0",
-                "--set",
-                "touchdown.search_speed=0.3",
-            ]);
+            args.extend(BEFORE_TOUCHDOWN_DEFAULTS);
         }
         let out = sim_in(dir.path(), &args);
         assert!(out.status.code().is_some(), "{}", stderr(&out));

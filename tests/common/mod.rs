@@ -17,6 +17,18 @@ pub mod plate_walk;
 /// The `sim` binary built for this test run.
 pub const SIM: &str = env!("CARGO_BIN_EXE_sim");
 
+/// The flags that give the walk configuration as it was before the load transfer and the
+/// touchdown defaults (docs/walk-quality.md#the-touchdown-defaults), for the tests whose walks
+/// show what they test only there.
+pub const BEFORE_TOUCHDOWN_DEFAULTS: [&str; 6] = [
+    "--set",
+    "load_transfer.enabled=false",
+    "--set",
+    "touchdown.height_follow=0",
+    "--set",
+    "touchdown.search_speed=0.3",
+];
+
 /// A command that runs the `sim` binary with `args`, reading nothing (stdin is `/dev/null`).
 pub fn sim(args: &[&str]) -> Command {
     command(Path::new(SIM), args)
