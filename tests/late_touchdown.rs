@@ -24,9 +24,8 @@ use sim::run::walk::CycleRecord;
 const SOLE_HALF: [f64; 2] = [0.12, 0.07];
 
 /// The late plate with the support polygon on or off and the load transfer off, the
-/// configuration the polygon's tests were written for. With the load transfer on (the default)
-/// and the polygon, the stance foot unloads while the foot is late (2 N at cycle 520):
-/// docs/support-polygon.md#with-the-load-transfer.
+/// configuration the polygon's tests were written for (the default configuration's walk with
+/// the polygon: `with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_late`).
 fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
     walk(WalkConfig {
         support_polygon: SupportPolygonConfig {
@@ -118,16 +117,12 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
     );
 }
 
-/// The paper's side effect (Section II.B with eq. 28): while the foot is late, virtual time
-/// falls behind real time by at least a fifth of the 0.1 s double support. Fails today: the
-/// threshold crossings of `uaux` find no root of eq. (28) in the window, so nothing is reset
-/// and `tau` keeps pace with `t` (`docs/support-polygon.md`).
-/// The polygon's late plate with the load transfer on (the default): the right foot should
-/// carry the robot while the left is late, as in the polygon test above. It does not: it
-/// unloads to 2 N at cycle 520 (docs/support-polygon.md#with-the-load-transfer), a defect of the
-/// two together that is not fixed.
+/// The polygon's late plate in the default configuration (the load transfer and the touchdown
+/// defaults on): the right foot carries the robot while the left is late, as in the polygon
+/// test above. Before the touchdown defaults it unloaded to 2 N at cycle 520, the plan's
+/// lift-off of that foot while the left one was still searching; with the faster search the
+/// left foot lands before the right one lets go (docs/support-polygon.md#with-the-load-transfer).
 #[test]
-#[ignore = "the stance foot unloads with the load transfer and the polygon (docs/support-polygon.md)"]
 fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_late() {
     let (cycles, outcome, config) = walk(WalkConfig {
         support_polygon: SupportPolygonConfig {
@@ -141,6 +136,10 @@ fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_la
     right_foot_carries(&cycles, &late, &config);
 }
 
+/// The paper's side effect (Section II.B with eq. 28): while the foot is late, virtual time
+/// falls behind real time by at least a fifth of the 0.1 s double support. Fails today: the
+/// threshold crossings of `uaux` find no root of eq. (28) in the window, so nothing is reset
+/// and `tau` keeps pace with `t` (`docs/support-polygon.md`).
 #[test]
 #[ignore = "tau does not yield with the stabilised inverse and today's reset (docs/support-polygon.md)"]
 fn virtual_time_falls_behind_while_the_foot_is_late() {
