@@ -253,7 +253,9 @@ pub struct TauAdjustConfig {
     /// tau*; the other keeps its `u` continuous through its inverse system's output) or
     /// `joint` (both axes reset at one tau*, the least squares of both axes' eq. 28).
     pub other_axis: OtherAxis,
-    /// How far after `tau` the search for `tau*` looks \[s\], [0, MAX_TAU_WINDOW].
+    /// How far after `tau` the search for `tau*` looks \[s\], [0, MAX_TAU_WINDOW]. The default,
+    /// 0.05 s, is half the double support: one reset never skips a double support
+    /// (docs/push-recovery.md#the-forward-window-of-eq-28).
     pub window_forward: f64,
     /// How far before `tau` it may go \[s\], [0, MAX_TAU_WINDOW]; 0: virtual time never runs
     /// backwards (the paper's setting).
@@ -303,7 +305,7 @@ impl Default for TauAdjustConfig {
             deadline: 0.2,
             tolerance: 0.0,
             other_axis: OtherAxis::ShiftOutput,
-            window_forward: 0.25,
+            window_forward: 0.05,
             window_backward: 0.1,
             feet_rejoin: 0.05,
         }
