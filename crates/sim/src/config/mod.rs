@@ -453,20 +453,20 @@ impl Default for PlacementConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwingConfig {
-    /// Clearance above the higher of lift-off and nominal ground \[m\], [0, 0.3].
+    /// Clearance above the higher of lift-off and nominal ground \[m\], [0, 0.3] (0.09: the
+    /// swing clears a plate 7 cm above the nominal ground, docs/walk-quality.md#the-swing-clearance).
     pub clearance: f64,
     /// Share of the swing phase taken by the descent to the nominal touchdown height, which
-    /// ends at touchdown, [0.05, 0.7] (0.3: the profile of [`crate::control::swing`]; longer,
-    /// the foot comes down more slowly and meets a higher plate at a lower speed,
-    /// docs/walk-quality.md#the-landing-speed).
+    /// ends at touchdown, [0.05, 0.7] (0.36; longer, the foot comes down more slowly and meets
+    /// a higher plate at a lower speed, docs/walk-quality.md#the-landing-speed).
     pub descent: f64,
 }
 
 impl Default for SwingConfig {
     fn default() -> Self {
         SwingConfig {
-            clearance: 0.07,
-            descent: 0.3,
+            clearance: 0.09,
+            descent: 0.36,
         }
     }
 }

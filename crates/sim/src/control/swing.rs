@@ -1,12 +1,19 @@
 //! Swing-foot trajectory over one single-support phase (phase `s` from 0 at lift-off to 1 at
 //! touchdown).
 //!
-//! The foot rises first, travels at its peak height and comes down almost vertically, so that
-//! on plates up to the clearance above nominal ground the sole never meets a plate edge:
+//! The foot rises first, travels at its peak height and comes down almost vertically:
 //! - height: minimum-jerk rise from the lift-off height to the peak over `s` in `[0, 0.3]`,
 //!   held, then minimum-jerk descent to the nominal touchdown height over `[1 - d, 1]`, with
-//!   `d` the configuration's `swing.descent` (0.3 by default; in `[0.05, 0.7]`);
+//!   `d` the configuration's `swing.descent` (0.36 by default; in `[0.05, 0.7]`);
 //! - horizontal: minimum-jerk from the lift-off to the touchdown position over `[0, 0.9]`.
+//!
+//! The rise and the travel overlap: the toe (12 cm ahead of the sole centre) passes the edge
+//! of the next plate, 15 cm ahead of the lift-off position, at `s` = 0.17 of a 0.6 m stride,
+//! when the sole is 63 % of the way up, and at `s` = 0.22 of the first, 0.3 m, step (89 %);
+//! and the descent begins before the foot is over its own plate. The clearance must therefore
+//! exceed the highest step-up by more than a centimetre: with the default 9 cm the robot steps
+//! onto a single plate 7.5 cm up, with 7 cm not onto one 6.5 cm up
+//! (docs/walk-quality.md#the-swing-clearance).
 //!
 //! Every piece has zero velocity and acceleration at its ends, so the foot lifts and lands
 //! with no speed in the plan. A foot that meets a plate higher than the nominal ground does
