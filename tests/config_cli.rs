@@ -84,7 +84,7 @@ fn a_config_file_sets_keys_and_bad_files_name_key_and_line() {
     assert_eq!(key(&mine, "plan.steps").as_integer(), Some(4));
     assert_eq!(key(&mine, "touchdown.enabled").as_bool(), Some(false));
     // Other keys keep their defaults; --set wins over the file.
-    assert_eq!(key(&mine, "swing.clearance").as_float(), Some(0.07));
+    assert_eq!(key(&mine, "swing.clearance").as_float(), Some(0.09));
     let set = effective(
         dir.path(),
         &["--config", "mine.toml", "--set", "plan.steps=6"],

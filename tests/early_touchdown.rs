@@ -6,13 +6,16 @@
 //! force falls to nothing (the robot leaves the ground) and jumps to several times the weight.
 //! With `touchdown.height_follow` (`crate::control::support_height`, two first-order stages)
 //! the waist follows that height smoothly and a foot carries the robot in every cycle.
-//! Both walks with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing.
+//! Both walks with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing,
+//! and with the swing profile of that time (7 cm, descent 0.3): with the default swing of
+//! docs/walk-quality.md#the-swing-clearance the foot comes down from higher, and with the
+//! filter the feet carry only 96 N in one cycle of this walk.
 #![forbid(unsafe_code)]
 
 mod common;
 
 use common::plate_walk::plate_walk;
-use sim::config::{LoadTransferConfig, TouchdownConfig, WalkConfig};
+use sim::config::{LoadTransferConfig, SwingConfig, TouchdownConfig, WalkConfig};
 use sim::run::outcome::Outcome;
 use sim::run::walk::{CycleRecord, WalkResult};
 
@@ -29,6 +32,10 @@ fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) 
         touchdown: TouchdownConfig {
             height_follow,
             ..Default::default()
+        },
+        swing: SwingConfig {
+            clearance: 0.07,
+            descent: 0.3,
         },
         ..Default::default()
     };

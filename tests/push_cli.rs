@@ -132,8 +132,9 @@ fn a_small_push_study_is_deterministic_sharded_and_agrees_with_single_walks() {
         }
     }
     // Regression: the results of this build (the targets are 0.30 m/s forward and
-    // 0.15 m/s inward).
-    assert_eq!(&rows[0][4..6], ["0.7", "0.9"], "{csv}");
+    // 0.15 m/s inward; forward was 0.7 / 0.9 before the swing clearance,
+    // docs/walk-quality.md#the-swing-clearance).
+    assert_eq!(&rows[0][4..6], ["0.5", "0.7"], "{csv}");
     assert_eq!(&rows[1][4..6], ["0.3", "0.5"], "{csv}");
 }
 

@@ -29,6 +29,15 @@ pub const BEFORE_TOUCHDOWN_DEFAULTS: [&str; 6] = [
     "touchdown.search_speed=0.3",
 ];
 
+/// The flags that give the swing profile as it was before the swing clearance
+/// (docs/walk-quality.md#the-swing-clearance), for the tests whose walks were chosen with it.
+pub const BEFORE_SWING_DEFAULTS: [&str; 4] = [
+    "--set",
+    "swing.clearance=0.07",
+    "--set",
+    "swing.descent=0.3",
+];
+
 /// A command that runs the `sim` binary with `args`, reading nothing (stdin is `/dev/null`).
 pub fn sim(args: &[&str]) -> Command {
     command(Path::new(SIM), args)
