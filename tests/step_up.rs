@@ -57,11 +57,7 @@ fn the_default_swing_clears_a_plate_seven_and_a_half_centimetres_up() {
 
 #[test]
 fn the_previous_swing_meets_that_plate_before_its_descent_and_the_robot_falls() {
-    let before = SwingConfig {
-        clearance: 0.07,
-        descent: 0.3,
-    };
-    let (cycles, result, config) = step_up_walk(before);
+    let (cycles, result, config) = step_up_walk(common::SWING_BEFORE);
     let force = force_before_the_descent(&cycles, &config);
     println!(
         "7 cm / 0.3 swing: {:?}, {force:.0} N before the descent",

@@ -11,6 +11,7 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 
 use serde_json::Value;
+use sim::config::SwingConfig;
 
 pub mod plate_walk;
 
@@ -29,8 +30,14 @@ pub const BEFORE_TOUCHDOWN_DEFAULTS: [&str; 6] = [
     "touchdown.search_speed=0.3",
 ];
 
-/// The flags that give the swing profile as it was before the swing clearance
-/// (docs/walk-quality.md#the-swing-clearance), for the tests whose walks were chosen with it.
+/// The swing profile as it was before the swing clearance
+/// (docs/walk-quality.md#the-swing-clearance): 7 cm, descent 0.3 of the swing.
+pub const SWING_BEFORE: SwingConfig = SwingConfig {
+    clearance: 0.07,
+    descent: 0.3,
+};
+
+/// [`SWING_BEFORE`] as flags, for the tests whose walks were chosen with it.
 pub const BEFORE_SWING_DEFAULTS: [&str; 4] = [
     "--set",
     "swing.clearance=0.07",
