@@ -23,7 +23,10 @@ use sim::run::walk::{CycleRecord, WalkResult};
 /// about 580 N).
 const OFF_THE_GROUND: f64 = 100.0;
 
-fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
+fn early_walk(
+    height_follow: f64,
+    swing: SwingConfig,
+) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
     let config = WalkConfig {
         load_transfer: LoadTransferConfig {
             enabled: true,
@@ -33,10 +36,7 @@ fn early_walk(height_follow: f64) -> (Vec<CycleRecord>, WalkResult, WalkConfig) 
             height_follow,
             ..Default::default()
         },
-        swing: SwingConfig {
-            clearance: 0.07,
-            descent: 0.3,
-        },
+        swing,
         ..Default::default()
     };
     let (cycles, result) = plate_walk(2, 0.03, &config);
@@ -60,7 +60,21 @@ fn least_total_force(cycles: &[CycleRecord], config: &WalkConfig) -> f64 {
 
 #[test]
 fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
-    let (cycles, result, config) = early_walk(0.0);
+    stays_on_the_ground_with_the_filter(common::SWING_BEFORE);
+}
+
+/// The same walks with the default swing profile (9 cm, descent 0.36): a known defect, not
+/// fixed. The foot comes down from higher, and with the filter the feet carry only 96 N in one
+/// cycle (`cargo test --release -p sim --test early_touchdown -- --include-ignored` shows it
+/// fail; docs/walk-quality.md#the-swing-clearance).
+#[test]
+#[ignore = "known defect: with the default swing the feet carry 96 N in one cycle"]
+fn with_the_default_swing_and_the_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
+    stays_on_the_ground_with_the_filter(SwingConfig::default());
+}
+
+fn stays_on_the_ground_with_the_filter(swing: SwingConfig) {
+    let (cycles, result, config) = early_walk(0.0, swing);
     assert_eq!(result.outcome, Outcome::Walked);
     let without = least_total_force(&cycles, &config);
     let p95_without = result.tracking.ss_zmp_error_p95.unwrap();
@@ -69,7 +83,7 @@ fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
         "without the filter the feet carry at least {without:.0} N"
     );
 
-    let (cycles, result, config) = early_walk(0.1);
+    let (cycles, result, config) = early_walk(0.1, swing);
     assert_eq!(result.outcome, Outcome::Walked);
     let with = least_total_force(&cycles, &config);
     let p95_with = result.tracking.ss_zmp_error_p95.unwrap();
