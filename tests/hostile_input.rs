@@ -203,6 +203,7 @@ const CONFIG_KEYS: &[(&str, Range)] = &[
     ("zmp_filter.time_constant", float(0.0, 1.0, true)),
     ("swing.clearance", float(0.0, 0.3, false)),
     ("swing.descent", float(0.05, 0.7, false)),
+    ("swing.landing_depth", float(0.0, 0.1, false)),
     ("touchdown.force", float(0.0, 2000.0, true)),
     ("touchdown.search_speed", float(0.0, 2.0, true)),
     ("touchdown.search_depth", float(0.0, 0.3, false)),

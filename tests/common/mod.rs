@@ -35,6 +35,7 @@ pub const BEFORE_TOUCHDOWN_DEFAULTS: [&str; 6] = [
 pub const SWING_BEFORE: SwingConfig = SwingConfig {
     clearance: 0.07,
     descent: 0.3,
+    landing_depth: 0.0,
 };
 
 /// [`SWING_BEFORE`] as flags, for the tests whose walks were chosen with it.

@@ -460,6 +460,10 @@ pub struct SwingConfig {
     /// ends at touchdown, [0.05, 0.7] (0.36; longer, the foot comes down more slowly and meets
     /// a higher plate at a lower speed, docs/walk-quality.md#the-landing-speed).
     pub descent: f64,
+    /// Depth below the nominal ground at which the descent ends, at the planned touchdown
+    /// \[m\], [0, 0.1] (0; with the touchdown handling only: the foot meets a plate lower than the
+    /// nominal ground sooner, and the nominal ground before the planned touchdown).
+    pub landing_depth: f64,
 }
 
 impl Default for SwingConfig {
@@ -467,6 +471,7 @@ impl Default for SwingConfig {
         SwingConfig {
             clearance: 0.09,
             descent: 0.36,
+            landing_depth: 0.0,
         }
     }
 }
@@ -902,6 +907,13 @@ impl WalkConfig {
         in_range("zmp_filter.time_constant", f.time_constant, 0.0, 1.0, true)?;
         in_range("swing.clearance", self.swing.clearance, 0.0, 0.3, false)?;
         in_range("swing.descent", self.swing.descent, 0.05, 0.7, false)?;
+        in_range(
+            "swing.landing_depth",
+            self.swing.landing_depth,
+            0.0,
+            0.1,
+            false,
+        )?;
         let d = &self.touchdown;
         in_range("touchdown.force", d.force, 0.0, 2000.0, true)?;
         in_range("touchdown.search_speed", d.search_speed, 0.0, 2.0, true)?;

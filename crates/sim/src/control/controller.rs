@@ -738,12 +738,19 @@ impl WalkController {
             Phase::Single { step, swing, s } => Some((step, swing, s)),
             Phase::Double { .. } => None,
         };
+        // The descent's end below the nominal ground (none without the touchdown handling,
+        // which alone stops a foot where it meets the ground).
+        let landing_depth = if self.config.touchdown.enabled {
+            self.config.swing.landing_depth
+        } else {
+            0.0
+        };
         // Lift-off of a new swing.
         if let Some((step, side, _)) = swing {
             if self.last_swing != Some((step, side)) {
                 let foot = &mut self.feet[side];
                 foot.landed = false;
-                foot.search_z = 0.0;
+                foot.search_z = -landing_depth;
             }
         }
         self.last_swing = swing.map(|(step, side, _)| (step, side));
@@ -761,7 +768,8 @@ impl WalkController {
                     let to = self.plan.foothold(side, step);
                     let h = swing_horizontal(s);
                     let peak = foot.ground_z.max(0.0) + cfg.swing.clearance;
-                    let mut z = swing_height(s, foot.ground_z, peak, 0.0, cfg.swing.descent);
+                    let mut z =
+                        swing_height(s, foot.ground_z, peak, -landing_depth, cfg.swing.descent);
                     // Contact counts in the descent (from phase 0.6 with the default one).
                     let descending = s > (1.0 - cfg.swing.descent).min(0.6);
                     if cfg.touchdown.enabled && descending && (foot.landed || touching) {
@@ -789,7 +797,7 @@ impl WalkController {
                             foot.ground_z = contact_z;
                         } else {
                             foot.search_z = (foot.search_z - cfg.touchdown.search_speed * dt)
-                                .max(-cfg.touchdown.search_depth);
+                                .max(-cfg.touchdown.search_depth.max(landing_depth));
                             foot.ground_z = foot.search_z;
                         }
                     } else if !cfg.touchdown.enabled {

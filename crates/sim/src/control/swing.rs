@@ -4,7 +4,9 @@
 //! The foot rises first, travels at its peak height and comes down almost vertically:
 //! - height: minimum-jerk rise from the lift-off height to the peak over `s` in `[0, 0.3]`,
 //!   held, then minimum-jerk descent to the nominal touchdown height over `[1 - d, 1]`, with
-//!   `d` the configuration's `swing.descent` (0.36 by default; in `[0.05, 0.7]`);
+//!   `d` the configuration's `swing.descent` (0.36 by default; in `[0.05, 0.7]`); the
+//!   controller lowers that height by `swing.landing_depth` (0 by default) when it handles
+//!   touchdowns, and searches on from there;
 //! - horizontal: minimum-jerk from the lift-off to the touchdown position over `[0, 0.9]`.
 //!
 //! The rise and the travel overlap: the toe (12 cm ahead of the sole centre) passes the edge
