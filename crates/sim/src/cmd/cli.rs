@@ -216,6 +216,10 @@ pub struct FiguresArgs {
     /// Number of steps of the closed-loop walks, [1, 1000] (default: `[plan].steps`).
     #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<usize>,
+    /// Plate height amplitude of the closed-loop walks in metres, [0, 0.2] (default 0.03, the
+    /// paper's ±30 mm; 0: flat ground).
+    #[arg(long, allow_negative_numbers = true)]
+    pub amplitude: Option<f64>,
     /// Directory of the paper's scenario files (default: the built-in copies of
     /// scenarios/paper).
     #[arg(long)]

@@ -7,7 +7,7 @@
 //! and `fig13.png`, the virtual time `tau` of the Fig. 12 run against time.
 //!
 //! Closed loop (Section VI): one walk of `--steps` steps on random plates of ±30 mm
-//! ([`AMPLITUDE`]) from `--seed` (0 unless changed), with tau adjust:
+//! ([`AMPLITUDE`], or `--amplitude`) from `--seed` (0 unless changed), with tau adjust:
 //! - `fig15.png`: CoM, measured ZMP and reference ZMP against time, sagittal (x) and lateral (y)
 //!   panels, with dotted vertical lines where the support phase changes; each panel's y range
 //!   covers all three signals, so the measured ZMP never leaves it;
@@ -81,6 +81,7 @@ use crate::run::walk::{
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
 use crate::world::side::{Feet, Side};
+use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
 use crate::SimError;
 
 /// Plate height amplitude of Figs. 15-18 \[m\] (the paper's ±30 mm).
@@ -259,16 +260,6 @@ impl RecordedWalk {
             }
         )
     }
-}
-
-/// Runs and records one walk of `config` on the plates of `seed` ([`AMPLITUDE`]).
-pub fn record_walk(
-    seed: u64,
-    config: &WalkConfig,
-    variant: Variant,
-    model: &RobotModel,
-) -> Result<RecordedWalk, SimError> {
-    record_walk_on(seed, AMPLITUDE, config, variant, model)
 }
 
 /// Runs and records one walk of `config` on the plates of `seed` of height amplitude
@@ -698,6 +689,10 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
 
 /// The work of [`run`], its files written through `work`.
 fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
+    let amplitude = args.amplitude.unwrap_or(AMPLITUDE) + 0.0;
+    if !(amplitude.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&amplitude)) {
+        return Err(TerrainError::Amplitude(amplitude).into());
+    }
     let config = args.config.load(args.steps)?;
     let model = args.config.model();
     fsutil::check_dir("--out", &args.out)?;
@@ -713,8 +708,8 @@ fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
         }
     }
 
-    let tau = record_walk(args.seed, &config, Variant::Tau, &model)?;
-    let baseline = record_walk(args.seed, &config, Variant::NoTimeShift, &model)?;
+    let tau = record_walk_on(args.seed, amplitude, &config, Variant::Tau, &model)?;
+    let baseline = record_walk_on(args.seed, amplitude, &config, Variant::NoTimeShift, &model)?;
     let fig15 = format!(
         "Fig. 15: Time profile of CoM and ZMP on uneven floor ({}): {}",
         tau.describe(),
@@ -765,7 +760,7 @@ fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
     )?);
     let mut switched = config.clone();
     switched.support_polygon.enabled = !config.support_polygon.enabled;
-    let other = record_walk(args.seed, &switched, Variant::Tau, &model)?;
+    let other = record_walk_on(args.seed, amplitude, &switched, Variant::Tau, &model)?;
     let (with, without) = if config.support_polygon.enabled {
         (&tau, &other)
     } else {
@@ -837,8 +832,9 @@ mod tests {
     fn walk() -> &'static RecordedWalk {
         static WALK: OnceLock<RecordedWalk> = OnceLock::new();
         WALK.get_or_init(|| {
-            record_walk(
+            record_walk_on(
                 0,
+                AMPLITUDE,
                 &WalkConfig::default(),
                 Variant::Tau,
                 &RobotModel::Embedded,
