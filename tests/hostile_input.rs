@@ -663,6 +663,25 @@ fn the_same_file_for_two_outputs_is_refused() {
 }
 
 #[test]
+fn figures_refuse_an_amplitude_out_of_range_before_any_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = Instant::now();
+    for bad in ["0.3", "-0.01", "NaN", "inf"] {
+        let out = sim_in(
+            dir.path(),
+            &["figures", "--amplitude", bad, "--out", "figs"],
+        );
+        assert_bad_input(&out, &["--amplitude", "[0, 0.2]"], "figures --amplitude");
+    }
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        start.elapsed()
+    );
+    assert!(names(dir.path()).is_empty(), "{:?}", names(dir.path()));
+}
+
+#[test]
 fn bad_output_directories_fail_before_any_walk() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("file"), "").unwrap();
