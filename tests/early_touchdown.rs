@@ -64,9 +64,11 @@ fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
 }
 
 /// The same walks with the default swing profile (9 cm, descent 0.36): a known defect, not
-/// fixed. The foot comes down from higher, and with the filter the feet carry only 96 N in one
-/// cycle (`cargo test --release -p sim --test early_touchdown -- --include-ignored` shows it
-/// fail; docs/walk-quality.md#the-swing-clearance).
+/// fixed. With the filter the feet carry only 96 N in one cycle (`cargo test --release -p sim
+/// --test early_touchdown -- --include-ignored` shows it fail). That cycle comes as the right
+/// foot steps down from the plate: its leg is at full reach, it lands 35 ms late at 1.1 kN and
+/// rebounds, with either profile; the profile before keeps 195 N
+/// (docs/walk-quality.md#the-landing-depth).
 #[test]
 #[ignore = "known defect: with the default swing the feet carry 96 N in one cycle"]
 fn with_the_default_swing_and_the_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
