@@ -955,3 +955,100 @@ fn merge_refuses_shards_of_different_builds_unless_allowed() {
         "resume of another build",
     );
 }
+
+#[test]
+fn pair_compares_two_variants_seed_by_seed_as_runs_csv_gives_them() {
+    let out = scratch("pair");
+    let sweep = sim(
+        &[
+            "sweep",
+            "--amplitudes",
+            "0.03,0.05",
+            "--seeds",
+            "0..5",
+            "--variants",
+            "tau,open-loop",
+            "--steps",
+            "2",
+            "--jobs",
+            "2",
+        ],
+        Some(&out),
+    );
+    assert_success(&sweep);
+    let dir = out.to_str().unwrap();
+    let pair = sim(
+        &[
+            "sweep",
+            "pair",
+            dir,
+            "--baseline",
+            "open-loop",
+            "--metric",
+            "ss_zmp_error_p95",
+        ],
+        None,
+    );
+    assert_success(&pair);
+    let printed = String::from_utf8(pair.stdout).unwrap();
+    let lines: Vec<&str> = printed.lines().skip(1).collect();
+    assert_eq!(lines.len(), 2, "{printed}");
+    // The same numbers from runs.csv: columns amplitude 1, seed 2, variant 3, outcome 4,
+    // ss_zmp_error_p95 10.
+    let rows = runs_csv_rows(&out);
+    for (line, amplitude) in lines.iter().zip(["0.03", "0.05"]) {
+        let value = |variant: &str, seed: &str| {
+            rows.iter()
+                .find(|r| r[1] == amplitude && r[2] == seed && r[3] == variant && r[4] == "walked")
+                .and_then(|r| r[10].parse::<f64>().ok())
+        };
+        let mut d: Vec<f64> = (0..5)
+            .filter_map(|s| {
+                let s = s.to_string();
+                Some(value("tau", &s)? - value("open-loop", &s)?)
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let lower = d.iter().filter(|&&x| x < 0.0).count();
+        let higher = d.iter().filter(|&&x| x > 0.0).count();
+        let median = if d.len() % 2 == 1 {
+            d[d.len() / 2]
+        } else {
+            0.5 * (d[d.len() / 2 - 1] + d[d.len() / 2])
+        };
+        // Two-sided sign test over the non-zero differences, by direct summation.
+        let n = (lower + higher) as u32;
+        let k = lower.min(higher) as u64;
+        let choose = |n: u64, i: u64| (0..i).fold(1u64, |c, j| c * (n - j) / (j + 1));
+        let p = if n == 0 {
+            1.0
+        } else {
+            let tail: u64 = (0..=k).map(|i| choose(u64::from(n), i)).sum();
+            (2.0 * tail as f64 / 2f64.powi(n as i32)).min(1.0)
+        };
+        let want = format!(
+            "{amplitude} - {} {median:+.6} {lower} / {higher} / {} p={p:.2e}",
+            d.len(),
+            d.len() - lower - higher
+        );
+        assert_eq!(*line, want);
+        assert!(lower + higher > 0, "the variants differ: {line}");
+    }
+    // A variant the sweep does not have: exit 2, one line naming it.
+    let bad = sim(
+        &[
+            "sweep",
+            "pair",
+            dir,
+            "--baseline",
+            "no-time-shift",
+            "--metric",
+            "resets",
+        ],
+        None,
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8(bad.stderr).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("no no-time-shift runs"), "{err}");
+}

@@ -6,6 +6,9 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+use crate::config::Variant;
+use crate::study::pairing::Metric;
+
 /// Default seed of the plates of the closed-loop figures (Figs. 15-18).
 pub const FIGURES_SEED: u64 = 0;
 
@@ -183,6 +186,27 @@ pub enum SweepCommand {
     /// Join the output directories of the shards of one sweep (`sim sweep --shard K/N`) into
     /// the files a single-machine `sim sweep` of the same definition writes, byte for byte.
     Merge(MergeArgs),
+    /// Compare two variants of a finished sweep seed by seed: per amplitude and configuration,
+    /// the median of the per-seed differences of a metric over the seeds both walked, how many
+    /// are lower and higher, and the two-sided sign test.
+    Pair(PairArgs),
+}
+
+/// `sim sweep pair`.
+#[derive(Debug, Args)]
+pub struct PairArgs {
+    /// The sweep's output directory (sweep.json and runs.csv).
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+    /// The variant compared.
+    #[arg(long, value_enum, default_value = "tau")]
+    pub variant: Variant,
+    /// The variant it is compared with.
+    #[arg(long, value_enum)]
+    pub baseline: Variant,
+    /// The column of runs.csv compared.
+    #[arg(long, value_enum)]
+    pub metric: Metric,
 }
 
 /// `sim sweep merge`.

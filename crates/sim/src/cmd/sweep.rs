@@ -39,13 +39,13 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cmd::cli::{ConfigFlags, MergeArgs, SweepArgs, SweepCommand};
+use crate::cmd::cli::{ConfigFlags, MergeArgs, PairArgs, SweepArgs, SweepCommand};
 use crate::cmd::signals::{self, signal_name};
 use crate::config::{file, ConfigError, Variant};
 use crate::study::table::SUCCESS_PNG;
 use crate::study::{
-    self, build_version, exec, model_id, Axis, MergeOptions, Progress, Report, RunResult, RunSpec,
-    Session, Study, StudyDefinition, StudyError, MAX_CONFIGS,
+    self, build_version, exec, model_id, pairing, Axis, MergeOptions, Progress, Report, RunResult,
+    RunSpec, Session, Study, StudyDefinition, StudyError, MAX_CONFIGS,
 };
 use crate::SimError;
 
@@ -112,6 +112,7 @@ impl From<StudyError> for SimError {
                 "sweep merge",
                 format!("{reason}. Give every shard, or --allow-partial to merge what is there"),
             ),
+            StudyError::VariantNotSwept { .. } => SimError::flag("sweep pair", reason),
             StudyError::NoDefinition { .. }
             | StudyError::DifferentStudies { .. }
             | StudyError::GivenTwice { .. }
@@ -311,8 +312,10 @@ fn definition(args: &SweepArgs) -> Result<(Study, crate::world::scene::RobotMode
 
 /// Runs the command (`sim sweep merge` included).
 pub fn run(args: &SweepArgs) -> Result<ExitCode, SimError> {
-    if let Some(SweepCommand::Merge(merge_args)) = &args.command {
-        return merge(merge_args);
+    match &args.command {
+        Some(SweepCommand::Merge(merge_args)) => return merge(merge_args),
+        Some(SweepCommand::Pair(pair_args)) => return pair(pair_args),
+        None => {}
     }
     let out = args
         .out
@@ -402,6 +405,40 @@ fn merge(args: &MergeArgs) -> Result<ExitCode, SimError> {
         args.out.display()
     );
     Ok(exit_status(&merged.report))
+}
+
+/// `sim sweep pair`: one line per amplitude and configuration.
+fn pair(args: &PairArgs) -> Result<ExitCode, SimError> {
+    let rows =
+        pairing::pair(&args.dir, args.variant, args.baseline, args.metric).map_err(
+            |e| match e {
+                StudyError::NoDefinition { .. } | StudyError::InputLocked { .. } => {
+                    SimError::flag("sweep pair", e.to_string())
+                }
+                other => other.into(),
+            },
+        )?;
+    println!(
+        "{} - {}, {} per seed (seeds both walked): amplitude, configuration, pairs, median \
+         difference, lower / higher / equal, sign test p",
+        args.variant.name(),
+        args.baseline.name(),
+        args.metric.name()
+    );
+    for r in rows {
+        println!(
+            "{} {} {} {} {} / {} / {} p={:.2e}",
+            r.amplitude,
+            if r.label.is_empty() { "-" } else { &r.label },
+            r.pairs,
+            r.median.map_or("-".into(), |m| format!("{m:+.6}")),
+            r.lower,
+            r.higher,
+            r.equal,
+            r.p
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(test)]

@@ -91,6 +91,9 @@ pub enum StudyError {
         dir = dir.display()
     )]
     NoDefinition { dir: PathBuf },
+    /// A variant to compare (`sim sweep pair`) is not one of the sweep's.
+    #[error("the sweep in {dir} has no {variant} runs", dir = dir.display())]
+    VariantNotSwept { dir: PathBuf, variant: &'static str },
     /// Two directories to merge hold different studies.
     #[error(
         "{first} and {other} hold different sweeps (their {d} differ)",

@@ -19,7 +19,8 @@
 //! - [`table`], [`journal`], [`store`]: the rows and their CSV tables, the journal of a running
 //!   study, and a study directory written and read back;
 //! - [`session`], [`merge()`]: running (and resuming) a study into a directory, and merging
-//!   shard directories.
+//!   shard directories;
+//! - [`pairing`]: two variants of a sweep compared seed by seed (median difference, sign test).
 //!
 //! [`push`] is the push-recovery study (`sim push`): the largest push survived per cell, by
 //! bisection, with its own definition (`push.json`), table (`push.csv`), maps and merge; it
@@ -34,6 +35,7 @@ pub mod exec;
 pub mod grid;
 pub mod journal;
 pub mod merge;
+pub mod pairing;
 pub mod plan;
 pub mod push;
 pub mod report;
