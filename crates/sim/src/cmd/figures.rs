@@ -81,7 +81,7 @@ use crate::run::walk::{
 use crate::world::robot::RobotIndex;
 use crate::world::scene::RobotModel;
 use crate::world::side::{Feet, Side};
-use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
+use crate::world::terrain::check_amplitude;
 use crate::SimError;
 
 /// Plate height amplitude of Figs. 15-18 \[m\] (the paper's ±30 mm).
@@ -690,9 +690,7 @@ pub fn run(args: &FiguresArgs) -> Result<(), SimError> {
 /// The work of [`run`], its files written through `work`.
 fn draw_to_files(args: &FiguresArgs, work: &Work) -> Result<(), SimError> {
     let amplitude = args.amplitude.unwrap_or(AMPLITUDE) + 0.0;
-    if !(amplitude.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&amplitude)) {
-        return Err(TerrainError::Amplitude(amplitude).into());
-    }
+    check_amplitude(amplitude)?;
     let config = args.config.load(args.steps)?;
     let model = args.config.model();
     fsutil::check_dir("--out", &args.out)?;

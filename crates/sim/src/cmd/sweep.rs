@@ -68,63 +68,70 @@ fn flag_of(field: &str) -> &'static str {
     }
 }
 
-/// A study's error as the command line reports it, naming its flag.
+/// A study's error as the command line reports it, naming its flag; the errors of the
+/// directories read are named `sweep merge` (`study_error` below).
 impl From<StudyError> for SimError {
     fn from(e: StudyError) -> SimError {
-        let reason = e.to_string();
-        match e {
-            StudyError::Sim(e) => e,
-            StudyError::Invalid { field, reason } => SimError::flag(flag_of(field), reason),
-            StudyError::DuplicateAxis { axis } => ConfigError::Override {
-                key: axis,
-                reason: "this key is already swept by an earlier --set".into(),
-            }
-            .into(),
-            StudyError::TooManyConfigurations { axis } => ConfigError::Override {
-                key: axis,
-                reason: format!("the grid would exceed {MAX_CONFIGS} configurations"),
-            }
-            .into(),
-            StudyError::SameConfiguration { label, other } => ConfigError::Override {
-                key: label,
-                reason: format!("gives the same configuration as {other}"),
-            }
-            .into(),
-            StudyError::TooManyRuns { .. } => SimError::flag("--seeds/--amplitudes/--set", reason),
-            StudyError::File {
-                path,
-                location,
-                reason,
-            } => SimError::InputFile {
-                path,
-                location,
-                reason,
-            },
-            StudyError::RunsWithoutDefinition { .. }
-            | StudyError::OtherBuild { .. }
-            | StudyError::AnotherStudy { .. }
-            | StudyError::OtherMujoco { .. } => SimError::flag("--resume", reason),
-            StudyError::MixedBuilds { .. } => SimError::flag(
-                "sweep merge",
-                format!("{reason}. --allow-mixed-versions merges them all the same"),
-            ),
-            StudyError::Missing { .. } => SimError::flag(
-                "sweep merge",
-                format!("{reason}. Give every shard, or --allow-partial to merge what is there"),
-            ),
-            StudyError::VariantNotSwept { .. } => SimError::flag("sweep pair", reason),
-            StudyError::NoDefinition { .. }
-            | StudyError::DifferentStudies { .. }
-            | StudyError::GivenTwice { .. }
-            | StudyError::InTwoDirectories { .. }
-            | StudyError::MixedMujoco { .. }
-            | StudyError::InputLocked { .. } => SimError::flag("sweep merge", reason),
-            StudyError::OutputIsInput { .. } | StudyError::Locked { .. } => {
-                SimError::flag("--out", reason)
-            }
-            StudyError::Threads(t) => SimError::Threads(t),
-            StudyError::CellFailed { .. } => SimError::flag("push", reason),
+        study_error(e, "sweep merge")
+    }
+}
+
+/// The conversion above, with the errors of the directories read (no definition, locked, a
+/// variant missing, shards that do not fit together) named by `command`.
+fn study_error(e: StudyError, command: &'static str) -> SimError {
+    let reason = e.to_string();
+    match e {
+        StudyError::Sim(e) => e,
+        StudyError::Invalid { field, reason } => SimError::flag(flag_of(field), reason),
+        StudyError::DuplicateAxis { axis } => ConfigError::Override {
+            key: axis,
+            reason: "this key is already swept by an earlier --set".into(),
         }
+        .into(),
+        StudyError::TooManyConfigurations { axis } => ConfigError::Override {
+            key: axis,
+            reason: format!("the grid would exceed {MAX_CONFIGS} configurations"),
+        }
+        .into(),
+        StudyError::SameConfiguration { label, other } => ConfigError::Override {
+            key: label,
+            reason: format!("gives the same configuration as {other}"),
+        }
+        .into(),
+        StudyError::TooManyRuns { .. } => SimError::flag("--seeds/--amplitudes/--set", reason),
+        StudyError::File {
+            path,
+            location,
+            reason,
+        } => SimError::InputFile {
+            path,
+            location,
+            reason,
+        },
+        StudyError::RunsWithoutDefinition { .. }
+        | StudyError::OtherBuild { .. }
+        | StudyError::AnotherStudy { .. }
+        | StudyError::OtherMujoco { .. } => SimError::flag("--resume", reason),
+        StudyError::MixedBuilds { .. } => SimError::flag(
+            command,
+            format!("{reason}. --allow-mixed-versions merges them all the same"),
+        ),
+        StudyError::Missing { .. } => SimError::flag(
+            command,
+            format!("{reason}. Give every shard, or --allow-partial to merge what is there"),
+        ),
+        StudyError::VariantNotSwept { .. }
+        | StudyError::NoDefinition { .. }
+        | StudyError::DifferentStudies { .. }
+        | StudyError::GivenTwice { .. }
+        | StudyError::InTwoDirectories { .. }
+        | StudyError::MixedMujoco { .. }
+        | StudyError::InputLocked { .. } => SimError::flag(command, reason),
+        StudyError::OutputIsInput { .. } | StudyError::Locked { .. } => {
+            SimError::flag("--out", reason)
+        }
+        StudyError::Threads(t) => SimError::Threads(t),
+        StudyError::CellFailed { .. } => SimError::flag("push", reason),
     }
 }
 
@@ -409,15 +416,8 @@ fn merge(args: &MergeArgs) -> Result<ExitCode, SimError> {
 
 /// `sim sweep pair`: one line per amplitude and configuration.
 fn pair(args: &PairArgs) -> Result<ExitCode, SimError> {
-    let rows =
-        pairing::pair(&args.dir, args.variant, args.baseline, args.metric).map_err(
-            |e| match e {
-                StudyError::NoDefinition { .. } | StudyError::InputLocked { .. } => {
-                    SimError::flag("sweep pair", e.to_string())
-                }
-                other => other.into(),
-            },
-        )?;
+    let rows = pairing::pair(&args.dir, args.variant, args.baseline, args.metric)
+        .map_err(|e| study_error(e, "sweep pair"))?;
     println!(
         "{} - {}, {} per seed (seeds both walked): amplitude, configuration, pairs, median \
          difference, lower / higher / equal, sign test p",

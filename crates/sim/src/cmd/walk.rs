@@ -35,7 +35,7 @@ use crate::run::disturbance::DisturbanceReport;
 use crate::run::outcome::{FallReason, Outcome, OutcomeName};
 use crate::run::tracking::TrackingMetrics;
 use crate::run::walk::{prepare, NoObserver, TerrainSpec, WalkObserver, WalkResult, WalkSpec};
-use crate::world::terrain::{TerrainError, MAX_AMPLITUDE};
+use crate::world::terrain::check_amplitude;
 use crate::SimError;
 
 /// The JSON summary of a walk (`--summary`).
@@ -134,9 +134,7 @@ pub const DEFAULT_PLATE_HEIGHT: f64 = -0.04;
 /// has no effect; a negative zero amplitude is taken as 0 (it is printed and named as 0).
 pub fn spec(args: &WalkArgs) -> Result<WalkSpec, SimError> {
     if let Some(a) = args.amplitude {
-        if !(a.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&a)) {
-            return Err(TerrainError::Amplitude(a).into());
-        }
+        check_amplitude(a)?;
     }
     let mut config = args.forces.apply(args.config.load(args.steps)?)?;
     if let Some(path) = &args.footsteps {

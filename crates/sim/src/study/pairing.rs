@@ -107,21 +107,16 @@ pub fn pair(
     let plan = study.plan();
     let indices = study.indices();
     let back = read_rows(dir, &study, &study.ids(&indices), plan.count(study.shard()))?;
-    // (amplitude index, configuration) -> seed -> (variant's value, baseline's value).
+    // (amplitude's bits, configuration) -> seed -> (variant's value, baseline's value).
     type Values = (Option<f64>, Option<f64>);
-    let mut groups: BTreeMap<(usize, usize), BTreeMap<u64, Values>> = BTreeMap::new();
+    let mut groups: BTreeMap<(u64, usize), BTreeMap<u64, Values>> = BTreeMap::new();
     for row in &back.rows {
         let spec = plan.spec(row.index);
         let RunResult::Walked(m) = &row.result else {
             continue;
         };
-        let a = plan
-            .amplitudes
-            .iter()
-            .position(|&x| x == spec.amplitude)
-            .unwrap_or(0);
         let entry = groups
-            .entry((a, spec.config))
+            .entry((spec.amplitude.to_bits(), spec.config))
             .or_default()
             .entry(spec.seed)
             .or_default();
@@ -132,10 +127,10 @@ pub fn pair(
         }
     }
     let mut out = Vec::new();
-    for a in 0..plan.amplitudes.len() {
+    for &amplitude in &plan.amplitudes {
         for config in 0..plan.configs {
             let mut d: Vec<f64> = groups
-                .get(&(a, config))
+                .get(&(amplitude.to_bits(), config))
                 .into_iter()
                 .flat_map(|seeds| seeds.values())
                 .filter_map(|&(v, b)| Some(v? - b?))
@@ -145,7 +140,7 @@ pub fn pair(
             let lower = d.iter().filter(|&&x| x < 0.0).count();
             let higher = d.iter().filter(|&&x| x > 0.0).count();
             out.push(Paired {
-                amplitude: plan.amplitudes[a],
+                amplitude,
                 label: study.grid().label(config),
                 pairs: d.len(),
                 median: median(&d),

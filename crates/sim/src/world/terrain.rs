@@ -67,6 +67,16 @@ pub struct Terrain {
     pub seed: Option<u64>,
 }
 
+/// A plate height amplitude \[m\] in `[0, MAX_AMPLITUDE]` (finite), or
+/// [`TerrainError::Amplitude`].
+pub fn check_amplitude(amplitude: f64) -> Result<(), TerrainError> {
+    if amplitude.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&amplitude) {
+        Ok(())
+    } else {
+        Err(TerrainError::Amplitude(amplitude))
+    }
+}
+
 impl Terrain {
     /// Flat ground at height 0 everywhere.
     pub fn flat() -> Terrain {
@@ -89,9 +99,7 @@ impl Terrain {
         plate_length: f64,
         plate_count: usize,
     ) -> Result<Terrain, TerrainError> {
-        if !(amplitude.is_finite() && (0.0..=MAX_AMPLITUDE).contains(&amplitude)) {
-            return Err(TerrainError::Amplitude(amplitude));
-        }
+        check_amplitude(amplitude)?;
         if !(plate_length.is_finite() && plate_length > 0.0 && plate_length <= MAX_PLATE_LENGTH) {
             return Err(TerrainError::PlateLength(plate_length));
         }
