@@ -261,23 +261,75 @@ fn restore(table: &mut toml::Table, base: &toml::Table, keys: &[(&str, &str, tom
     }
 }
 
-/// `configs/walk/paper.toml`, the ablation's reference, differs from the defaults in exactly the
-/// eight additions beyond eq. (29), each switched off, and in nothing else.
+/// `configs/walk/paper.toml`, the ablation's reference, differs from the stabilised loop
+/// (`configs/walk/stabilised.toml`) in exactly the eight additions beyond eq. (29), each switched
+/// off, and in nothing else.
 #[test]
 fn the_paper_configuration_switches_off_the_eight_additions_and_nothing_else() {
     let dir = tempfile::tempdir().unwrap();
     let mut table = effective(dir.path(), &["--config", &config_file("paper")]);
-    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
-    restore(&mut table, &defaults, &additions_off());
-    assert_eq!(table, defaults);
+    let stabilised = effective(dir.path(), &["--config", &config_file("stabilised")]);
+    restore(&mut table, &stabilised, &additions_off());
+    assert_eq!(table, stabilised);
 }
 
-/// `configs/walk/plain-inverse.toml` differs from the defaults only in the inverse system, the
-/// gains of eq. (29) and the reset policy; `paper-plain-inverse.toml` is the same loop with the
-/// eight additions off, and nothing else changed.
+/// Puts `base`'s value at each key of `sections` (`section` or `section.sub`, and its keys).
+fn take_from(table: &mut toml::Table, base: &toml::Table, sections: &[(&str, &[&str])]) {
+    for (section, keys) in sections {
+        let (top, sub) = section.split_once('.').unwrap_or((section, ""));
+        for k in *keys {
+            let value = if sub.is_empty() {
+                base[top][*k].clone()
+            } else {
+                base[top][sub][*k].clone()
+            };
+            let t = table[top].as_table_mut().unwrap();
+            let t = if sub.is_empty() {
+                t
+            } else {
+                t[sub].as_table_mut().unwrap()
+            };
+            t.insert((*k).to_owned(), value);
+        }
+    }
+}
+
+/// `configs/walk/stabilised.toml` (the default until the paper's Section V.A loop replaced it)
+/// differs from the defaults only in the inverse system, the gains of eq. (29), the reset
+/// policy and Section II.A; `plain-inverse.toml` only in the reset period and Section II.A;
+/// `paper-plain-inverse.toml` is `plain-inverse.toml` with the eight additions off, and nothing
+/// else changed.
 #[test]
-fn the_plain_inverse_configurations_differ_where_they_say() {
+fn the_loops_differ_from_the_defaults_where_they_say() {
     let dir = tempfile::tempdir().unwrap();
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    assert_eq!(defaults["inverse"]["mode"].as_str(), Some("plain"));
+    let mut stabilised = effective(dir.path(), &["--config", &config_file("stabilised")]);
+    assert_eq!(stabilised["inverse"]["mode"].as_str(), Some("stabilised"));
+    let policy = [
+        "trigger",
+        "threshold",
+        "period",
+        "no_root",
+        "deadline",
+        "tolerance",
+        "other_axis",
+        "window_forward",
+        "window_backward",
+    ];
+    take_from(
+        &mut stabilised,
+        &defaults,
+        &[
+            ("feedback.x", &["k1", "k2", "k3"][..]),
+            ("feedback.y", &["k1", "k2", "k3"]),
+            ("inverse", &["mode"]),
+            ("tau_adjust", &policy),
+            ("force_compensation", &["enabled", "path"]),
+        ],
+    );
+    assert_eq!(stabilised, defaults);
+
     let plain = effective(dir.path(), &["--config", &config_file("plain-inverse")]);
     let mut paper = effective(
         dir.path(),
@@ -285,75 +337,21 @@ fn the_plain_inverse_configurations_differ_where_they_say() {
     );
     restore(&mut paper, &plain, &additions_off());
     assert_eq!(paper, plain);
-    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
     let mut changed = plain.clone();
-    assert_eq!(changed["inverse"]["mode"].as_str(), Some("plain"));
-    for (section, keys) in [
-        ("feedback.x", &["k1", "k2", "k3"][..]),
-        ("feedback.y", &["k1", "k2", "k3"]),
-        ("inverse", &["mode"]),
-        (
-            "tau_adjust",
-            &[
-                "trigger",
-                "threshold",
-                "period",
-                "no_root",
-                "deadline",
-                "tolerance",
-                "other_axis",
-                "window_forward",
-                "window_backward",
-            ],
-        ),
-    ] {
-        let (top, sub) = section.split_once('.').unwrap_or((section, ""));
-        for k in keys {
-            let default = if sub.is_empty() {
-                defaults[top][*k].clone()
-            } else {
-                defaults[top][sub][*k].clone()
-            };
-            let table = changed[top].as_table_mut().unwrap();
-            let table = if sub.is_empty() {
-                table
-            } else {
-                table[sub].as_table_mut().unwrap()
-            };
-            table.insert((*k).to_owned(), default);
-        }
-    }
-    assert_eq!(changed, defaults);
-}
-
-/// `configs/walk/plain-inverse-force.toml` is `plain-inverse.toml` with resets every 0.2 s and
-/// Section II.A on, estimated, a quarter through `paux` (docs/external-force.md#the-walking-speed-under-a-sustained-force),
-/// and nothing else changed.
-#[test]
-fn the_plain_inverse_force_configuration_differs_where_it_says() {
-    let dir = tempfile::tempdir().unwrap();
-    let plain = effective(dir.path(), &["--config", &config_file("plain-inverse")]);
-    let mut force = effective(
-        dir.path(),
-        &["--config", &config_file("plain-inverse-force")],
-    );
-    let text = |s: &str| toml::Value::String(s.to_owned());
     restore(
-        &mut force,
-        &plain,
+        &mut changed,
+        &defaults,
         &[
-            ("tau_adjust", "period", toml::Value::Float(0.2)),
-            ("force_compensation", "enabled", toml::Value::Boolean(true)),
-            ("force_compensation", "mode", text("estimated")),
-            ("force_compensation", "path", text("split")),
+            ("tau_adjust", "period", toml::Value::Float(0.4)),
+            ("force_compensation", "enabled", toml::Value::Boolean(false)),
             (
                 "force_compensation",
-                "auxiliary_share",
-                toml::Value::Float(0.25),
+                "path",
+                toml::Value::String("auxiliary".into()),
             ),
         ],
     );
-    assert_eq!(force, plain);
+    assert_eq!(changed, defaults);
 }
 
 /// `--set` takes one key and one value: a value with a line break (TOML would read what follows
@@ -406,7 +404,7 @@ fn the_fig18_variant_and_unused_policy_keys() {
             "--set",
             "inverse.poles=[0.9,0.9,0]",
             "--set",
-            "tau_adjust.period=0.3",
+            "tau_adjust.threshold=3",
             "--set",
             "tau_adjust.tolerance=1",
         ],
@@ -416,7 +414,7 @@ fn the_fig18_variant_and_unused_policy_keys() {
     for says in [
         "tau_adjust.time_shift=true has no effect: the variant (--no-time-shift) sets [tau_adjust].time_shift",
         "inverse.poles=[0.9,0.9,0] has no effect: [inverse].mode is plain",
-        "tau_adjust.period=0.3 has no effect: [tau_adjust].trigger is not periodic",
+        "tau_adjust.threshold=3 has no effect: [tau_adjust].trigger is periodic",
         "tau_adjust.tolerance=1 has no effect: virtual time is not shifted",
     ] {
         assert!(err.contains(says), "{says}: {err}");
@@ -429,4 +427,29 @@ fn the_fig18_variant_and_unused_policy_keys() {
         &["config", "--no-time-shift", "--no-tau-adjust"],
     );
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// The variant without resets runs the stabilised inverse (a plain one diverges without
+/// resets, the paper's Fig. 7) with the same gains; `--set inverse.mode` then has no effect and
+/// says so.
+#[test]
+fn the_variant_without_resets_runs_the_stabilised_inverse() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = effective(dir.path(), &["--no-tau-adjust"]);
+    assert_eq!(key(&table, "tau_adjust.enabled").as_bool(), Some(false));
+    assert_eq!(key(&table, "inverse.mode").as_str(), Some("stabilised"));
+    let defaults: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    assert_eq!(table["feedback"], defaults["feedback"]);
+    let out = sim(
+        dir.path(),
+        &["config", "--no-tau-adjust", "--set", "inverse.mode=plain"],
+    );
+    assert!(out.status.success());
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(
+            "--set inverse.mode=plain has no effect: the variant (--no-tau-adjust) sets [inverse].mode"
+        ),
+        "{err}"
+    );
 }

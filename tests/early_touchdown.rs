@@ -6,7 +6,9 @@
 //! force falls to nothing (the robot leaves the ground) and jumps to several times the weight.
 //! With `touchdown.height_follow` (`crate::control::support_height`, two first-order stages)
 //! the waist follows that height smoothly and a foot carries the robot in every cycle.
-//! Both walks with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing,
+//! Both walks in the stabilised loop (`configs/walk/stabilised.toml`, the default of that time:
+//! in the default loop of today the feet carry nothing in some cycle of this walk with the filter
+//! too), with `[load_transfer]` on, as in docs/walk-quality.md#the-waist-height-at-a-landing,
 //! and with the swing profile of that time (7 cm, descent 0.3): with the default swing of
 //! docs/walk-quality.md#the-swing-clearance the foot comes down from higher, and with the
 //! filter the feet carry only 96 N in one cycle of this walk.
@@ -27,17 +29,18 @@ fn early_walk(
     height_follow: f64,
     swing: SwingConfig,
 ) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
+    let base = common::stabilised();
     let config = WalkConfig {
         load_transfer: LoadTransferConfig {
             enabled: true,
-            ..Default::default()
+            ..base.load_transfer
         },
         touchdown: TouchdownConfig {
             height_follow,
-            ..Default::default()
+            ..base.touchdown
         },
         swing,
-        ..Default::default()
+        ..base
     };
     let (cycles, result) = plate_walk(2, 0.03, &config);
     (cycles, result, config)

@@ -66,6 +66,12 @@ impl WalkObserver for Forces {
     }
 }
 
+/// `configs/walk/stabilised.toml`: the stabilised loop, the default when the tests that use it
+/// were measured.
+fn stabilised() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/walk/stabilised.toml")
+}
+
 /// Walks flat ground with `overrides` (`--set` form) and records the forces.
 fn walk(overrides: &[&str]) -> (WalkResult, Forces) {
     walk_on(TerrainSpec::Flat, overrides)
@@ -426,15 +432,19 @@ fn a_push_is_logged_on_events_state_and_markers() {
 fn the_forces_change_nothing_when_off_and_are_deterministic() {
     // Sections present but off: the same walk as the defaults, bit for bit.
     let plain = walk(&[]).0;
-    let off = walk(&[
-        "push.magnitude=1",
-        "external_force.force=[20, 0]",
+    let off = walk(&["push.magnitude=1", "external_force.force=[20, 0]"]).0;
+    assert_eq!(plain.tracking, off.tracking);
+    // Section II.A (on by default) switched off: its other keys change nothing either.
+    let without = walk(&["force_compensation.enabled=false"]).0;
+    let without_keys = walk(&[
+        "force_compensation.enabled=false",
         "force_compensation.mode=known",
-        "force_compensation.path=split",
+        "force_compensation.path=auxiliary",
         "force_compensation.auxiliary_share=0.3",
     ])
     .0;
-    assert_eq!(plain.tracking, off.tracking);
+    assert_eq!(without.tracking, without_keys.tracking);
+    assert_ne!(plain.tracking, without.tracking);
     let sets = [
         "push.enabled=true",
         "push.magnitude=0.2",
@@ -450,9 +460,27 @@ fn the_forces_change_nothing_when_off_and_are_deterministic() {
 }
 
 #[test]
+fn section_ii_a_changes_nothing_in_the_open_loop() {
+    // The open loop has no auxiliary ZMP, so Section II.A (on by default) has no term to add:
+    // under a sustained force the walk is the same, bit for bit, with it on and off (the
+    // ankle compliance's expected centre of pressure included).
+    let open_loop = [
+        "feedback.enabled=false",
+        "tau_adjust.enabled=false",
+        "external_force.enabled=true",
+        "external_force.force=[30, 0]",
+    ];
+    let on = walk(&open_loop).0;
+    let mut without = open_loop.to_vec();
+    without.push("force_compensation.enabled=false");
+    let off = walk(&without).0;
+    assert_eq!(on.tracking, off.tracking);
+}
+
+#[test]
 fn sustained_forces_through_the_preview_reference_keep_the_cop_off_the_sole_edges() {
-    // The target for a sustained force through a 10-step walk (default configuration,
-    // tau variant): it walks with the centre of pressure off the sole edges in at least 95 %
+    // The target for a sustained force through a 10-step walk (tau variant), in the
+    // stabilised loop: it walks with the centre of pressure off the sole edges in at least 95 %
     // of single support, with Section II.A estimated from the robot's sensors and fed through
     // the preview reference (measured 2.8 %, 2.6 %, 0.2 %, 0.2 %; docs/external-force.md).
     for force in ["[50, 0]", "[-50, 0]", "[0, 30]", "[0, -30]"] {
@@ -464,7 +492,7 @@ fn sustained_forces_through_the_preview_reference_keep_the_cop_off_the_sole_edge
             "force_compensation.path=reference".to_owned(),
         ];
         let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-        let report = walk(&sets).0;
+        let report = walk_config(TerrainSpec::Flat, Some(&stabilised()), &sets).0;
         assert_eq!(report.outcome.name(), "walked", "{force}");
         let edge = report.tracking.sole_edge_fraction.unwrap();
         assert!(edge <= 0.05, "{force}: sole edge {edge}");
@@ -473,6 +501,7 @@ fn sustained_forces_through_the_preview_reference_keep_the_cop_off_the_sole_edge
 
 #[test]
 fn the_split_path_is_its_two_paths_at_the_ends_and_keeps_the_cop_off_the_sole_edges() {
+    // In the stabilised loop, where these were measured (the default's loop: below).
     let forced = |force: &str, path: &[&str]| {
         let mut sets = vec![
             "external_force.enabled=true".to_owned(),
@@ -482,7 +511,7 @@ fn the_split_path_is_its_two_paths_at_the_ends_and_keeps_the_cop_off_the_sole_ed
         ];
         sets.extend(path.iter().map(|s| (*s).to_owned()));
         let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-        walk(&sets).0
+        walk_config(TerrainSpec::Flat, Some(&stabilised()), &sets).0
     };
     // The whole term through paux is the auxiliary path, none of it the reference path.
     let split = |share: &str| {
@@ -512,24 +541,23 @@ fn the_split_path_is_its_two_paths_at_the_ends_and_keeps_the_cop_off_the_sole_ed
 }
 
 #[test]
-fn with_the_plain_inverse_the_split_path_adapts_the_walking_speed_to_a_sustained_force() {
+fn the_default_loop_adapts_the_walking_speed_to_a_sustained_force() {
     // The whole sustained-force target (walks, centre of pressure off the sole edges in
-    // at least 95 % of single support, walking speed visibly adapted) in
-    // configs/walk/plain-inverse-force.toml (plain inverse, resets every 0.2 s with eq. (28),
-    // a quarter of the II.A term through paux): a forward force makes the steps shorter than
-    // the planned 0.8 s, a backward one longer. "Visibly": the median of steps 2-9 (the
-    // starting and the closing step left out) at least 50 ms from 0.8 s. Measured: sole edge
-    // 2.0 %, 0.0 %, 0.6 %, 0.4 %; median step 0.705 s forward, 1.0 s backward (the LIPM with
-    // the window's cap predicts 0.704 and 0.994 s; docs/external-force.md).
-    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../configs/walk/plain-inverse-force.toml");
+    // at least 95 % of single support, walking speed visibly adapted) in the default
+    // configuration (the paper's Section V.A loop: plain inverse, resets every 0.2 s with
+    // eq. (28), a quarter of the estimated II.A term through paux): a forward force makes the
+    // steps shorter than the planned 0.8 s, a backward one longer. "Visibly": the median of
+    // steps 2-9 (the starting and the closing step left out) at least 50 ms from 0.8 s.
+    // Measured: sole edge 4.3 %, 0.4 %, 0.3 %, 0.4 %; median step 0.705 s forward, 0.980 s
+    // backward (the LIPM with the window's cap predicts 0.704 and 0.994 s;
+    // docs/external-force.md).
     for force in ["[50, 0]", "[-50, 0]", "[0, 30]", "[0, -30]"] {
         let sets = [
             "external_force.enabled=true".to_owned(),
             format!("external_force.force={force}"),
         ];
         let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-        let report = walk_config(TerrainSpec::Flat, Some(&file), &sets).0;
+        let report = walk(&sets).0;
         assert_eq!(report.outcome.name(), "walked", "{force}");
         let edge = report.tracking.sole_edge_fraction.unwrap();
         assert!(edge <= 0.05, "{force}: sole edge {edge}");

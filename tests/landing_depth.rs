@@ -2,7 +2,9 @@
 //! ends below the ground the robot stands on, so every foot meets the ground before its planned
 //! touchdown, while it still descends. The foot then rebounds and carries nothing through most
 //! of the double support that follows, while the plan moves the reference ZMP onto it: why an
-//! early landing costs more than a late one (docs/walk-quality.md#the-landing-depth).
+//! early landing costs more than a late one (docs/walk-quality.md#the-landing-depth). Both walks
+//! in the stabilised loop (`configs/walk/stabilised.toml`) where that was measured; in the
+//! default loop of today the early foot carries nothing in 6 of the 21 cycles.
 #![forbid(unsafe_code)]
 
 mod common;
@@ -21,7 +23,7 @@ fn first_landing(landing_depth: f64) -> (f64, usize, usize, WalkConfig) {
             landing_depth,
             ..SwingConfig::default()
         },
-        ..Default::default()
+        ..common::stabilised()
     };
     let (cycles, _) = plate_walk(2, 0.0, &config);
     let p = &config.plan;

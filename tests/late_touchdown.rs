@@ -11,6 +11,10 @@
 //!   system and reset (an ignored test, `docs/support-polygon.md`); with `[late_foot]`, which
 //!   slows virtual time directly while the foot is late (beyond eq. 28), it does, and the
 //!   touchdown handling keeps searching down for the ground meanwhile.
+//!
+//! Every walk here is in the stabilised loop (`configs/walk/stabilised.toml`), where these were
+//! measured; in the default loop of today (the plain inverse with periodic resets) the walk with
+//! the polygon and the load transfer off falls after the late landing.
 #![forbid(unsafe_code)]
 
 mod common;
@@ -36,7 +40,7 @@ fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
             enabled: false,
             ..Default::default()
         },
-        ..Default::default()
+        ..common::stabilised()
     })
 }
 
@@ -129,7 +133,7 @@ fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_la
             enabled: true,
             ..Default::default()
         },
-        ..Default::default()
+        ..common::stabilised()
     });
     assert_eq!(outcome, Outcome::Walked);
     let late = late_for_ten_cycles(&cycles, &config);
@@ -181,7 +185,7 @@ fn with_load_transfer_the_double_support_follows_the_plans_share() {
             enabled: true,
             ..Default::default()
         },
-        ..Default::default()
+        ..common::stabilised()
     });
     assert_eq!(outcome, Outcome::Walked);
     let with = share_error_in_double_support(&cycles, &config);
@@ -217,7 +221,7 @@ fn waiting_config(rate: f64) -> WalkConfig {
             rate,
             ..Default::default()
         },
-        ..Default::default()
+        ..common::stabilised()
     }
 }
 

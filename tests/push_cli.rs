@@ -127,7 +127,15 @@ fn a_small_push_study_is_deterministic_sharded_and_agrees_with_single_walks() {
         assert_eq!(row[7], "fell", "{row:?}");
         for (dv, walks) in [(survived, true), (failed, false)] {
             let push = format!("{direction}:{dv}@step3:0.5");
-            let output = sim(&["--steps", "6", "--push", &push]);
+            // The cell's walk: II.A off (`--compensation off`; on by default).
+            let output = sim(&[
+                "--steps",
+                "6",
+                "--push",
+                &push,
+                "--set",
+                "force_compensation.enabled=false",
+            ]);
             assert_eq!(output.status.success(), walks, "sim --push {push}");
         }
     }

@@ -2,7 +2,8 @@
 //! default 10-step plan, against the committed expectations in `tests/regression/expected.csv`
 //! (outcome and completed steps). Every changed case is named in the failure.
 //!
-//! Cases, with the default configuration: flat ground with the three variants, and random
+//! Cases, with the default configuration (the paper's Section V.A loop with Section II.A; its
+//! no-tau variant runs the stabilised inverse): flat ground with the three variants, and random
 //! plates of +-30 mm with seeds 0..20 and the three variants (63 walks of 10 steps); long walks:
 //! 200 steps (160 s) on flat ground and 100 steps on the plates of seed 0 with the three
 //! variants, and 30 steps on the plates of seeds 0..3 with and without tau adjust (a slow
@@ -12,11 +13,13 @@
 //! files of `configs/walk/` (docs/paper-loop.md): the plain-inverse loop with the product's
 //! additions on flat ground (10 and 50 steps) and on the +-30 mm plates of seeds 0..4, and the
 //! paper's loops without the additions (`paper.toml`, `paper-plain-inverse.toml`) on the plates
-//! of seeds 0..4, where they fall; and the default configuration on +-80 mm plates of seeds
-//! 0..4, beyond what it always survives. External forces on flat ground with the three variants
+//! of seeds 0..4, where they fall; the stabilised loop (`stabilised.toml`, the default until the
+//! Section V.A loop replaced it) on flat ground with the three variants and on those plates; and
+//! the default configuration on +-80 mm plates of seeds 0..4, beyond what it always survives.
+//! External forces on flat ground with the three variants
 //! (docs/external-force.md): one push per direction (0.1 s at the waist at half of step 3's
 //! single support, 0.3 m/s forward and backward, 0.15 m/s inward and outward) and a sustained
-//! 50 N forward through the walk, with Section II.A off, known and estimated (column
+//! 50 N forward through the walk, with Section II.A off, known and estimated (the default; column
 //! `disturbance`: the flags, `none` without). A fall is expected with its step. All run on two
 //! threads.
 //!
@@ -78,15 +81,20 @@ const DISTURBANCES: [(&str, &[&str]); 7] = [
         "push=outward:0.15@step3:0.5",
         &["--push", "outward:0.15@step3:0.5"],
     ),
-    ("force=50:0", &["--external-force", "50,0"]),
+    (
+        "force=50:0+off",
+        &[
+            "--external-force",
+            "50,0",
+            "--set",
+            "force_compensation.enabled=false",
+        ],
+    ),
     (
         "force=50:0+known",
         &["--external-force", "50,0", "--compensate", "known"],
     ),
-    (
-        "force=50:0+estimated",
-        &["--external-force", "50,0", "--compensate", "estimated"],
-    ),
+    ("force=50:0+estimated", &["--external-force", "50,0"]),
 ];
 
 /// One walk: terrain, seed, amplitude, configuration (`default` or a file of
@@ -211,12 +219,18 @@ fn cases() -> Vec<Case> {
             .iter()
             .map(|&v| plates(0, AMPLITUDE, "default", v, LONGEST_PLATES)),
     );
-    // The paper's loops and the Fig. 18 baseline.
+    // The stabilised loop, the paper's loops and the Fig. 18 baseline.
+    cases.extend(names.iter().map(|&v| flat("stabilised", v, 10)));
     let paper = [names[0], NO_TIME_SHIFT.0];
     cases.extend(paper.iter().map(|&v| flat("plain-inverse", v, 10)));
     cases.push(flat("plain-inverse", names[0], PAPER_FLAT));
     for seed in PAPER_SEEDS {
-        for config in ["plain-inverse", "paper", "paper-plain-inverse"] {
+        for config in [
+            "plain-inverse",
+            "paper",
+            "paper-plain-inverse",
+            "stabilised",
+        ] {
             cases.extend(
                 paper
                     .iter()

@@ -771,10 +771,12 @@ fn last_event(topics: &BTreeMap<String, Vec<(u64, Value)>>) -> (u64, String, u64
 fn walk_log_covers_the_run_from_t0_with_its_settings_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
     // A walk with resets that shift virtual time back: seed 5 in the configuration this test
-    // was written for, the load transfer off and the touchdown handling and the swing profile
-    // of that time (in the default configuration these three steps have no reset, and with
-    // the default swing their resets shift it by only -0.002 s).
-    let mut args = common::BEFORE_TOUCHDOWN_DEFAULTS.to_vec();
+    // was written for, the stabilised loop with the load transfer off and the touchdown handling
+    // and the swing profile of that time (in the stabilised loop of today these three steps
+    // have no reset, and with the default swing their resets shift it by only -0.002 s; in the
+    // default loop, which resets every 0.2 s, virtual time ends ahead).
+    let mut args = common::IN_THE_STABILISED_LOOP.to_vec();
+    args.extend(common::BEFORE_TOUCHDOWN_DEFAULTS);
     args.extend(common::BEFORE_SWING_DEFAULTS);
     args.extend([
         "--terrain",

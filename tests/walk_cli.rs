@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{read_json, sim_in, BEFORE_TOUCHDOWN_DEFAULTS};
+use common::{read_json, sim_in, BEFORE_TOUCHDOWN_DEFAULTS, IN_THE_STABILISED_LOOP};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Output;
@@ -394,7 +394,8 @@ fn error_mid_run_leaves_a_complete_log() {
 /// every foot stands within 3 cm of its planned foothold with it (the margin of a 0.24 m sole
 /// in the middle of a 0.30 m plate, so the whole sole is on its plate), and at least one foot
 /// beyond that margin without it. The contrast is measured in the configuration the test was
-/// written for, in both walks: the load transfer off, the waist height at once
+/// written for, in both walks: the stabilised loop (`configs/walk/stabilised.toml`), the load
+/// transfer off, the waist height at once
 /// (`touchdown.height_follow = 0`) and the search at 0.3 m/s. In the default configuration
 /// seed 10's feet land within 2 cm without the placement feedback too (1.9 cm), so this seed
 /// shows no contrast there (docs/ablation.md measures the placement feedback on the full
@@ -419,6 +420,7 @@ fn placement_feedback_keeps_the_soles_on_their_plates() {
             path.to_str().unwrap(),
         ];
         if written_for {
+            args.extend(IN_THE_STABILISED_LOOP);
             args.extend(BEFORE_TOUCHDOWN_DEFAULTS);
         }
         let out = sim_in(dir.path(), &args);

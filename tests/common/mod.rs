@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 
 use serde_json::Value;
-use sim::config::SwingConfig;
+use sim::config::{SwingConfig, WalkConfig};
 
 pub mod plate_walk;
 
@@ -37,6 +37,22 @@ pub const SWING_BEFORE: SwingConfig = SwingConfig {
     descent: 0.3,
     landing_depth: 0.0,
 };
+
+/// `configs/walk/stabilised.toml`: the stabilised loop (eq. 23, threshold resets, II.A off), the
+/// default configuration until the paper's Section V.A loop replaced it, for the tests of
+/// mechanisms measured in it.
+pub const STABILISED: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../configs/walk/stabilised.toml"
+);
+
+/// [`STABILISED`] as flags.
+pub const IN_THE_STABILISED_LOOP: [&str; 2] = ["--config", STABILISED];
+
+/// The walk configuration of [`STABILISED`].
+pub fn stabilised() -> WalkConfig {
+    sim::config::file::load(Some(Path::new(STABILISED)), &[]).unwrap()
+}
 
 /// [`SWING_BEFORE`] as flags, for the tests whose walks were chosen with it.
 pub const BEFORE_SWING_DEFAULTS: [&str; 4] = [

@@ -94,7 +94,8 @@ pub struct VariantFlags {
     /// time is not shifted, the internal signal u jumps at each reset).
     #[arg(long, conflicts_with_all = ["no_tau_adjust", "no_feedback"])]
     pub no_time_shift: bool,
-    /// Keep everything but the resets and eq. (28): the inverse system of `[inverse]` only.
+    /// Keep everything but the resets and eq. (28): never reset, so the inverse system runs
+    /// stabilised (eq. 23, the poles of `[inverse]`; a plain one diverges without resets).
     #[arg(long, conflicts_with = "no_feedback")]
     pub no_tau_adjust: bool,
     /// Switch the eq. (29) feedback off (open-loop pattern).

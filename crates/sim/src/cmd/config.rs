@@ -126,9 +126,12 @@ impl ConfigFlags {
                 section
             };
             let overruled = set_by_variant.filter(|(k, _)| *k == key).or(
-                // --no-feedback also sets [tau_adjust].enabled.
-                (variant == Variant::OpenLoop && key == "tau_adjust.enabled")
-                    .then_some(("", "--no-feedback")),
+                // --no-feedback also sets [tau_adjust].enabled, --no-tau-adjust [inverse].mode.
+                match (variant, key.as_str()) {
+                    (Variant::OpenLoop, "tau_adjust.enabled") => Some(("", "--no-feedback")),
+                    (Variant::NoTau, "inverse.mode") => Some(("", "--no-tau-adjust")),
+                    _ => None,
+                },
             );
             if let Some((_, flag)) = overruled {
                 warnings.push(format!(

@@ -43,8 +43,8 @@
 //!   II.A off, on with the estimated force through `paux` (the paper's form), on with it
 //!   through the preview reference (`[force_compensation].path = "reference"`), and on with it
 //!   split between the two (`path = "split"`, the configuration's `auxiliary_share` through
-//!   `paux`; docs/external-force.md). With `--config configs/walk/plain-inverse-force.toml`
-//!   the split walk is the one whose speed follows the force
+//!   `paux`; docs/external-force.md). In the default loop (the plain inverse, reset every
+//!   0.2 s) the split walk is the one whose speed follows the force
 //!   (docs/external-force.md#the-walking-speed-under-a-sustained-force).
 //!
 //! Time in the closed-loop figures is the controller's time `t`, from the start of the control

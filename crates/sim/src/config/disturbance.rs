@@ -6,8 +6,10 @@
 //! The forces are applied by the simulation ([`crate::run::disturbance`]), never by the
 //! controller; the controller learns of them only through its measurements (a force sensor at
 //! the point of contact, or the estimate from its own sensors,
-//! [`crate::control::force_compensation`]). All three sections are off by default: a walk
-//! without them is the walk of the other sections alone.
+//! [`crate::control::force_compensation`]). `[push]` and `[external_force]` are off by
+//! default; `[force_compensation]` is on (the estimated force, a quarter of it through `paux`:
+//! docs/external-force.md#the-walking-speed-under-a-sustained-force), and without a force it
+//! adds only the estimate's noise to `paux`.
 //!
 //! Units: N, N s, m/s, s. A push's direction is in the robot's heading frame when it starts
 //! (the mean planned yaw of the feet, [`crate::run::disturbance::direction_xy`]: on a straight
@@ -352,10 +354,10 @@ pub struct ForceCompensationConfig {
 impl Default for ForceCompensationConfig {
     fn default() -> Self {
         ForceCompensationConfig {
-            enabled: false,
+            enabled: true,
             mode: CompensationMode::Estimated,
             time_constant: 0.05,
-            path: CompensationPath::Auxiliary,
+            path: CompensationPath::Split,
             auxiliary_share: 0.25,
         }
     }

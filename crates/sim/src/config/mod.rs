@@ -29,7 +29,8 @@
 //!
 //! The variants are presets over one configuration ([`Variant::apply`]): `tau` leaves it as it
 //! is, `no-time-shift` (the paper's Fig. 18) keeps the resets but not eq. (28), `no-tau`
-//! switches `[tau_adjust]` off, `open-loop` switches `[feedback]` and `[tau_adjust]` off.
+//! switches `[tau_adjust]` off and runs the stabilised inverse (a plain one diverges without
+//! resets), `open-loop` switches `[feedback]` and `[tau_adjust]` off.
 //!
 //! Every numeric key has a documented range, checked by [`WalkConfig::validate`]; [`file`](mod@file)
 //! parses files and `--set section.key=VALUE` overrides and names the offending key and line.
@@ -155,8 +156,8 @@ pub struct FeedbackConfig {
 impl Default for FeedbackConfig {
     fn default() -> Self {
         let gains = AxisGains {
-            k1: -1.2,
-            k2: -0.12,
+            k1: 0.1,
+            k2: 0.01,
             k3: 0.0,
         };
         FeedbackConfig {
@@ -203,7 +204,7 @@ pub enum InverseMode {
 impl Default for InverseConfig {
     fn default() -> Self {
         InverseConfig {
-            mode: InverseMode::Stabilised,
+            mode: InverseMode::Plain,
             poles: [0.95, 0.951, 0.0],
         }
     }
@@ -224,7 +225,8 @@ pub fn number(v: f64) -> String {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TauAdjustConfig {
-    /// Off: never reset (the stabilised inverse only; a plain inverse then diverges).
+    /// Off: never reset (the stabilised inverse only; a plain inverse then diverges, so the
+    /// `no-tau` variant also makes the inverse stabilised).
     pub enabled: bool,
     /// Shift virtual time by eq. (28) at a reset. Off: the paper's Fig. 18 baseline, the reset
     /// "without using eq. (28)": `tau` runs on and `u` jumps (Fig. 10); `no_root`,
@@ -298,15 +300,15 @@ impl Default for TauAdjustConfig {
         TauAdjustConfig {
             enabled: true,
             time_shift: true,
-            trigger: Trigger::Uaux,
+            trigger: Trigger::Periodic,
             threshold: 6.0,
-            period: 0.4,
-            no_root: NoRootPolicy::Skip,
+            period: 0.2,
+            no_root: NoRootPolicy::Nearest,
             deadline: 0.2,
             tolerance: 0.0,
-            other_axis: OtherAxis::ShiftOutput,
+            other_axis: OtherAxis::Joint,
             window_forward: 0.05,
-            window_backward: 0.1,
+            window_backward: 0.05,
             feet_rejoin: 0.05,
         }
     }
@@ -326,8 +328,9 @@ impl Default for TauAdjustConfig {
 /// but never leaves the commanded ZMP outside the polygon; it is added to `paux`, so it goes
 /// through the same inverse system, reset and eq. (28) as eq. (29)'s. It is part of the auxiliary ZMP: the open-loop variant (no
 /// `[feedback]`) has none. Off by default: with the stabilised inverse system and the
-/// threshold reset of `[inverse]` and `[tau_adjust]` it makes the tracking worse and walks
-/// fewer ±50 mm plates (`docs/support-polygon.md`).
+/// threshold reset (`configs/walk/stabilised.toml`) it makes the tracking worse and walks
+/// fewer ±50 mm plates, and with the default's plain inverse it tracks worse too
+/// (`docs/support-polygon.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupportPolygonConfig {
@@ -705,7 +708,14 @@ impl Variant {
         match self {
             Variant::Tau => {}
             Variant::NoTimeShift => config.tau_adjust.time_shift = false,
-            Variant::NoTau => config.tau_adjust.enabled = false,
+            Variant::NoTau => {
+                config.tau_adjust.enabled = false;
+                // The plain inverse (eq. 22) is bounded by its resets only and diverges
+                // without them (the paper's Fig. 7: the default loop falls in its second step).
+                // Never reset, the variant runs the stabilised inverse of eq. (23) with the
+                // poles of `[inverse]`, as the paper's Section VI does; the gains stay.
+                config.inverse.mode = InverseMode::Stabilised;
+            }
             Variant::OpenLoop => {
                 config.feedback.enabled = false;
                 config.tau_adjust.enabled = false;

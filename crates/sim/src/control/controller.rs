@@ -549,6 +549,12 @@ impl WalkController {
         } else {
             ([0.0; 2], [0.0; 2])
         };
+        // The Section II.A term inside `paux`: none in the open loop, which has no `paux`.
+        let force_in_paux = if feedback.enabled {
+            force.paux
+        } else {
+            [0.0; 2]
+        };
         // The walk waits for a late foot: virtual time advances by rate dt (beyond eq. 28);
         // with the auxiliary ZMP, so not in the open loop.
         let late = &self.config.late_foot;
@@ -569,8 +575,8 @@ impl WalkController {
             let dt = self.config.preview.dt;
             let ahead = self.plan.reference_zmp(tau + time_rate * dt);
             let want = [
-                ahead.0 + paux[0] - force.paux[0],
-                ahead.1 + paux[1] - force.paux[1],
+                ahead.0 + paux[0] - force_in_paux[0],
+                ahead.1 + paux[1] - force_in_paux[1],
             ];
             self.support
                 .update(polygon, dt, m, &self.last_footholds, want)
@@ -630,8 +636,8 @@ impl WalkController {
             // support already has its reference.
             // In each sole's own frame: `cop_margin` is along and across the sole.
             let want = [
-                next_pref.0 + (paux[0] - force.paux[0]),
-                next_pref.1 + (paux[1] - force.paux[1]),
+                next_pref.0 + (paux[0] - force_in_paux[0]),
+                next_pref.1 + (paux[1] - force_in_paux[1]),
             ];
             let cop_ref = Feet::from_fn(|foot| {
                 let world = [want[0] - footholds[foot][0], want[1] - footholds[foot][1]];
