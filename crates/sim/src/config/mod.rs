@@ -21,8 +21,8 @@
 //! - `[swing]`, `[whole_body]`: the swing-foot profile and the CoM solve;
 //! - `[fall]`: when a run counts as a fall or as walked;
 //! - `[push]`, `[external_force]`, `[force_compensation]`: a push and a sustained force applied
-//!   by the simulation, and the paper's Section II.A in the controller ([`disturbance`]; all
-//!   off by default);
+//!   by the simulation (off by default), and the paper's Section II.A in the controller (on by
+//!   default, estimated) ([`disturbance`]);
 //! - `footsteps` (absent by default): a footstep plan walked instead of `[plan]`'s straight
 //!   walk (`sim --footsteps FILE`, docs/footsteps.md), checked against
 //!   [`zmp_core::FootstepLimits::default`].
