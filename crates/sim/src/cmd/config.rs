@@ -86,12 +86,12 @@ impl ConfigFlags {
             (Variant::NoTau, "tau_adjust") => " (--no-tau-adjust)",
             _ => "",
         };
-        // The key the variant sets, and its flag.
-        let set_by_variant = match variant {
-            Variant::Tau => None,
-            Variant::NoTimeShift => Some(("tau_adjust.time_shift", "--no-time-shift")),
-            Variant::NoTau => Some(("tau_adjust.enabled", "--no-tau-adjust")),
-            Variant::OpenLoop => Some(("feedback.enabled", "--no-feedback")),
+        // The keys the variant sets ([`Variant::apply`]), and its flag.
+        let (set_by_variant, flag): (&[&str], &str) = match variant {
+            Variant::Tau => (&[], ""),
+            Variant::NoTimeShift => (&["tau_adjust.time_shift"], "--no-time-shift"),
+            Variant::NoTau => (&["tau_adjust.enabled", "inverse.mode"], "--no-tau-adjust"),
+            Variant::OpenLoop => (&["feedback.enabled", "tau_adjust.enabled"], "--no-feedback"),
         };
         let mut warnings = Vec::new();
         for text in &self.set {
@@ -125,15 +125,7 @@ impl ConfigFlags {
             } else {
                 section
             };
-            let overruled = set_by_variant.filter(|(k, _)| *k == key).or(
-                // --no-feedback also sets [tau_adjust].enabled, --no-tau-adjust [inverse].mode.
-                match (variant, key.as_str()) {
-                    (Variant::OpenLoop, "tau_adjust.enabled") => Some(("", "--no-feedback")),
-                    (Variant::NoTau, "inverse.mode") => Some(("", "--no-tau-adjust")),
-                    _ => None,
-                },
-            );
-            if let Some((_, flag)) = overruled {
+            if set_by_variant.contains(&key.as_str()) {
                 warnings.push(format!(
                     "--set {key}={value} has no effect: the variant ({flag}) sets [{section}].{name}"
                 ));

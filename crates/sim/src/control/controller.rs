@@ -533,25 +533,21 @@ impl WalkController {
         });
         let force = self.force.update(m);
         let feedback = &self.config.feedback;
+        // Section II.A's term on its two paths (into `paux`, into the preview reference): none
+        // in the open loop, which has no auxiliary ZMP.
+        let (force_in_paux, reference_shift) = if feedback.enabled {
+            (force.paux, force.reference)
+        } else {
+            ([0.0; 2], [0.0; 2])
+        };
+        let paux_force = [0, 1].map(|a| force_in_paux[a] + reference_shift[a]);
         let paux = if feedback.enabled {
             [0, 1].map(|a| {
                 let g = feedback.axis(a);
                 // Without support there is no measured ZMP, and no k3 term.
                 let zmp_error = zmp.map_or(0.0, |p| pref[a] - p[a]);
-                g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * zmp_error + force.paux[a]
+                g.k1 * m.lean[a] + g.k2 * m.lean_rate[a] + g.k3 * zmp_error + force_in_paux[a]
             })
-        } else {
-            [0.0; 2]
-        };
-        let (paux_force, reference_shift) = if feedback.enabled {
-            let both = [0, 1].map(|a| force.paux[a] + force.reference[a]);
-            (both, force.reference)
-        } else {
-            ([0.0; 2], [0.0; 2])
-        };
-        // The Section II.A term inside `paux`: none in the open loop, which has no `paux`.
-        let force_in_paux = if feedback.enabled {
-            force.paux
         } else {
             [0.0; 2]
         };
