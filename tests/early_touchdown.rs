@@ -26,10 +26,10 @@ use sim::run::walk::{CycleRecord, WalkResult};
 const OFF_THE_GROUND: f64 = 100.0;
 
 fn early_walk(
+    base: WalkConfig,
     height_follow: f64,
     swing: SwingConfig,
 ) -> (Vec<CycleRecord>, WalkResult, WalkConfig) {
-    let base = common::stabilised();
     let config = WalkConfig {
         load_transfer: LoadTransferConfig {
             enabled: true,
@@ -63,7 +63,16 @@ fn least_total_force(cycles: &[CycleRecord], config: &WalkConfig) -> f64 {
 
 #[test]
 fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
-    stays_on_the_ground_with_the_filter(common::SWING_BEFORE);
+    stays_on_the_ground_with_the_filter(common::stabilised(), common::SWING_BEFORE);
+}
+
+/// The same walks in the default loop (the plain inverse, reset every 0.2 s): a known defect,
+/// not fixed. With the filter the feet carry nothing in one cycle of this walk
+/// (`cargo test --release -p sim --test early_touchdown -- --include-ignored` shows it fail).
+#[test]
+#[ignore = "known defect: in the default loop the feet carry nothing in one cycle with the filter too"]
+fn in_the_default_loop_with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
+    stays_on_the_ground_with_the_filter(WalkConfig::default(), common::SWING_BEFORE);
 }
 
 /// The same walks with the default swing profile (9 cm, descent 0.36): a known defect, not
@@ -75,11 +84,11 @@ fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
 #[test]
 #[ignore = "known defect: with the default swing the feet carry 96 N in one cycle"]
 fn with_the_default_swing_and_the_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
-    stays_on_the_ground_with_the_filter(SwingConfig::default());
+    stays_on_the_ground_with_the_filter(common::stabilised(), SwingConfig::default());
 }
 
-fn stays_on_the_ground_with_the_filter(swing: SwingConfig) {
-    let (cycles, result, config) = early_walk(0.0, swing);
+fn stays_on_the_ground_with_the_filter(base: WalkConfig, swing: SwingConfig) {
+    let (cycles, result, config) = early_walk(base.clone(), 0.0, swing);
     assert_eq!(result.outcome, Outcome::Walked);
     let without = least_total_force(&cycles, &config);
     let p95_without = result.tracking.ss_zmp_error_p95.unwrap();
@@ -88,7 +97,7 @@ fn stays_on_the_ground_with_the_filter(swing: SwingConfig) {
         "without the filter the feet carry at least {without:.0} N"
     );
 
-    let (cycles, result, config) = early_walk(0.1, swing);
+    let (cycles, result, config) = early_walk(base, 0.1, swing);
     assert_eq!(result.outcome, Outcome::Walked);
     let with = least_total_force(&cycles, &config);
     let p95_with = result.tracking.ss_zmp_error_p95.unwrap();

@@ -30,7 +30,7 @@ const SOLE_HALF: [f64; 2] = [0.12, 0.07];
 /// The late plate with the support polygon on or off and the load transfer off, the
 /// configuration the polygon's tests were written for (the default configuration's walk with
 /// the polygon: `with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_late`).
-fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
+fn late_walk(base: WalkConfig, polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
     walk(WalkConfig {
         support_polygon: SupportPolygonConfig {
             enabled: polygon,
@@ -40,7 +40,7 @@ fn late_walk(polygon: bool) -> (Vec<CycleRecord>, Outcome, WalkConfig) {
             enabled: false,
             ..Default::default()
         },
-        ..common::stabilised()
+        ..base
     })
 }
 
@@ -103,7 +103,20 @@ fn outside_right_sole(cycles: &[CycleRecord], late: &[usize]) -> f64 {
 
 #[test]
 fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
-    let (cycles, outcome, config) = late_walk(true);
+    commanded_zmp_stays_within_the_loaded_sole(common::stabilised());
+}
+
+/// The same walks in the default loop (the plain inverse, reset every 0.2 s): a known defect,
+/// not fixed. The walk with the polygon falls at 4.9 s, after the late landing
+/// (`cargo test --release -p sim --test late_touchdown -- --include-ignored` shows it fail).
+#[test]
+#[ignore = "known defect: in the default loop the polygon's walk falls at 4.9 s"]
+fn in_the_default_loop_the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
+    commanded_zmp_stays_within_the_loaded_sole(WalkConfig::default());
+}
+
+fn commanded_zmp_stays_within_the_loaded_sole(base: WalkConfig) {
+    let (cycles, outcome, config) = late_walk(base.clone(), true);
     assert_eq!(outcome, Outcome::Walked);
     let late = late_for_ten_cycles(&cycles, &config);
     // The right foot carries the robot all that time.
@@ -112,7 +125,7 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
     assert!(outside < 1e-3, "commanded ZMP {outside} m outside the sole");
 
     // Without the support polygon the plan takes the commanded ZMP off the loaded sole.
-    let (cycles, _, config) = late_walk(false);
+    let (cycles, _, config) = late_walk(base, false);
     let late = late_for_ten_cycles(&cycles, &config);
     let outside = outside_right_sole(&cycles, &late);
     assert!(
@@ -147,7 +160,7 @@ fn with_the_load_transfer_the_stance_foot_carries_the_robot_while_the_foot_is_la
 #[test]
 #[ignore = "tau does not yield with the stabilised inverse and today's reset (docs/support-polygon.md)"]
 fn virtual_time_falls_behind_while_the_foot_is_late() {
-    let (cycles, outcome, config) = late_walk(true);
+    let (cycles, outcome, config) = late_walk(common::stabilised(), true);
     assert_eq!(outcome, Outcome::Walked);
     let late = late_cycles(&cycles, &config);
     let (before, least) = time_shift_while_late(&cycles, &late);
@@ -189,7 +202,7 @@ fn with_load_transfer_the_double_support_follows_the_plans_share() {
     });
     assert_eq!(outcome, Outcome::Walked);
     let with = share_error_in_double_support(&cycles, &config);
-    let (cycles, outcome, config) = late_walk(false);
+    let (cycles, outcome, config) = late_walk(common::stabilised(), false);
     assert_eq!(outcome, Outcome::Walked);
     let without = share_error_in_double_support(&cycles, &config);
     assert!(
