@@ -884,21 +884,24 @@ impl WholeBody<'_> {
         let mut waist = [com_ref[0] + waist_offset[0], com_ref[1] + waist_offset[1]];
         let mut achieved = com_ref;
         let mut clamped_last = false;
+        // The sole targets do not depend on the waist: built once for all iterations.
+        let soles = Feet::from_fn(|side| {
+            let f = footholds[side];
+            let [pitch, roll] = tilts[side];
+            Isometry3::from_parts(
+                Translation3::new(f[0], f[1], f[2]),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, yaw[side])
+                    * UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
+                    * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
+            )
+        });
+        let limits = Feet::from_fn(|side| self.robot.leg_limits(side));
         for iteration in 0..=iterations {
             let pose =
                 Isometry3::from_parts(Translation3::new(waist[0], waist[1], waist_z), heading);
             let mut clamped = false;
             for side in Side::BOTH {
-                let f = footholds[side];
-                let [pitch, roll] = tilts[side];
-                let sole = Isometry3::from_parts(
-                    Translation3::new(f[0], f[1], f[2]),
-                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw[side])
-                        * UnitQuaternion::from_euler_angles(0.0, pitch, 0.0)
-                        * UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
-                );
-                let limits = self.robot.leg_limits(side);
-                let ik = leg_ik_limited(self.legs, side, &pose, &sole, &limits)?;
+                let ik = leg_ik_limited(self.legs, side, &pose, &soles[side], &limits[side])?;
                 clamped |= ik.clamped;
                 targets[RobotIndex::leg_joints(side)].copy_from_slice(&ik.q);
             }
