@@ -210,6 +210,7 @@ const CONFIG_KEYS: &[(&str, Range)] = &[
     ("touchdown.height_follow", float(0.0, 1.0, false)),
     ("compliance.ankle_damping", float(0.0, 1e6, true)),
     ("compliance.ankle_return", float(0.0, 100.0, true)),
+    ("compliance.air_return", float(0.0, 100.0, true)),
     ("compliance.ankle_limit", float(0.0, 1.0, false)),
     ("whole_body.com_iterations", count(0.0, 10.0)),
     ("fall.settle_time", float(0.0, 10.0, false)),

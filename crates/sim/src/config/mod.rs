@@ -550,8 +550,12 @@ pub struct ComplianceConfig {
     pub enabled: bool,
     /// Ankle torque damping `D` [N m s/rad], (0, 1e6].
     pub ankle_damping: f64,
-    /// Time constant of the ankle angles' return to zero \[s\], (0, 100].
+    /// Time constant of the ankle angles' return to zero while the foot carries load \[s\],
+    /// (0, 100].
     pub ankle_return: f64,
+    /// Time constant of their return to zero while the foot carries no load (in the air) \[s\],
+    /// (0, 100].
+    pub air_return: f64,
     /// Largest ankle correction \[rad\], [0, 1].
     pub ankle_limit: f64,
     /// Half-extent `[x, y]` of the sole region where the desired pressure is kept \[m\], each
@@ -564,8 +568,9 @@ impl Default for ComplianceConfig {
     fn default() -> Self {
         ComplianceConfig {
             enabled: true,
-            ankle_damping: 1000.0,
+            ankle_damping: 300.0,
             ankle_return: 0.5,
+            air_return: 0.2,
             ankle_limit: 0.2,
             cop_margin: [0.08, 0.045],
         }
@@ -946,6 +951,7 @@ impl WalkConfig {
         let c = &self.compliance;
         in_range("compliance.ankle_damping", c.ankle_damping, 0.0, 1e6, true)?;
         in_range("compliance.ankle_return", c.ankle_return, 0.0, 100.0, true)?;
+        in_range("compliance.air_return", c.air_return, 0.0, 100.0, true)?;
         in_range("compliance.ankle_limit", c.ankle_limit, 0.0, 1.0, false)?;
         for m in c.cop_margin {
             in_range("compliance.cop_margin", m, 0.0, 0.2, false)?;

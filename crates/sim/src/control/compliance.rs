@@ -44,7 +44,7 @@ impl FootCompliance {
     ) {
         for (foot, a) in self.angles.iter_mut() {
             let fz = m.foot_fz[foot];
-            let (err_pitch, err_roll) = match m.foot_cop[foot] {
+            let ((err_pitch, err_roll), back) = match m.foot_cop[foot] {
                 Some(world) if fz > CONTACT_FORCE => {
                     let cop = to_sole(world, yaw[foot]);
                     // Torque of the pressure about the sole centre: tau_y = -x fz, tau_x = y fz.
@@ -52,12 +52,13 @@ impl FootCompliance {
                     let tau_x = cop[1] * fz;
                     let ref_y = -cop_ref[foot][0] * fz;
                     let ref_x = cop_ref[foot][1] * fz;
-                    (tau_y - ref_y, tau_x - ref_x)
+                    ((tau_y - ref_y, tau_x - ref_x), gains.ankle_return)
                 }
-                _ => (0.0, 0.0),
+                // In the air the sole returns towards flat, to land as the plan expects.
+                _ => ((0.0, 0.0), gains.air_return),
             };
-            a[0] += dt * (err_pitch / gains.ankle_damping - a[0] / gains.ankle_return);
-            a[1] += dt * (err_roll / gains.ankle_damping - a[1] / gains.ankle_return);
+            a[0] += dt * (err_pitch / gains.ankle_damping - a[0] / back);
+            a[1] += dt * (err_roll / gains.ankle_damping - a[1] / back);
             for v in a.iter_mut() {
                 *v = v.clamp(-gains.ankle_limit, gains.ankle_limit);
             }
