@@ -568,7 +568,7 @@ impl Default for ComplianceConfig {
     fn default() -> Self {
         ComplianceConfig {
             enabled: true,
-            ankle_damping: 300.0,
+            ankle_damping: 500.0,
             ankle_return: 0.5,
             air_return: 0.2,
             ankle_limit: 0.2,

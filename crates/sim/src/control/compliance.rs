@@ -10,11 +10,15 @@
 //! [`crate::control::controller`]), so the foot yields where the pressure strays from where the
 //! pattern wants it and stays flat on the ground.
 //!
-//! Gains (measured on flat ground, 10 steps, README "Walk quality"): with `D = 200 N m s/rad`
-//! the loop rings at the control period (the commanded tilt makes the 20000 N m/rad ankle
-//! servo's torque jump; the centre of pressure alternated between toe and mid-sole every 5 ms)
-//! and the centre of pressure sat on a sole edge most of single support; `D = 1000` with
-//! `T = 0.5 s` is well damped.
+//! A foot that carries no load returns towards flat with its own time constant (`air_return`),
+//! so that it does not land with the tilt it built up in its last stance.
+//!
+//! Gains (docs/walk-quality.md#the-ankle-compliance-in-the-default-loop): per 5 ms cycle the
+//! loop removes about `K dt / D` of its torque error (`K`, the ankle servo and contact
+//! stiffness, a few 10^4 N m/rad); near `D = 100 N m s/rad` that passes 2 and the loop rings
+//! until the robot falls; below about `D = 500` sustained external forces push the centre of
+//! pressure onto the sole edges. `D = 500` with `T = 0.5 s` in stance and 0.2 s in the air is the
+//! default; the stabilised loop of an earlier default used `D = 1000` and 0.5 s throughout.
 
 use crate::config::ComplianceConfig;
 use crate::world::sensing::Measurement;
