@@ -296,7 +296,8 @@ fn take_from(table: &mut toml::Table, base: &toml::Table, sections: &[(&str, &[&
 
 /// `configs/walk/stabilised.toml` (the default until the paper's Section V.A loop replaced it)
 /// differs from the defaults only in the inverse system, the gains of eq. (29), the reset
-/// policy and Section II.A; `plain-inverse.toml` only in the reset period and Section II.A;
+/// policy, Section II.A and the ankle compliance of its day; `plain-inverse.toml` only in the
+/// reset period, Section II.A and that compliance;
 /// `paper-plain-inverse.toml` is `plain-inverse.toml` with the eight additions off, and nothing
 /// else changed.
 #[test]
@@ -326,6 +327,7 @@ fn the_loops_differ_from_the_defaults_where_they_say() {
             ("inverse", &["mode"]),
             ("tau_adjust", &policy),
             ("force_compensation", &["enabled", "path"]),
+            ("compliance", &["ankle_damping", "air_return"]),
         ],
     );
     assert_eq!(stabilised, defaults);
@@ -349,6 +351,8 @@ fn the_loops_differ_from_the_defaults_where_they_say() {
                 "path",
                 toml::Value::String("auxiliary".into()),
             ),
+            ("compliance", "ankle_damping", toml::Value::Float(1000.0)),
+            ("compliance", "air_return", toml::Value::Float(0.5)),
         ],
     );
     assert_eq!(changed, defaults);
