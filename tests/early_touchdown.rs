@@ -66,11 +66,11 @@ fn with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
     stays_on_the_ground_with_the_filter(common::stabilised(), common::SWING_BEFORE);
 }
 
-/// The same walks in the default loop (the plain inverse, reset every 0.2 s): a known defect,
-/// not fixed. With the filter the feet carry nothing in one cycle of this walk
-/// (`cargo test --release -p sim --test early_touchdown -- --include-ignored` shows it fail).
+/// The same walks in the default loop (the plain inverse, reset every 0.2 s). With the ankle
+/// compliance before 2026-12-22 (D = 1000, one return time constant) the feet carried nothing
+/// in one cycle of this walk with the filter too; with the default's compliance they do not
+/// (docs/walk-quality.md#the-ankle-compliance-in-the-default-loop).
 #[test]
-#[ignore = "known defect: in the default loop the feet carry nothing in one cycle with the filter too"]
 fn in_the_default_loop_with_the_height_filter_the_robot_stays_on_the_ground_over_a_raised_plate() {
     stays_on_the_ground_with_the_filter(WalkConfig::default(), common::SWING_BEFORE);
 }

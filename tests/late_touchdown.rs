@@ -107,10 +107,11 @@ fn the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
 }
 
 /// The same walks in the default loop (the plain inverse, reset every 0.2 s): a known defect,
-/// not fixed. The walk with the polygon falls at 4.9 s, after the late landing
+/// not fixed. The walk with the polygon falls at 6.2 s (4.9 s with the ankle compliance before
+/// 2026-12-22), after the late landing
 /// (`cargo test --release -p sim --test late_touchdown -- --include-ignored` shows it fail).
 #[test]
-#[ignore = "known defect: in the default loop the polygon's walk falls at 4.9 s"]
+#[ignore = "known defect: in the default loop the polygon's walk falls at 6.2 s"]
 fn in_the_default_loop_the_commanded_zmp_stays_within_the_loaded_sole_while_the_foot_is_late() {
     commanded_zmp_stays_within_the_loaded_sole(WalkConfig::default());
 }
