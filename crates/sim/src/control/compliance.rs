@@ -132,6 +132,26 @@ mod tests {
         assert!(before > 0.0 && c.tilt(Side::Right)[0].abs() < 0.05 * before);
     }
 
+    /// Without load the tilt decays with `air_return`, not with `ankle_return`: one cycle of
+    /// explicit Euler takes the share `dt / air_return` of it.
+    #[test]
+    fn in_the_air_the_tilt_returns_with_its_own_time_constant() {
+        let gains = ComplianceConfig {
+            ankle_return: 100.0,
+            air_return: 0.05,
+            ..ComplianceConfig::default()
+        };
+        let mut c = FootCompliance::default();
+        let loaded = measurement([300.0, 300.0], [[0.1, 0.05]; 2]);
+        c.update(&gains, 0.005, &loaded, Feet::default(), Feet::default());
+        let before = c.tilt(Side::Right)[0];
+        let free = measurement([0.0, 0.0], [[0.0; 2]; 2]);
+        c.update(&gains, 0.005, &free, Feet::default(), Feet::default());
+        let after = c.tilt(Side::Right)[0];
+        assert!(before != 0.0);
+        assert!((after - before * (1.0 - 0.005 / 0.05)).abs() < 1e-12 * before.abs());
+    }
+
     #[test]
     fn a_sole_turned_left_sees_pressure_at_world_plus_y_at_its_toe() {
         let mut c = FootCompliance::default();
